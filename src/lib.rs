@@ -1,0 +1,36 @@
+//! # regimewatch
+//!
+//! Truly batch, model-free inverse reinforcement learning with the Σ-GIRL family
+//! (Ramponi et al. 2020; Likmeta et al. 2021), and a streaming monitor that notices when a
+//! human operator's intention changes.
+//!
+//! The modules mirror the math, from data to decisions:
+//!
+//! | layer | module | what it is |
+//! |---|---|---|
+//! | data | [`data`] | episodes, datasets and their loaders |
+//! | policy | [`policy`] | behavioural cloning and score functions ∇θ log π |
+//! | gradient | [`gradient`] | per-episode G(PO)MDP Jacobians ∇θψ |
+//! | solver | [`girl`] | Σ-GIRL / GIRL: the reward weights ω on the simplex |
+//! | costs | [`cost`] | interval costs `cost(u, v)` over episodes |
+//! | search | [`search`] | batch, penalized and incremental change-point search |
+//! | clustering | [`cluster`] | MI-Σ-GIRL: experts grouped by intention |
+//! | simulator | [`como`] | the Lake Como pipeline and simulator |
+//! | transport | [`transport`] | iceoryx2 zero-copy streaming of steps and episodes |
+//! | reports | [`report`] | text, JSON and SVG renderings of results |
+//! | CLI | [`cli`] | argument parsing and wiring only |
+
+pub mod cli;
+pub mod cluster;
+pub mod como;
+pub mod cost;
+pub mod data;
+pub mod error;
+pub mod girl;
+pub mod gradient;
+pub mod policy;
+pub mod report;
+pub mod search;
+pub mod transport;
+
+pub use error::{Error, Result};
