@@ -28,6 +28,7 @@ pub mod data;
 pub mod error;
 pub mod girl;
 pub mod gradient;
+pub mod linalg;
 pub mod policy;
 pub mod report;
 pub mod search;

@@ -1,1 +1,303 @@
-//! (under construction)
+//! The Σ-GIRL solver (and GIRL): the reward weights ω on the simplex that make the expected
+//! policy gradient vanish, weighted by the Jacobian's estimated covariance.
+//!
+//! Given per-episode Jacobians Ĵ_i (d×q), i = 1..n, with mean Ĵ̄ and covariance estimate Σ̂ of
+//! vec(Ĵ_i) (see [`covariance`]), Σ = Σ̂/n:
+//!
+//! ```text
+//! Σ-GIRL:  min_{ω∈Δ} f(ω) = (Ĵ̄ω)ᵀ [(ω⊗I_d)ᵀ Σ (ω⊗I_d)]⁻¹ (Ĵ̄ω)
+//!          log p(D|ω) = −½ f(ω) − ½ log det(2πΣ)                    (paper eq. 11)
+//! GIRL:    min_{ω∈Δ} ‖Ĵ̄ω‖²                                           (convex QP, clarabel)
+//! ```
+//!
+//! f is minimised globally for q ≤ 4 by [`simplex::minimize`] (grid, discrete local minima,
+//! projected Newton), started also from the GIRL QP solution.
+
+pub mod covariance;
+pub mod objective;
+pub mod qp;
+pub mod simplex;
+
+use serde::{Deserialize, Serialize};
+
+pub use covariance::{Covariance, CovarianceKind};
+pub use objective::SigmaGirlObjective;
+pub use simplex::{SimplexMinimum, SimplexObjective, SimplexSettings};
+
+use crate::error::{Error, Result};
+use crate::gradient::Jacobians;
+
+/// Which IRL criterion to minimise.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default, clap::ValueEnum)]
+#[serde(rename_all = "kebab-case")]
+pub enum Method {
+    /// Σ-GIRL: the gradient's Mahalanobis norm under the Jacobian's covariance.
+    #[default]
+    SigmaGirl,
+    /// GIRL: the gradient's Euclidean norm (a convex QP).
+    Girl,
+}
+
+impl Method {
+    /// The name used on the command line and in reports.
+    pub fn name(self) -> &'static str {
+        match self {
+            Method::SigmaGirl => "sigma-girl",
+            Method::Girl => "girl",
+        }
+    }
+}
+
+/// Solver settings; `Settings::default()` is Σ-GIRL with Ledoit–Wolf shrinkage.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, Default)]
+pub struct Settings {
+    pub method: Method,
+    pub covariance: CovarianceKind,
+    pub simplex: SimplexSettings,
+}
+
+impl Settings {
+    /// Sets the method.
+    pub fn method(mut self, m: Method) -> Self {
+        self.method = m;
+        self
+    }
+
+    /// Sets the covariance estimate.
+    pub fn covariance(mut self, c: CovarianceKind) -> Self {
+        self.covariance = c;
+        self
+    }
+
+    /// Sets the simplex search settings.
+    pub fn simplex(mut self, s: SimplexSettings) -> Self {
+        self.simplex = s;
+        self
+    }
+}
+
+/// How the solve ended.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Status {
+    /// Converged to a KKT point (within tolerance).
+    Converged,
+    /// The best point found when the iteration cap was reached.
+    IterationCap,
+}
+
+/// What the solve saw on the way: the facts the paper uses to judge a design.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Diagnostics {
+    /// Singular values of the mean Jacobian Ĵ̄ (d×q), nonincreasing.
+    pub mean_jacobian_singular_values: Vec<f64>,
+    /// Numerical rank of Ĵ̄ (σ > max(d,q)·ε·σ_max).
+    pub mean_jacobian_rank: usize,
+    /// q − rank: dimension of Ĵ̄'s null space (≥ 1 means an exact zero-gradient ω may exist).
+    pub null_space_dim: usize,
+    /// σ_max/σ_min of Ĵ̄.
+    pub mean_jacobian_condition: f64,
+    /// Condition number of (ω*⊗I)ᵀΣ̂(ω*⊗I) (Σ-GIRL only).
+    pub covariance_condition_at_optimum: Option<f64>,
+    /// Ledoit–Wolf shrinkage intensity used (0 for other estimates).
+    pub shrinkage: f64,
+    /// True when ω* lies on a face of the simplex ("extreme weights", which the paper links
+    /// to poor feature design).
+    pub extreme_weights: bool,
+    /// Features whose weight is exactly 0 at ω*.
+    pub zero_weights: Vec<usize>,
+    /// KKT violation at ω*, relative to f(ω*).
+    pub kkt_residual: f64,
+    /// The GIRL QP solution (also a start of the Σ-GIRL search).
+    pub girl_weights: Vec<f64>,
+    /// Simplex search facts.
+    pub grid: usize,
+    pub grid_points: usize,
+    pub starts: usize,
+    pub evaluations: usize,
+    /// Which evaluation path the objective used.
+    pub path: String,
+}
+
+/// A Σ-GIRL (or GIRL) solution.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Solution {
+    pub method: Method,
+    pub covariance: CovarianceKind,
+    /// ω* on the simplex.
+    pub weights: Vec<f64>,
+    /// f(ω*).
+    pub objective: f64,
+    /// log p(D|ω*) (eq. 11); `None` when Σ̂ is singular or for GIRL.
+    pub log_likelihood: Option<f64>,
+    pub n_episodes: usize,
+    pub n_params: usize,
+    pub n_features: usize,
+    pub status: Status,
+    pub diagnostics: Diagnostics,
+}
+
+/// A prepared Σ-GIRL problem: the objective with its covariance, ready to evaluate or solve.
+pub struct Problem {
+    pub objective: SigmaGirlObjective,
+    pub covariance: Covariance,
+    centred: covariance::Centred,
+    n: usize,
+    d: usize,
+    q: usize,
+}
+
+impl Problem {
+    /// Prepares the objective of `jac` under the covariance estimate `kind`.
+    pub fn new(jac: &Jacobians, kind: CovarianceKind, what: &str) -> Result<Self> {
+        let (n, d, q) = (jac.n_episodes(), jac.n_params(), jac.n_features());
+        let centred = covariance::centre(jac);
+        let cov = covariance::estimate(jac, &centred, kind, what)?;
+        let objective = SigmaGirlObjective::new(n, d, q, &centred, &cov);
+        Ok(Problem {
+            objective,
+            covariance: cov,
+            centred,
+            n,
+            d,
+            q,
+        })
+    }
+
+    /// log p(D|ω) = −½ f(ω) − ½ [p log(2π/n) + log det Σ̂], p = dq.
+    pub fn log_likelihood(&self, f: f64) -> Option<f64> {
+        let p = self.d * self.q;
+        let ld = covariance::log_det(&self.covariance, &self.centred, self.n, p)?;
+        Some(-0.5 * f - 0.5 * (p as f64 * (2.0 * std::f64::consts::PI / self.n as f64).ln() + ld))
+    }
+}
+
+/// Solves Σ-GIRL or GIRL on per-episode Jacobians.
+pub fn solve(jac: &Jacobians, settings: &Settings) -> Result<Solution> {
+    let (n, d, q) = (jac.n_episodes(), jac.n_params(), jac.n_features());
+    let what = "Jacobians";
+    let centred = covariance::centre(jac);
+    let mean = &centred.mean;
+    let mut gram = vec![0.0; q * q];
+    for k in 0..q {
+        for l in 0..q {
+            gram[k * q + l] = (0..d).map(|u| mean[u * q + k] * mean[u * q + l]).sum();
+        }
+    }
+    let sv = crate::linalg::singular_values(mean, d, q);
+    let smax = sv.first().copied().unwrap_or(0.0);
+    let tol = d.max(q) as f64 * f64::EPSILON * smax;
+    let rank = sv.iter().filter(|&&s| s > tol).count();
+    let cond = match sv.last() {
+        Some(&lo) if lo > 0.0 => smax / lo,
+        _ => f64::INFINITY,
+    };
+    let girl = qp::solve_girl_qp(&gram, q)?;
+    let (weights, objective, log_likelihood, status, cov_cond, shrinkage, kkt, search, path) =
+        match settings.method {
+            Method::Girl => {
+                let kkt = girl_kkt(&gram, &girl.weights, q);
+                (
+                    girl.weights.clone(),
+                    girl.objective,
+                    None,
+                    Status::Converged,
+                    None,
+                    0.0,
+                    kkt,
+                    None,
+                    "GIRL QP (clarabel)".to_string(),
+                )
+            }
+            Method::SigmaGirl => {
+                let problem = Problem::new(jac, settings.covariance, what)?;
+                let m = simplex::minimize(
+                    &problem.objective,
+                    &settings.simplex,
+                    std::slice::from_ref(&girl.weights),
+                );
+                if !m.value.is_finite() {
+                    return Err(Error::Degenerate(format!(
+                        "{what}: the Σ-GIRL objective is undefined everywhere on the simplex \
+                         under the {} covariance",
+                        settings.covariance.name()
+                    )));
+                }
+                let ll = problem.log_likelihood(m.value);
+                let cc = problem.objective.condition_at(&m.weights);
+                let status = if m.converged {
+                    Status::Converged
+                } else {
+                    Status::IterationCap
+                };
+                (
+                    m.weights.clone(),
+                    m.value,
+                    ll,
+                    status,
+                    Some(cc),
+                    problem.covariance.shrinkage,
+                    m.kkt_residual,
+                    Some(m),
+                    problem.objective.path_name().to_string(),
+                )
+            }
+        };
+    let zero_weights: Vec<usize> = (0..q).filter(|&k| weights[k] == 0.0).collect();
+    let (grid, grid_points, starts, evaluations) = match &search {
+        Some(m) => (m.grid, m.grid_points, m.starts, m.evaluations),
+        None => (0, 0, 0, 0),
+    };
+    Ok(Solution {
+        method: settings.method,
+        covariance: settings.covariance,
+        objective,
+        log_likelihood,
+        n_episodes: n,
+        n_params: d,
+        n_features: q,
+        status,
+        diagnostics: Diagnostics {
+            mean_jacobian_singular_values: sv,
+            mean_jacobian_rank: rank,
+            null_space_dim: q - rank.min(q),
+            mean_jacobian_condition: cond,
+            covariance_condition_at_optimum: cov_cond,
+            shrinkage,
+            extreme_weights: !zero_weights.is_empty(),
+            zero_weights,
+            kkt_residual: kkt,
+            girl_weights: girl.weights,
+            grid,
+            grid_points,
+            starts,
+            evaluations,
+            path,
+        },
+        weights,
+    })
+}
+
+/// KKT violation of the GIRL QP answer (∇ = 2Gω).
+fn girl_kkt(gram: &[f64], w: &[f64], q: usize) -> f64 {
+    struct Quad<'a>(&'a [f64], usize);
+    impl SimplexObjective for Quad<'_> {
+        fn dim(&self) -> usize {
+            self.1
+        }
+        fn value(&self, w: &[f64]) -> f64 {
+            let q = self.1;
+            (0..q)
+                .map(|i| (0..q).map(|j| w[i] * self.0[i * q + j] * w[j]).sum::<f64>())
+                .sum()
+        }
+        fn value_grad(&self, w: &[f64], g: &mut [f64]) -> f64 {
+            let q = self.1;
+            for i in 0..q {
+                g[i] = 2.0 * (0..q).map(|j| self.0[i * q + j] * w[j]).sum::<f64>();
+            }
+            self.value(w)
+        }
+    }
+    simplex::kkt_residual(&Quad(gram, q), w)
+}

@@ -1,0 +1,284 @@
+//! Covariance of the per-episode Jacobian estimates, as a structured matrix.
+//!
+//! With x_i = vec(Ĵ_i) ∈ R^p (p = dq, column stacking: entry (u, v) at index v·d + u), the
+//! sample covariance is S = (1/(n−1)) Σ_i x̃_i x̃_iᵀ with x̃_i = x_i − x̄. Every estimate Σ̂ we
+//! offer has the form
+//!
+//! ```text
+//! Σ̂ = c·I_p + w·Σ_i x̃_i x̃_iᵀ + diag(D)
+//! ```
+//!
+//! so it is never formed: the Σ-GIRL objective only needs (ω⊗I_d)ᵀ Σ̂ (ω⊗I_d), which this
+//! structure turns into sums over episodes (see [`super::objective`]).
+//!
+//! | kind | c | w | D |
+//! |---|---|---|---|
+//! | `ledoit-wolf` | s·m | (1−s)/(n−1) | 0 |
+//! | `authors` | s'·m | (1−s')/(n−1) | 0 |
+//! | `sample` | 0 | 1/(n−1) | 0 |
+//! | `diag` | 0 | 0 | diag(S) |
+//! | `identity` | 1 | 0 | 0 |
+//!
+//! Ledoit–Wolf (textbook, centred): m = tr(S)/p, δ² = ‖S − mI‖²_F/p,
+//! β̄² = (1/n²) Σ_i ‖x̃_i x̃_iᵀ − S‖²_F/p, β² = min(β̄², δ²), s = β²/δ².
+//! `authors` is the same formula with the raw x_i in β̄² (the authors' `estimate_cov`).
+//! All traces and norms are computed from the n×n Gram matrices of the x_i, never from p×p
+//! matrices.
+
+use serde::{Deserialize, Serialize};
+
+use crate::error::{Error, Result};
+use crate::gradient::Jacobians;
+
+/// Which covariance estimate Σ̂ of the per-episode Jacobians to use.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default, clap::ValueEnum)]
+#[serde(rename_all = "kebab-case")]
+pub enum CovarianceKind {
+    /// Ledoit–Wolf shrinkage of the sample covariance towards m·I (centred, textbook).
+    #[default]
+    LedoitWolf,
+    /// Ledoit–Wolf as the authors' code computes it (raw, uncentred x_i in β̄²).
+    Authors,
+    /// The sample covariance S (ddof 1); singular when n − 1 < d.
+    Sample,
+    /// The diagonal of S.
+    Diag,
+    /// The identity (Σ-GIRL then weighs every Jacobian entry alike).
+    Identity,
+}
+
+impl CovarianceKind {
+    /// The name used on the command line and in reports.
+    pub fn name(self) -> &'static str {
+        match self {
+            CovarianceKind::LedoitWolf => "ledoit-wolf",
+            CovarianceKind::Authors => "authors",
+            CovarianceKind::Sample => "sample",
+            CovarianceKind::Diag => "diag",
+            CovarianceKind::Identity => "identity",
+        }
+    }
+}
+
+/// Σ̂ = c·I + w·Σ_i x̃_i x̃_iᵀ + diag(D), with what was estimated on the way.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Covariance {
+    /// The estimate's kind.
+    pub kind: CovarianceKind,
+    /// Coefficient of the identity.
+    pub c: f64,
+    /// Coefficient of the sum of centred outer products.
+    pub w: f64,
+    /// Diagonal part, length p in vec order (index v·d + u), or empty.
+    pub diag: Vec<f64>,
+    /// Ledoit–Wolf shrinkage intensity s = β²/δ² (0 for other kinds).
+    pub shrinkage: f64,
+    /// m = tr(S)/p.
+    pub mean_variance: f64,
+}
+
+/// The centred per-episode Jacobians Y_i = Ĵ_i − Ĵ̄ and the raw mean Ĵ̄, d×q row-major.
+pub struct Centred {
+    pub mean: Vec<f64>,
+    pub centred: Vec<f64>,
+}
+
+/// Mean and centred copies of per-episode Jacobians.
+pub fn centre(jac: &Jacobians) -> Centred {
+    let (n, s) = (jac.n_episodes(), jac.n_params() * jac.n_features());
+    let mut mean = vec![0.0; s];
+    for i in 0..n {
+        for (m, x) in mean.iter_mut().zip(jac.episode(i)) {
+            *m += x;
+        }
+    }
+    mean.iter_mut().for_each(|m| *m /= n as f64);
+    let mut centred = jac.as_slice().to_vec();
+    for row in centred.chunks_exact_mut(s) {
+        for (x, m) in row.iter_mut().zip(&mean) {
+            *x -= m;
+        }
+    }
+    Centred { mean, centred }
+}
+
+fn dot(a: &[f64], b: &[f64]) -> f64 {
+    a.iter().zip(b).map(|(x, y)| x * y).sum()
+}
+
+/// Estimates Σ̂ of the kind asked for. `what` names the data in errors.
+///
+/// Degenerate cases, handled deliberately:
+/// - n = 1: only `identity` is defined (one episode has no spread); the others are an error.
+/// - all episodes' Jacobians identical (S = 0): only `identity` is defined.
+/// - `sample` with n − 1 < d: S(ω) is singular for every ω; an error that says so.
+pub fn estimate(
+    jac: &Jacobians,
+    centred: &Centred,
+    kind: CovarianceKind,
+    what: &str,
+) -> Result<Covariance> {
+    let (n, d, q) = (jac.n_episodes(), jac.n_params(), jac.n_features());
+    let p = d * q;
+    if kind == CovarianceKind::Identity {
+        return Ok(Covariance {
+            kind,
+            c: 1.0,
+            w: 0.0,
+            diag: Vec::new(),
+            shrinkage: 0.0,
+            mean_variance: 0.0,
+        });
+    }
+    if n < 2 {
+        return Err(Error::Degenerate(format!(
+            "{what}: one episode has no covariance; the {} estimate needs at least 2 episodes \
+             (use --covariance identity, or more episodes)",
+            kind.name()
+        )));
+    }
+    let y = &centred.centred;
+    let row = |i: usize| &y[i * p..(i + 1) * p];
+    let nm1 = (n - 1) as f64;
+    // Centred Gram K_ij = x̃_iᵀ x̃_j.
+    let mut k = vec![0.0; n * n];
+    for i in 0..n {
+        for j in 0..=i {
+            let v = dot(row(i), row(j));
+            k[i * n + j] = v;
+            k[j * n + i] = v;
+        }
+    }
+    let tr_s = (0..n).map(|i| k[i * n + i]).sum::<f64>() / nm1;
+    let m = tr_s / p as f64;
+    if !(m > 0.0) {
+        return Err(Error::Degenerate(format!(
+            "{what}: the {n} episodes' Jacobians are identical, so their covariance is zero \
+             (use --covariance identity)"
+        )));
+    }
+    match kind {
+        CovarianceKind::Sample => {
+            if n - 1 < d {
+                return Err(Error::Degenerate(format!(
+                    "{what}: the sample covariance of {n} episodes has rank ≤ {} < d = {d}, so \
+                     (ω⊗I)ᵀS(ω⊗I) is singular for every ω (use --covariance ledoit-wolf)",
+                    n - 1
+                )));
+            }
+            Ok(Covariance {
+                kind,
+                c: 0.0,
+                w: 1.0 / nm1,
+                diag: Vec::new(),
+                shrinkage: 0.0,
+                mean_variance: m,
+            })
+        }
+        CovarianceKind::Diag => {
+            let mut diag = vec![0.0; p];
+            for i in 0..n {
+                for (dg, x) in diag.iter_mut().zip(row(i)) {
+                    *dg += x * x / nm1;
+                }
+            }
+            // Reorder from the [u][v] storage order to vec order v·d + u.
+            let mut vec_order = vec![0.0; p];
+            for u in 0..d {
+                for v in 0..q {
+                    vec_order[v * d + u] = diag[u * q + v];
+                }
+            }
+            if let Some(u) = (0..d).find(|&u| (0..q).all(|v| vec_order[v * d + u] == 0.0)) {
+                return Err(Error::Degenerate(format!(
+                    "{what}: parameter {u} has zero variance for every feature, so the diagonal \
+                     covariance is singular (filter zero parameters or use ledoit-wolf)"
+                )));
+            }
+            Ok(Covariance {
+                kind,
+                c: 0.0,
+                w: 0.0,
+                diag: vec_order,
+                shrinkage: 0.0,
+                mean_variance: m,
+            })
+        }
+        CovarianceKind::LedoitWolf | CovarianceKind::Authors => {
+            // ‖S‖²_F = Σ_ij K_ij² / (n−1)².
+            let s_norm2 = k.iter().map(|x| x * x).sum::<f64>() / (nm1 * nm1);
+            let delta2 = (s_norm2 - m * m * p as f64).max(0.0) / p as f64;
+            // Σ_i ‖x x ᵀ − S‖² = Σ_i (‖x‖⁴ − 2 xᵀSx + ‖S‖²), xᵀSx = Σ_j (xᵀx̃_j)²/(n−1).
+            let mut beta_bar = 0.0;
+            if kind == CovarianceKind::LedoitWolf {
+                for i in 0..n {
+                    let xx = k[i * n + i];
+                    let xsx = (0..n).map(|j| k[i * n + j].powi(2)).sum::<f64>() / nm1;
+                    beta_bar += xx * xx - 2.0 * xsx + s_norm2;
+                }
+            } else {
+                let raw = jac.as_slice();
+                for i in 0..n {
+                    let x = &raw[i * p..(i + 1) * p];
+                    let xx = dot(x, x);
+                    let xsx = (0..n).map(|j| dot(x, row(j)).powi(2)).sum::<f64>() / nm1;
+                    beta_bar += xx * xx - 2.0 * xsx + s_norm2;
+                }
+            }
+            let beta_bar = beta_bar.max(0.0) / (n as f64 * n as f64) / p as f64;
+            let beta2 = beta_bar.min(delta2);
+            let s = if delta2 > 0.0 { beta2 / delta2 } else { 1.0 };
+            Ok(Covariance {
+                kind,
+                c: s * m,
+                w: (1.0 - s) / nm1,
+                diag: Vec::new(),
+                shrinkage: s,
+                mean_variance: m,
+            })
+        }
+        CovarianceKind::Identity => unreachable!("handled above"),
+    }
+}
+
+/// log det Σ̂ (p×p) from the structure: p log c + log det(I_n + (w/c) K) for the shrinkage
+/// kinds, Σ log D for `diag`; `None` when Σ̂ is singular (`sample` with n − 1 < p).
+pub fn log_det(cov: &Covariance, centred: &Centred, n: usize, p: usize) -> Option<f64> {
+    if !cov.diag.is_empty() {
+        return Some(cov.diag.iter().map(|x| x.ln()).sum());
+    }
+    if cov.w == 0.0 {
+        return Some(p as f64 * cov.c.ln());
+    }
+    let y = &centred.centred;
+    let row = |i: usize| &y[i * p..(i + 1) * p];
+    if cov.c > 0.0 {
+        let r = cov.w / cov.c;
+        let mut a = vec![0.0; n * n];
+        for i in 0..n {
+            for j in 0..=i {
+                let v = r * dot(row(i), row(j)) + if i == j { 1.0 } else { 0.0 };
+                a[i * n + j] = v;
+                a[j * n + i] = v;
+            }
+        }
+        crate::linalg::cholesky(&mut a, n).ok()?;
+        Some(p as f64 * cov.c.ln() + crate::linalg::cholesky_logdet(&a, n))
+    } else {
+        // Pure sample covariance: full rank only when n − 1 ≥ p (rare); form it.
+        if n < p + 1 {
+            return None;
+        }
+        let mut a = vec![0.0; p * p];
+        for i in 0..n {
+            let x = row(i);
+            for r in 0..p {
+                for s in 0..=r {
+                    a[r * p + s] += cov.w * x[r] * x[s];
+                }
+            }
+        }
+        crate::linalg::cholesky(&mut a, p).ok()?;
+        Some(crate::linalg::cholesky_logdet(&a, p))
+    }
+}

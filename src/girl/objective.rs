@@ -1,0 +1,605 @@
+//! The Σ-GIRL objective and its gradient, without ever forming a Kronecker product.
+//!
+//! For weights ω ∈ R^q, with Ĵ̄ the mean Jacobian (d×q), g = Ĵ̄ω, and Σ = Σ̂/n:
+//!
+//! ```text
+//! f(ω) = gᵀ [(ω⊗I_d)ᵀ Σ (ω⊗I_d)]⁻¹ g = n · gᵀ A(ω)⁻¹ g,
+//! A(ω) = (ω⊗I_d)ᵀ Σ̂ (ω⊗I_d) = c‖ω‖² I_d + w Σ_i (Y_i ω)(Y_i ω)ᵀ + Σ_v ω_v² diag(D_v)
+//! ```
+//!
+//! because (ω⊗I_d)ᵀ vec(Y) = Yω. f is invariant to the scale of ω (f(αω) = f(ω)), so its
+//! gradient is orthogonal to ω. Three evaluation paths, chosen once:
+//!
+//! - **low rank** (Σ̂ = cI + w Σ x̃x̃ᵀ with c > 0 and n < d): Woodbury,
+//!   gᵀA⁻¹g = (gᵀg − bᵀ(ρI_n + M)⁻¹b)/c', c' = c‖ω‖², ρ = c'/w,
+//!   M_ij = ωᵀ(Y_iᵀY_j)ω, b_i = ωᵀ(Y_iᵀĴ̄)ω — an n×n system whose entries come from
+//!   q×q Gram blocks computed once, so an evaluation costs O(n²q² + n³), independent of d;
+//! - **dense** (otherwise): A assembled from q² precomputed d×d blocks
+//!   S_vv' = Σ_i Y_i[:,v] Y_i[:,v']ᵀ and factored, O(q²d² + d³);
+//! - **diagonal** (w = 0): A is diagonal, O(dq).
+//!
+//! Gradient: ∂f/∂ω_k = n [2 hᵀĴ̄_{:,k} − hᵀ(∂A/∂ω_k)h] with h = A⁻¹g and
+//! hᵀ(∂A/∂ω_k)h = 2cω_k hᵀh + 2w Σ_i (hᵀY_i)_k (hᵀY_iω) + 2ω_k Σ_u D_k[u] h_u².
+
+use std::cell::RefCell;
+
+use super::covariance::{Centred, Covariance};
+use super::simplex::SimplexObjective;
+use crate::linalg;
+
+#[derive(Clone, Debug)]
+enum Path {
+    LowRank {
+        /// G_ij = Y_iᵀY_j, q×q, stored [i][j][k][l] (full, symmetric in (i,j)↔(j,i)ᵀ).
+        gram: Vec<f64>,
+        /// H_i = Y_iᵀĴ̄, q×q, [i][k][l].
+        cross: Vec<f64>,
+    },
+    Dense {
+        /// S_vv' blocks, [v][v'][u][u'].
+        blocks: Vec<f64>,
+    },
+    Diagonal,
+}
+
+/// The Σ-GIRL objective of one set of per-episode Jacobians.
+#[derive(Debug)]
+pub struct SigmaGirlObjective {
+    n: usize,
+    d: usize,
+    q: usize,
+    /// Ĵ̄, d×q row-major.
+    mean: Vec<f64>,
+    /// P = Ĵ̄ᵀĴ̄, q×q.
+    mean_gram: Vec<f64>,
+    c: f64,
+    w: f64,
+    /// D in [v][u] order (empty when none).
+    diag: Vec<f64>,
+    path: Path,
+    scratch: RefCell<Vec<f64>>,
+}
+
+impl Clone for SigmaGirlObjective {
+    fn clone(&self) -> Self {
+        SigmaGirlObjective {
+            n: self.n,
+            d: self.d,
+            q: self.q,
+            mean: self.mean.clone(),
+            mean_gram: self.mean_gram.clone(),
+            c: self.c,
+            w: self.w,
+            diag: self.diag.clone(),
+            path: self.path.clone(),
+            scratch: RefCell::new(Vec::new()),
+        }
+    }
+}
+
+impl SigmaGirlObjective {
+    /// Builds the objective of n episodes' Jacobians (d×q each) under covariance `cov`.
+    pub fn new(n: usize, d: usize, q: usize, centred: &Centred, cov: &Covariance) -> Self {
+        let mean = centred.mean.clone();
+        let y = &centred.centred;
+        let s = d * q;
+        let mut mean_gram = vec![0.0; q * q];
+        for k in 0..q {
+            for l in 0..q {
+                mean_gram[k * q + l] = (0..d).map(|u| mean[u * q + k] * mean[u * q + l]).sum();
+            }
+        }
+        let path = if cov.w == 0.0 {
+            Path::Diagonal
+        } else if cov.c > 0.0 && cov.diag.is_empty() && n < d {
+            let mut gram = vec![0.0; n * n * q * q];
+            for i in 0..n {
+                let yi = &y[i * s..(i + 1) * s];
+                for j in 0..=i {
+                    let yj = &y[j * s..(j + 1) * s];
+                    let mut blk = vec![0.0; q * q];
+                    for u in 0..d {
+                        let a = &yi[u * q..(u + 1) * q];
+                        let b = &yj[u * q..(u + 1) * q];
+                        for k in 0..q {
+                            for l in 0..q {
+                                blk[k * q + l] += a[k] * b[l];
+                            }
+                        }
+                    }
+                    for k in 0..q {
+                        for l in 0..q {
+                            gram[((i * n + j) * q + k) * q + l] = blk[k * q + l];
+                            gram[((j * n + i) * q + l) * q + k] = blk[k * q + l];
+                        }
+                    }
+                }
+            }
+            let mut cross = vec![0.0; n * q * q];
+            for i in 0..n {
+                let yi = &y[i * s..(i + 1) * s];
+                for u in 0..d {
+                    for k in 0..q {
+                        for l in 0..q {
+                            cross[(i * q + k) * q + l] += yi[u * q + k] * mean[u * q + l];
+                        }
+                    }
+                }
+            }
+            Path::LowRank { gram, cross }
+        } else {
+            let mut blocks = vec![0.0; q * q * d * d];
+            for i in 0..n {
+                let yi = &y[i * s..(i + 1) * s];
+                for v in 0..q {
+                    for v2 in 0..q {
+                        let blk = &mut blocks[(v * q + v2) * d * d..(v * q + v2 + 1) * d * d];
+                        for u in 0..d {
+                            let a = yi[u * q + v];
+                            let row = &mut blk[u * d..(u + 1) * d];
+                            for (r, u2) in row.iter_mut().zip(0..d) {
+                                *r += a * yi[u2 * q + v2];
+                            }
+                        }
+                    }
+                }
+            }
+            Path::Dense { blocks }
+        };
+        SigmaGirlObjective {
+            n,
+            d,
+            q,
+            mean,
+            mean_gram,
+            c: cov.c,
+            w: cov.w,
+            diag: cov.diag.clone(),
+            path,
+            scratch: RefCell::new(Vec::new()),
+        }
+    }
+
+    /// Number of episodes n.
+    pub fn n_episodes(&self) -> usize {
+        self.n
+    }
+
+    /// The mean Jacobian Ĵ̄, d×q row-major.
+    pub fn mean_jacobian(&self) -> &[f64] {
+        &self.mean
+    }
+
+    /// Name of the evaluation path (for diagnostics).
+    pub fn path_name(&self) -> &'static str {
+        match self.path {
+            Path::LowRank { .. } => "low-rank (Woodbury, n×n)",
+            Path::Dense { .. } => "dense (d×d)",
+            Path::Diagonal => "diagonal",
+        }
+    }
+
+    /// Eigenvalues of A(ω) = (ω⊗I)ᵀΣ̂(ω⊗I), nondecreasing; for the condition number at ω.
+    pub fn a_eigenvalues(&self, w: &[f64]) -> Vec<f64> {
+        let a = self.assemble_dense(w);
+        linalg::symmetric_eigenvalues(&a, self.d)
+    }
+
+    /// A(ω) as a dense d×d matrix (diagnostics and tests; the solver never needs it).
+    pub fn assemble_dense(&self, w: &[f64]) -> Vec<f64> {
+        let (d, q) = (self.d, self.q);
+        let s2: f64 = w.iter().map(|x| x * x).sum();
+        let mut a = vec![0.0; d * d];
+        for u in 0..d {
+            a[u * d + u] = self.c * s2;
+        }
+        if !self.diag.is_empty() {
+            for v in 0..q {
+                for u in 0..d {
+                    a[u * d + u] += w[v] * w[v] * self.diag[v * d + u];
+                }
+            }
+        }
+        match &self.path {
+            Path::Dense { blocks } => {
+                for v in 0..q {
+                    for v2 in 0..q {
+                        let f = self.w * w[v] * w[v2];
+                        let blk = &blocks[(v * q + v2) * d * d..(v * q + v2 + 1) * d * d];
+                        for (x, b) in a.iter_mut().zip(blk) {
+                            *x += f * b;
+                        }
+                    }
+                }
+            }
+            Path::LowRank { .. } => {
+                // Only reachable from diagnostics: rebuild from the Gram structure is not
+                // possible without Y, so the low-rank path keeps its eigenvalues via M.
+                unreachable!("assemble_dense is not available on the low-rank path")
+            }
+            Path::Diagonal => {}
+        }
+        a
+    }
+
+    /// Condition number of A(ω*) (λ_max/λ_min).
+    pub fn condition_at(&self, w: &[f64]) -> f64 {
+        match &self.path {
+            Path::LowRank { gram, .. } => {
+                // A = c'I + w UUᵀ: eigenvalues c' (multiplicity d − rank) and c' + w·eig(M).
+                let n = self.n;
+                let q = self.q;
+                let s2: f64 = w.iter().map(|x| x * x).sum();
+                let cp = self.c * s2;
+                let mut m = vec![0.0; n * n];
+                for i in 0..n {
+                    for j in 0..n {
+                        m[i * n + j] =
+                            quad(&gram[(i * n + j) * q * q..(i * n + j + 1) * q * q], w, q);
+                    }
+                }
+                let eig = linalg::symmetric_eigenvalues(&m, n);
+                let max = eig.last().copied().unwrap_or(0.0).max(0.0);
+                (cp + self.w * max) / cp
+            }
+            _ => {
+                let eig = self.a_eigenvalues(w);
+                match (eig.first(), eig.last()) {
+                    (Some(&lo), Some(&hi)) if lo > 0.0 => hi / lo,
+                    _ => f64::INFINITY,
+                }
+            }
+        }
+    }
+
+    fn eval(&self, w: &[f64], grad: Option<&mut [f64]>) -> f64 {
+        let (n, d, q) = (self.n, self.d, self.q);
+        let nf = n as f64;
+        let s2: f64 = w.iter().map(|x| x * x).sum();
+        let pw = matvec(&self.mean_gram, w, q);
+        let gg: f64 = dotp(&pw, w);
+        match &self.path {
+            Path::LowRank { gram, cross } => {
+                let cp = self.c * s2;
+                let rho = cp / self.w;
+                let want_grad = grad.is_some();
+                let mut scratch = self.scratch.borrow_mut();
+                scratch.resize(n * n + 2 * n + if want_grad { n * n * q } else { 0 }, 0.0);
+                let (m, rest) = scratch.split_at_mut(n * n);
+                let (b, rest) = rest.split_at_mut(n);
+                let (alpha, gw) = rest.split_at_mut(n);
+                for i in 0..n {
+                    b[i] = quad(&cross[i * q * q..(i + 1) * q * q], w, q);
+                    for j in 0..=i {
+                        let blk = &gram[(i * n + j) * q * q..(i * n + j + 1) * q * q];
+                        let v = if want_grad {
+                            // Keep G_ij ω and G_ji ω = G_ijᵀ ω for the gradient.
+                            matvec_into(blk, w, q, &mut gw[(i * n + j) * q..(i * n + j + 1) * q]);
+                            if j != i {
+                                matvec_t_into(
+                                    blk,
+                                    w,
+                                    q,
+                                    &mut gw[(j * n + i) * q..(j * n + i + 1) * q],
+                                );
+                            }
+                            dotp(&gw[(i * n + j) * q..(i * n + j + 1) * q], w)
+                        } else {
+                            quad(blk, w, q)
+                        };
+                        m[i * n + j] = v;
+                        m[j * n + i] = v;
+                    }
+                    m[i * n + i] += rho;
+                }
+                if linalg::cholesky(m, n).is_err() {
+                    if let Some(g) = grad {
+                        g.iter_mut().for_each(|x| *x = 0.0);
+                    }
+                    return f64::INFINITY;
+                }
+                alpha.copy_from_slice(b);
+                linalg::cholesky_solve(m, n, alpha);
+                let ba = dotp(b, alpha);
+                let value = nf * (gg - ba).max(0.0) / cp;
+                if let Some(grad) = grad {
+                    // hᵀY_i = [H_i ω − Σ_j α_j G_ij ω]/c' and hᵀĴ̄ = [Pω − Σ_j α_j H_jᵀω]/c'.
+                    let mut hj = pw.clone();
+                    let mut lowrank = vec![0.0; q];
+                    let mut row = vec![0.0; q];
+                    let mut tmp = vec![0.0; q];
+                    for i in 0..n {
+                        let ci = &cross[i * q * q..(i + 1) * q * q];
+                        matvec_into(ci, w, q, &mut row);
+                        for j in 0..n {
+                            let g = &gw[(i * n + j) * q..(i * n + j + 1) * q];
+                            for (r, x) in row.iter_mut().zip(g) {
+                                *r -= alpha[j] * x;
+                            }
+                        }
+                        let rw = dotp(&row, w) / (cp * cp);
+                        for (l, r) in lowrank.iter_mut().zip(&row) {
+                            *l += r * rw;
+                        }
+                        matvec_t_into(ci, w, q, &mut tmp);
+                        for (h, t) in hj.iter_mut().zip(&tmp) {
+                            *h -= alpha[i] * t;
+                        }
+                    }
+                    hj.iter_mut().for_each(|x| *x /= cp);
+                    // hᵀh = [gg − 2bᵀα + αᵀMα]/c'²; with (ρI + M)α = b: αᵀMα = bᵀα − ρ‖α‖².
+                    let aa = dotp(alpha, alpha);
+                    let hh = (gg - 2.0 * ba + (ba - rho * aa)) / (cp * cp);
+                    for k in 0..q {
+                        let dak = 2.0 * self.c * w[k] * hh + 2.0 * self.w * lowrank[k];
+                        grad[k] = nf * (2.0 * hj[k] - dak);
+                    }
+                }
+                value
+            }
+            Path::Dense { blocks } => {
+                let mut a = self.assemble_dense(w);
+                let g = matvec_rect(&self.mean, w, d, q);
+                if linalg::cholesky(&mut a, d).is_err() {
+                    if let Some(gr) = grad {
+                        gr.iter_mut().for_each(|x| *x = 0.0);
+                    }
+                    return f64::INFINITY;
+                }
+                let mut h = g.clone();
+                linalg::cholesky_solve(&a, d, &mut h);
+                let value = nf * dotp(&g, &h).max(0.0);
+                if let Some(grad) = grad {
+                    let hh = dotp(&h, &h);
+                    // hᵀ S_kv h for all k, v.
+                    let mut hsh = vec![0.0; q * q];
+                    for k in 0..q {
+                        for v in 0..q {
+                            let blk = &blocks[(k * q + v) * d * d..(k * q + v + 1) * d * d];
+                            let mut s = 0.0;
+                            for u in 0..d {
+                                s += h[u] * dotp(&blk[u * d..(u + 1) * d], &h);
+                            }
+                            hsh[k * q + v] = s;
+                        }
+                    }
+                    for k in 0..q {
+                        let hjk: f64 = (0..d).map(|u| h[u] * self.mean[u * q + k]).sum();
+                        let mut dak = 2.0 * self.c * w[k] * hh
+                            + 2.0 * self.w * (0..q).map(|v| w[v] * hsh[k * q + v]).sum::<f64>();
+                        if !self.diag.is_empty() {
+                            dak += 2.0
+                                * w[k]
+                                * (0..d)
+                                    .map(|u| self.diag[k * d + u] * h[u] * h[u])
+                                    .sum::<f64>();
+                        }
+                        grad[k] = nf * (2.0 * hjk - dak);
+                    }
+                }
+                value
+            }
+            Path::Diagonal => {
+                let g = matvec_rect(&self.mean, w, d, q);
+                let mut value = 0.0;
+                let mut h = vec![0.0; d];
+                for u in 0..d {
+                    let mut a = self.c * s2;
+                    if !self.diag.is_empty() {
+                        a += (0..q)
+                            .map(|v| w[v] * w[v] * self.diag[v * d + u])
+                            .sum::<f64>();
+                    }
+                    if !(a > 0.0) {
+                        if let Some(gr) = grad {
+                            gr.iter_mut().for_each(|x| *x = 0.0);
+                        }
+                        return f64::INFINITY;
+                    }
+                    h[u] = g[u] / a;
+                    value += g[u] * h[u];
+                }
+                if let Some(grad) = grad {
+                    let hh = dotp(&h, &h);
+                    for k in 0..q {
+                        let hjk: f64 = (0..d).map(|u| h[u] * self.mean[u * q + k]).sum();
+                        let mut dak = 2.0 * self.c * w[k] * hh;
+                        if !self.diag.is_empty() {
+                            dak += 2.0
+                                * w[k]
+                                * (0..d)
+                                    .map(|u| self.diag[k * d + u] * h[u] * h[u])
+                                    .sum::<f64>();
+                        }
+                        grad[k] = nf * (2.0 * hjk - dak);
+                    }
+                }
+                nf * value
+            }
+        }
+    }
+}
+
+impl SimplexObjective for SigmaGirlObjective {
+    fn dim(&self) -> usize {
+        self.q
+    }
+
+    fn value(&self, w: &[f64]) -> f64 {
+        self.eval(w, None)
+    }
+
+    fn value_grad(&self, w: &[f64], grad: &mut [f64]) -> f64 {
+        self.eval(w, Some(grad))
+    }
+}
+
+/// ωᵀ B ω for a q×q row-major B.
+#[inline]
+fn quad(b: &[f64], w: &[f64], q: usize) -> f64 {
+    let mut s = 0.0;
+    for k in 0..q {
+        let row = &b[k * q..(k + 1) * q];
+        s += w[k] * dotp(row, w);
+    }
+    s
+}
+
+#[inline]
+fn dotp(a: &[f64], b: &[f64]) -> f64 {
+    a.iter().zip(b).map(|(x, y)| x * y).sum()
+}
+
+/// B ω for q×q B.
+fn matvec(b: &[f64], w: &[f64], q: usize) -> Vec<f64> {
+    (0..q).map(|k| dotp(&b[k * q..(k + 1) * q], w)).collect()
+}
+
+fn matvec_into(b: &[f64], w: &[f64], q: usize, out: &mut [f64]) {
+    for (k, o) in out.iter_mut().enumerate() {
+        *o = dotp(&b[k * q..(k + 1) * q], w);
+    }
+}
+
+fn matvec_t_into(b: &[f64], w: &[f64], q: usize, out: &mut [f64]) {
+    for (l, o) in out.iter_mut().enumerate() {
+        *o = (0..q).map(|k| b[k * q + l] * w[k]).sum();
+    }
+}
+
+/// M ω for r×c row-major M.
+fn matvec_rect(m: &[f64], w: &[f64], r: usize, c: usize) -> Vec<f64> {
+    (0..r).map(|u| dotp(&m[u * c..(u + 1) * c], w)).collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::girl::covariance::{self, CovarianceKind};
+    use crate::gradient::Jacobians;
+    use rand::{RngExt, SeedableRng};
+
+    fn random_jacobians(n: usize, d: usize, q: usize, seed: u64) -> Jacobians {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+        let data: Vec<f64> = (0..n * d * q)
+            .map(|_| rng.random::<f64>() * 2.0 - 1.0)
+            .collect();
+        Jacobians::new("test", n, d, q, data).unwrap()
+    }
+
+    /// The paper's formula, literally: Σ̂ formed as a p×p matrix, (ω⊗I)ᵀ(Σ̂/n)(ω⊗I) formed,
+    /// inverted by a dense solve.
+    fn naive(jac: &Jacobians, cov: &covariance::Covariance, w: &[f64]) -> f64 {
+        let (n, d, q) = (jac.n_episodes(), jac.n_params(), jac.n_features());
+        let p = d * q;
+        let c = covariance::centre(jac);
+        let x = |i: usize, r: usize| c.centred[i * p + (r % d) * q + r / d]; // vec order v·d+u
+        let mut sig = vec![0.0; p * p];
+        for r in 0..p {
+            for s in 0..p {
+                let mut v = (0..n).map(|i| x(i, r) * x(i, s)).sum::<f64>() * cov.w;
+                if r == s {
+                    v += cov.c
+                        + if cov.diag.is_empty() {
+                            0.0
+                        } else {
+                            cov.diag[r]
+                        };
+                }
+                sig[r * p + s] = v / n as f64;
+            }
+        }
+        // K = ω⊗I_d is p×d: K[v·d+u][u'] = ω_v δ_uu'.
+        let mut a = vec![0.0; d * d];
+        for u in 0..d {
+            for u2 in 0..d {
+                let mut s = 0.0;
+                for v in 0..q {
+                    for v2 in 0..q {
+                        s += w[v] * w[v2] * sig[(v * d + u) * p + v2 * d + u2];
+                    }
+                }
+                a[u * d + u2] = s;
+            }
+        }
+        let g: Vec<f64> = (0..d)
+            .map(|u| (0..q).map(|v| c.mean[u * q + v] * w[v]).sum())
+            .collect();
+        let mut l = a.clone();
+        crate::linalg::cholesky(&mut l, d).unwrap();
+        let mut h = g.clone();
+        crate::linalg::cholesky_solve(&l, d, &mut h);
+        g.iter().zip(&h).map(|(a, b)| a * b).sum()
+    }
+
+    #[test]
+    fn every_path_equals_the_kronecker_formula() {
+        let kinds = [
+            CovarianceKind::LedoitWolf,
+            CovarianceKind::Authors,
+            CovarianceKind::Sample,
+            CovarianceKind::Diag,
+            CovarianceKind::Identity,
+        ];
+        // (n, d): n < d takes the low-rank path for shrinkage kinds, n > d the dense one.
+        for &(n, d) in &[(5usize, 9usize), (30, 4)] {
+            let jac = random_jacobians(n, d, 3, n as u64);
+            let cen = covariance::centre(&jac);
+            for &kind in &kinds {
+                let cov = match covariance::estimate(&jac, &cen, kind, "t") {
+                    Ok(c) => c,
+                    Err(_) => {
+                        assert!(kind == CovarianceKind::Sample && n - 1 < d);
+                        continue;
+                    }
+                };
+                let obj = SigmaGirlObjective::new(n, d, 3, &cen, &cov);
+                for w in [[0.2, 0.3, 0.5], [1.0, 0.0, 0.0], [0.05, 0.9, 0.05]] {
+                    let f = obj.value(&w);
+                    let r = naive(&jac, &cov, &w);
+                    assert!(
+                        (f - r).abs() <= 1e-9 * r.abs().max(1e-12),
+                        "{kind:?} n={n} d={d} {} f={f} naive={r}",
+                        obj.path_name()
+                    );
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn gradient_matches_central_differences() {
+        for &(n, d) in &[(6usize, 10usize), (25, 3)] {
+            let jac = random_jacobians(n, d, 3, 7 + n as u64);
+            let cen = covariance::centre(&jac);
+            for kind in [
+                CovarianceKind::LedoitWolf,
+                CovarianceKind::Diag,
+                CovarianceKind::Identity,
+            ] {
+                let cov = covariance::estimate(&jac, &cen, kind, "t").unwrap();
+                let obj = SigmaGirlObjective::new(n, d, 3, &cen, &cov);
+                let w = [0.3, 0.45, 0.25];
+                let mut g = [0.0; 3];
+                obj.value_grad(&w, &mut g);
+                for k in 0..3 {
+                    let h = 1e-6;
+                    let mut wp = w;
+                    let mut wm = w;
+                    wp[k] += h;
+                    wm[k] -= h;
+                    let fd = (obj.value(&wp) - obj.value(&wm)) / (2.0 * h);
+                    assert!(
+                        (fd - g[k]).abs() <= 1e-5 * (1.0 + fd.abs()),
+                        "{kind:?} {} k={k}: analytic {} vs fd {fd}",
+                        obj.path_name(),
+                        g[k]
+                    );
+                }
+                // Scale invariance: ∇f ⟂ ω.
+                let dot: f64 = g.iter().zip(&w).map(|(a, b)| a * b).sum();
+                assert!(dot.abs() <= 1e-8 * g.iter().map(|x| x.abs()).sum::<f64>().max(1.0));
+            }
+        }
+    }
+}

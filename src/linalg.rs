@@ -1,0 +1,122 @@
+//! Small dense kernels for the hot paths.
+//!
+//! The Σ-GIRL objective is evaluated thousands of times per solve on matrices of order ≤ a few
+//! hundred (usually 3–60), where call overhead dominates; these loops are plain row-major
+//! `&[f64]` code. Decompositions for diagnostics (SVD, eigenvalues) use faer.
+
+/// In-place Cholesky factorisation A = L Lᵀ of a symmetric positive-definite n×n row-major
+/// matrix; only the lower triangle is read, and L overwrites it (the strict upper triangle is
+/// left untouched). Returns `Err(k)` when the leading minor of order k+1 is not positive
+/// (pivot ≤ `tiny`·max diagonal), i.e. the matrix is singular or indefinite to working accuracy.
+pub fn cholesky(a: &mut [f64], n: usize) -> Result<(), usize> {
+    debug_assert_eq!(a.len(), n * n);
+    let max_diag = (0..n).map(|i| a[i * n + i].abs()).fold(0.0, f64::max);
+    let tiny = max_diag * 1e-14;
+    // Cholesky–Banachiewicz, row by row: L_ij = (A_ij − Σ_{k<j} L_ik L_jk) / L_jj.
+    for i in 0..n {
+        let (upper, lower) = a.split_at_mut(i * n);
+        let row_i = &mut lower[..n];
+        for j in 0..i {
+            let row_j = &upper[j * n..j * n + j + 1];
+            let mut s = row_i[j];
+            for (x, y) in row_i[..j].iter().zip(&row_j[..j]) {
+                s -= x * y;
+            }
+            row_i[j] = s / row_j[j];
+        }
+        let mut d = row_i[i];
+        for x in &row_i[..i] {
+            d -= x * x;
+        }
+        if d <= tiny || !d.is_finite() {
+            return Err(i);
+        }
+        row_i[i] = d.sqrt();
+    }
+    Ok(())
+}
+
+/// Solves L y = b in place (forward substitution) with the factor from [`cholesky`].
+pub fn forward_solve(l: &[f64], n: usize, b: &mut [f64]) {
+    for i in 0..n {
+        let row = &l[i * n..i * n + i];
+        let mut s = b[i];
+        for (x, y) in row.iter().zip(&b[..i]) {
+            s -= x * y;
+        }
+        b[i] = s / l[i * n + i];
+    }
+}
+
+/// Solves Lᵀ x = y in place (back substitution) with the factor from [`cholesky`].
+pub fn backward_solve(l: &[f64], n: usize, b: &mut [f64]) {
+    for i in (0..n).rev() {
+        let mut s = b[i];
+        for k in i + 1..n {
+            s -= l[k * n + i] * b[k];
+        }
+        b[i] = s / l[i * n + i];
+    }
+}
+
+/// Solves A x = b in place given the Cholesky factor of A.
+pub fn cholesky_solve(l: &[f64], n: usize, b: &mut [f64]) {
+    forward_solve(l, n, b);
+    backward_solve(l, n, b);
+}
+
+/// log det A from its Cholesky factor: 2 Σ log L_ii.
+pub fn cholesky_logdet(l: &[f64], n: usize) -> f64 {
+    (0..n).map(|i| l[i * n + i].ln()).sum::<f64>() * 2.0
+}
+
+/// Singular values of a row-major r×c matrix, nonincreasing (faer SVD).
+pub fn singular_values(a: &[f64], r: usize, c: usize) -> Vec<f64> {
+    let m = faer::Mat::<f64>::from_fn(r, c, |i, j| a[i * c + j]);
+    m.singular_values().unwrap_or_default()
+}
+
+/// Eigenvalues of a symmetric row-major n×n matrix, nondecreasing (faer).
+pub fn symmetric_eigenvalues(a: &[f64], n: usize) -> Vec<f64> {
+    let m = faer::Mat::<f64>::from_fn(n, n, |i, j| a[i * n + j]);
+    m.self_adjoint_eigenvalues(faer::Side::Lower)
+        .unwrap_or_default()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn cholesky_solves_a_spd_system() {
+        // A = M Mᵀ + I for a fixed M.
+        let m = [1.0, 2.0, 0.5, -1.0, 0.3, 2.0, 0.0, 1.0, -0.7];
+        let n = 3;
+        let mut a = vec![0.0; 9];
+        for i in 0..n {
+            for j in 0..n {
+                a[i * n + j] = (0..n).map(|k| m[i * n + k] * m[j * n + k]).sum::<f64>()
+                    + if i == j { 1.0 } else { 0.0 };
+            }
+        }
+        let x_true = [0.3, -1.2, 2.5];
+        let mut b: Vec<f64> = (0..n)
+            .map(|i| (0..n).map(|j| a[i * n + j] * x_true[j]).sum())
+            .collect();
+        let mut l = a.clone();
+        cholesky(&mut l, n).unwrap();
+        cholesky_solve(&l, n, &mut b);
+        for (x, t) in b.iter().zip(x_true) {
+            assert!((x - t).abs() < 1e-12);
+        }
+        let eig = symmetric_eigenvalues(&a, n);
+        let logdet: f64 = eig.iter().map(|e| e.ln()).sum();
+        assert!((cholesky_logdet(&l, n) - logdet).abs() < 1e-10);
+    }
+
+    #[test]
+    fn cholesky_reports_a_singular_matrix() {
+        let mut a = vec![1.0, 1.0, 1.0, 1.0];
+        assert_eq!(cholesky(&mut a, 2), Err(1));
+    }
+}
