@@ -1,4 +1,11 @@
 //! Gradient layer: per-episode policy-gradient Jacobians ∇θψ.
+//!
+//! [`gpomdp`] estimates them from episodes and a policy; [`Jacobians`] also comes from
+//! precomputed files (the authors' `.npy` of shape (n, d, q)).
+
+pub mod gpomdp;
+
+pub use gpomdp::{gpomdp, Baseline};
 
 use serde::{Deserialize, Serialize};
 

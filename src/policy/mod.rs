@@ -1,1 +1,59 @@
-//! (under construction)
+//! Policy layer: behavioural cloning (BC) of the operator's policy, and its score function
+//! ∇θ log π_θ(a|s), which the gradient layer turns into Jacobians.
+//!
+//! - [`gaussian::LinearGaussian`]: a ~ N(θᵀx, σ²I), x = [s; 1], for continuous actions;
+//!   fitted by least squares from additive sufficient statistics (so intervals of episodes
+//!   can be fitted from prefix sums).
+//! - [`softmax::LinearSoftmax`]: π(a|s) ∝ exp(θ_aᵀx) for discrete actions; fitted by Newton's
+//!   method with L2 regularisation and optional class weights.
+
+pub mod gaussian;
+pub mod softmax;
+
+use serde::{Deserialize, Serialize};
+
+use crate::data::Episode;
+
+pub use gaussian::{GaussianBcOptions, GaussianStats, LinearGaussian, SigmaRule};
+pub use softmax::{ClassWeights, LinearSoftmax, SoftmaxBcOptions};
+
+/// A differentiable stochastic policy π_θ with d parameters.
+pub trait Policy {
+    /// Number of parameters d.
+    fn n_params(&self) -> usize;
+    /// ∇θ log π_θ(a_t|s_t) at step `t` of `episode`, written into `out` (length d).
+    fn score(&self, episode: &Episode, t: usize, out: &mut [f64]);
+    /// log π_θ(a_t|s_t) at step `t` of `episode`.
+    fn log_prob(&self, episode: &Episode, t: usize) -> f64;
+    /// A name for each parameter (for reports of filtered parameters).
+    fn param_names(&self, state_names: &[String]) -> Vec<String>;
+}
+
+/// How well the cloned policy explains the demonstrations — the paper's check for a bad
+/// state or policy design.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct BcReport {
+    /// "gaussian" or "softmax".
+    pub policy: String,
+    /// Number of steps fitted.
+    pub n_steps: usize,
+    /// Mean log-likelihood per step, (1/N) Σ log π(a_t|s_t).
+    pub mean_log_likelihood: f64,
+    /// Gaussian: R² of each action dimension.
+    pub r2: Vec<f64>,
+    /// Gaussian: the σ used (fixed or ML).
+    pub sigma: Option<f64>,
+    /// Softmax: fraction of steps whose most likely action is the demonstrated one.
+    pub accuracy: Option<f64>,
+    /// Softmax: per action, fraction of its steps predicted correctly (recall), `None` where
+    /// the action never occurs.
+    pub per_action_accuracy: Vec<Option<f64>>,
+    /// Softmax: how often each action occurs.
+    pub action_counts: Vec<usize>,
+    /// Ridge / L2 strength actually used (a singular design raises it; see docs).
+    pub regularization: f64,
+    /// Optimiser iterations (softmax) — 0 for closed-form fits.
+    pub iterations: usize,
+    /// Whether the optimiser met its tolerance.
+    pub converged: bool,
+}
