@@ -6,9 +6,62 @@
 //! discount γ. Everything is stored row-major in flat `Vec<f64>` so that the hot loops of the
 //! policy and gradient layers read contiguous memory.
 
+use std::path::{Path, PathBuf};
+
 use serde::{Deserialize, Serialize};
 
 use crate::error::{Error, Result};
+
+mod assemble;
+pub mod csv;
+pub mod folder;
+pub mod jacobians;
+pub mod npy;
+mod options;
+
+pub use options::{ActionKind, Columns, CsvColumns, LoadOptions};
+
+/// Loads a dataset from `path`: a folder in the `.npy` layout ([`folder::load_folder`]) or a
+/// `.csv` file ([`csv::load_csv`]). See `docs/formats.md`.
+pub fn load(path: &Path, opts: &LoadOptions) -> Result<Dataset> {
+    if path.is_dir() {
+        return folder::load_folder(path, opts);
+    }
+    if !path.exists() {
+        return Err(Error::input(
+            path,
+            "",
+            "no such file or folder (expected a folder in the .npy layout or a .csv file)",
+        ));
+    }
+    let ext = path
+        .extension()
+        .and_then(|e| e.to_str())
+        .map(str::to_ascii_lowercase);
+    match ext.as_deref() {
+        Some("csv") => csv::load_csv(path, opts),
+        Some("npy") => Err(Error::input(
+            path,
+            "",
+            "a single .npy file is not a dataset (expected the folder holding states.npy, actions.npy and rewards.npy; precomputed Jacobians are loaded separately)",
+        )),
+        _ => Err(Error::input(
+            path,
+            "",
+            "unknown data format (expected a folder in the .npy layout or a file ending in .csv)",
+        )),
+    }
+}
+
+/// The reference data folder for tests and examples: `$REGIMEWATCH_REFERENCE` if set, else
+/// `../shared/reference` relative to the repository root. `None` when that is not a folder.
+pub fn reference_dir() -> Option<PathBuf> {
+    let dir = match std::env::var_os("REGIMEWATCH_REFERENCE") {
+        Some(p) => PathBuf::from(p),
+        None => Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/reference"),
+    };
+    dir.is_dir().then_some(dir)
+}
 
 /// The actions of an episode, one per step.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -16,7 +69,10 @@ pub enum Actions {
     /// Continuous actions, `values` row-major with `dim` entries per step.
     Continuous { dim: usize, values: Vec<f64> },
     /// Discrete actions, an index in `0..n_actions` per step.
-    Discrete { n_actions: usize, values: Vec<usize> },
+    Discrete {
+        n_actions: usize,
+        values: Vec<usize>,
+    },
 }
 
 impl Actions {
@@ -85,7 +141,7 @@ impl Episode {
         if n_features == 0 {
             return Err(bad("there are no reward features (expected q ≥ 1)".into()));
         }
-        if states.len() % state_dim != 0 {
+        if !states.len().is_multiple_of(state_dim) {
             return Err(bad(format!(
                 "{} state values do not fill rows of width {state_dim}",
                 states.len()
@@ -262,7 +318,11 @@ impl Dataset {
         let first = episodes
             .first()
             .ok_or_else(|| Error::input(what, "", "the dataset has no episodes"))?;
-        let (ds, q, space) = (first.state_dim(), first.n_features(), first.actions().space());
+        let (ds, q, space) = (
+            first.state_dim(),
+            first.n_features(),
+            first.actions().space(),
+        );
         for (i, e) in episodes.iter().enumerate() {
             if e.state_dim() != ds || e.n_features() != q || e.actions().space() != space {
                 return Err(Error::input(
@@ -353,7 +413,13 @@ impl Dataset {
     }
 }
 
-fn fill_names(what: &str, kind: &str, names: Vec<String>, n: usize, prefix: &str) -> Result<Vec<String>> {
+fn fill_names(
+    what: &str,
+    kind: &str,
+    names: Vec<String>,
+    n: usize,
+    prefix: &str,
+) -> Result<Vec<String>> {
     if names.is_empty() {
         Ok((0..n).map(|i| format!("{prefix}{i}")).collect())
     } else if names.len() != n {
@@ -407,7 +473,10 @@ mod tests {
             vec![0.0; 2],
         )
         .unwrap_err();
-        assert!(err.to_string().contains("do not fill rows of width 2"), "{err}");
+        assert!(
+            err.to_string().contains("do not fill rows of width 2"),
+            "{err}"
+        );
         let err = Episode::new(
             "f.npy",
             1,

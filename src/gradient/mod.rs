@@ -36,7 +36,12 @@ impl Jacobians {
         if let Some(k) = data.iter().position(|x| !x.is_finite()) {
             return Err(Error::input(
                 what,
-                format!("episode {}, parameter {}, feature {}", k / (d * q), (k / q) % d, k % q),
+                format!(
+                    "episode {}, parameter {}, feature {}",
+                    k / (d * q),
+                    (k / q) % d,
+                    k % q
+                ),
                 format!("value {} is not finite", data[k]),
             ));
         }
@@ -78,5 +83,62 @@ impl Jacobians {
     /// Original indices of the kept parameters.
     pub fn param_indices(&self) -> &[usize] {
         &self.params
+    }
+
+    /// The authors' parameter filter: drops parameter u when, for every feature v, both
+    /// |mean_i Ĵ_i[u,v]| ≤ `tol` and std_i Ĵ_i[u,v] ≤ `tol` (population std, ddof 0) over the
+    /// episodes i. Returns the kept Jacobians (their [`param_indices`](Self::param_indices) are
+    /// the original indices) and the original indices of the dropped parameters. An error when
+    /// every parameter would be dropped (the demonstrations carry no gradient information).
+    pub fn filter_zero_params(&self, tol: f64) -> Result<(Jacobians, Vec<usize>)> {
+        let (n, d, q) = (self.n, self.d, self.q);
+        let mut keep = vec![false; d];
+        let mut sum = vec![0.0; d * q];
+        let mut sq = vec![0.0; d * q];
+        for i in 0..n {
+            for (k, &x) in self.episode(i).iter().enumerate() {
+                sum[k] += x;
+            }
+        }
+        let nf = n as f64;
+        let mean: Vec<f64> = sum.iter().map(|s| s / nf).collect();
+        for i in 0..n {
+            for (k, &x) in self.episode(i).iter().enumerate() {
+                sq[k] += (x - mean[k]) * (x - mean[k]);
+            }
+        }
+        for (k, (&m, &s)) in mean.iter().zip(&sq).enumerate() {
+            if m.abs() > tol || (s / nf).sqrt() > tol {
+                keep[k / q] = true;
+            }
+        }
+        let kept: Vec<usize> = (0..d).filter(|&u| keep[u]).collect();
+        let dropped: Vec<usize> = (0..d)
+            .filter(|&u| !keep[u])
+            .map(|u| self.params[u])
+            .collect();
+        if kept.is_empty() {
+            return Err(Error::Degenerate(format!(
+                "every one of the {d} policy parameters has Jacobian mean and std within {tol:e} of zero for every feature: the demonstrations carry no gradient information"
+            )));
+        }
+        let mut data = Vec::with_capacity(n * kept.len() * q);
+        for i in 0..n {
+            let e = self.episode(i);
+            for &u in &kept {
+                data.extend_from_slice(&e[u * q..(u + 1) * q]);
+            }
+        }
+        let params = kept.iter().map(|&u| self.params[u]).collect();
+        Ok((
+            Jacobians {
+                n,
+                d: kept.len(),
+                q,
+                data,
+                params,
+            },
+            dropped,
+        ))
     }
 }
