@@ -55,7 +55,7 @@ pub(crate) fn fixed_runs(
             path,
             rows(full * len, n - 1),
             format!(
-                "{n} steps do not split into episodes of {len}: {left} steps left over after {full} full episodes (expected a multiple of {len}; ask to truncate to drop the tail)"
+                "{n} steps do not split into episodes of {len}: {left} steps left over after {full} full episodes (expected a multiple of {len}, or enable truncation to drop the tail)"
             ),
         ));
     }

@@ -177,17 +177,18 @@ pub fn read_array(path: &Path) -> Result<NpyArray> {
             format!("dtype {descr} holds pickled Python objects (expected a numeric dtype such as <f8 or <i8; re-save with arr.astype(float))"),
         ));
     }
-    let type_str =
-        match &dtype {
-            DType::Plain(t) => t.clone(),
-            _ => return Err(Error::input(
+    let type_str = match &dtype {
+        DType::Plain(t) => t.clone(),
+        _ => {
+            return Err(Error::input(
                 path,
                 "dtype",
                 format!(
                     "structured dtype {descr} (expected a plain numeric dtype such as <f8 or <i8)"
                 ),
-            )),
-        };
+            ))
+        }
+    };
     let size = type_str.size_field() as usize;
     let kind = match (type_str.type_char(), size) {
         (TypeChar::Float, 4) => Kind::F4,

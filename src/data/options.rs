@@ -126,6 +126,12 @@ impl LoadOptions {
         self
     }
 
+    /// Sets the number of discrete actions.
+    pub fn n_actions(mut self, n: usize) -> Self {
+        self.n_actions = Some(n);
+        self
+    }
+
     /// Sets the action kind.
     pub fn actions(mut self, kind: ActionKind) -> Self {
         self.actions = kind;
