@@ -202,10 +202,13 @@ fn npy_rejects_unsupported_dtypes_truncation_and_garbage() {
         ],
     );
     raw_npy(&p, "<f8", false, &[1], &[0u8; 9]);
-    assert_has(
-        &err_text(read_array(&p)),
-        &["more data bytes", "expected 8"],
-    );
+    assert_has(&err_text(read_array(&p)), &["9 data bytes", "expected 8"]);
+
+    // a header promising far more than the file holds is refused before allocating
+    raw_npy(&p, "<f8", false, &[1 << 40, 1 << 20], &[0u8; 8]);
+    assert_has(&err_text(read_array(&p)), &["8 data bytes", "truncated"]);
+    raw_npy(&p, "<f8", false, &[usize::MAX, 4], &[0u8; 8]);
+    assert_has(&err_text(read_array(&p)), &["shape", "too large"]);
 
     fs::write(&p, b"this is not numpy").unwrap();
     assert_has(
@@ -543,6 +546,29 @@ fn csv_round_trip_with_episode_and_time_columns() {
             "fixed episode length 3",
         ],
     );
+}
+
+#[test]
+fn csv_accepts_bom_crlf_quotes_and_blank_lines_and_counts_real_lines() {
+    let dir = tmp("csv-dialect");
+    let text =
+        "\u{feff}episode,s_x,action,phi_a\r\n\"a\",1,0,\" 2 \"\r\n\r\na,2,1,3\r\na,x,1,3\r\n";
+    let p = write_text(&dir, "d.csv", text);
+    let err = err_text(load_csv(&p, &LoadOptions::default()));
+    // the blank line 3 still counts: the bad row is line 5 of the file
+    assert_has(
+        &err,
+        &["d.csv", "line 5, column `s_x`", "`x` is not a number"],
+    );
+    let bad = b"episode,s_x,action,phi_a\n\na,1,0,2\na,\xff,0,2\n".to_vec();
+    let p = dir.join("utf8.csv");
+    fs::write(&p, &bad).unwrap();
+    let err = err_text(load_csv(&p, &LoadOptions::default()));
+    assert_has(&err, &["utf8.csv", "line 4", "invalid UTF-8"]);
+    let p = write_text(&dir, "ok.csv", &text.replace("a,x,1,3", "a,3,1,3"));
+    let ds = load_csv(&p, &LoadOptions::default()).unwrap();
+    assert_eq!(ds.labels, vec!["a"]);
+    assert_eq!(ds.episodes[0].all_features(), &[2.0, 3.0, 3.0]);
 }
 
 #[test]

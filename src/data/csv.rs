@@ -7,12 +7,11 @@
 //! ignored. Errors name the **line of the file, 1-based, the header being line 1**, and the
 //! column.
 //!
-//! The file is read once, record by record into one reused buffer; values go straight into the
-//! flat row-major arrays.
+//! The file is read into memory once and parsed record by record into one reused buffer; values
+//! go straight into the flat row-major arrays.
 
 use std::collections::HashMap;
-use std::fs::File;
-use std::io::BufReader;
+use std::fs;
 use std::path::Path;
 
 use super::assemble::{self, Flat, FlatActions, Run};
@@ -22,12 +21,13 @@ use crate::error::{Error, Result};
 
 /// Loads a dataset from a CSV file.
 pub fn load_csv(path: &Path, opts: &LoadOptions) -> Result<Dataset> {
-    let file = File::open(path).map_err(|e| Error::io(format!("opening {}", path.display()), e))?;
+    let bytes = fs::read(path).map_err(|e| Error::io(format!("reading {}", path.display()), e))?;
     let mut rdr = ::csv::ReaderBuilder::new()
         .has_headers(false)
         .flexible(true)
         .trim(::csv::Trim::All)
-        .from_reader(BufReader::new(file));
+        .from_reader(&bytes[..]);
+    let mut lines_at = LineCounter::default();
     let mut rec = ::csv::StringRecord::new();
     if !read(path, &mut rdr, &mut rec)? {
         return Err(Error::input(
@@ -89,7 +89,7 @@ pub fn load_csv(path: &Path, opts: &LoadOptions) -> Result<Dataset> {
 
     let mut row = 0usize;
     while read(path, &mut rdr, &mut rec)? {
-        let line = rec.position().map_or(row as u64 + 2, |p| p.line());
+        let line = lines_at.line(&bytes, rec.position().map_or(0, |p| p.byte()));
         if rec.len() != width {
             return Err(Error::input(
                 path,
@@ -248,6 +248,31 @@ pub fn load_csv(path: &Path, opts: &LoadOptions) -> Result<Dataset> {
     assemble::dataset(path, flat, runs, opts, state_names, feature_names)
 }
 
+/// The 1-based line on which a record starts. The csv crate reports a record's position where
+/// the previous record's terminator began (before a CRLF's `\n` and before skipped blank lines),
+/// so the line is counted here: skip line breaks from that byte, count `\n` up to the first byte
+/// of the record, incrementally (one pass over the file in total).
+#[derive(Default)]
+struct LineCounter {
+    offset: usize,
+    newlines: u64,
+}
+
+impl LineCounter {
+    fn line(&mut self, bytes: &[u8], position: u64) -> u64 {
+        let mut start = (position as usize).clamp(self.offset, bytes.len());
+        while start < bytes.len() && matches!(bytes[start], b'\r' | b'\n') {
+            start += 1;
+        }
+        self.newlines += bytes[self.offset..start]
+            .iter()
+            .filter(|&&b| b == b'\n')
+            .count() as u64;
+        self.offset = start;
+        self.newlines + 1
+    }
+}
+
 fn runs_start(runs: &[Run]) -> usize {
     runs.last().map_or(0, |r| r.start)
 }
@@ -268,9 +293,9 @@ fn close_run(
 }
 
 /// Reads the next record; `false` at the end. Parse errors (e.g. invalid UTF-8) name the line.
-fn read<R: std::io::Read>(
+fn read(
     path: &Path,
-    rdr: &mut ::csv::Reader<R>,
+    rdr: &mut ::csv::Reader<&[u8]>,
     rec: &mut ::csv::StringRecord,
 ) -> Result<bool> {
     rdr.read_record(rec).map_err(|e| {

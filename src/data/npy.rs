@@ -10,7 +10,7 @@
 //! (cost matrices legitimately hold `+inf`); the dataset loaders check that.
 
 use std::fs::File;
-use std::io::{BufReader, BufWriter, Read};
+use std::io::{BufReader, BufWriter, Read, Seek};
 use std::path::Path;
 
 use npyz::{DType, Endianness, NpyHeader, Order, TypeChar, TypeStr, WriterBuilder};
@@ -223,26 +223,22 @@ pub fn read_array(path: &Path) -> Result<NpyArray> {
         .iter()
         .try_fold(size, |a, &b| a.checked_mul(b))
         .ok_or_else(|| Error::input(path, "shape", "the array is too large for memory"))?;
-    let mut bytes = Vec::with_capacity(expected);
-    (&mut reader)
-        .take(expected as u64 + 1)
-        .read_to_end(&mut bytes)
-        .map_err(|e| Error::io(format!("reading {}", path.display()), e))?;
-    if bytes.len() != expected {
-        let found = if bytes.len() > expected {
-            "more".to_string()
-        } else {
-            bytes.len().to_string()
-        };
+    // The header's shape is checked against the file's size before anything is allocated.
+    let io_err = |e| Error::io(format!("reading {}", path.display()), e);
+    let file_len = reader.get_ref().metadata().map_err(io_err)?.len();
+    let data_len = file_len.saturating_sub(reader.stream_position().map_err(io_err)?);
+    if data_len != expected as u64 {
         return Err(Error::input(
             path,
             "data",
             format!(
-                "{found} data bytes (expected {expected} for shape {} of {type_str}: truncated or corrupt file)",
+                "{data_len} data bytes (expected {expected} for shape {} of {type_str}: truncated or corrupt file)",
                 shape_text(&shape)
             ),
         ));
     }
+    let mut bytes = vec![0u8; expected];
+    reader.read_exact(&mut bytes).map_err(io_err)?;
     let big = type_str.endianness() == Endianness::Big;
     let values = decode(&bytes, kind, big).map_err(|k| {
         Error::input(
