@@ -29,8 +29,10 @@ pub mod error;
 pub mod girl;
 pub mod gradient;
 pub mod linalg;
+pub mod lqg;
 pub mod policy;
 pub mod report;
+pub mod rng;
 pub mod search;
 pub mod transport;
 

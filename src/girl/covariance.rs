@@ -102,6 +102,81 @@ pub fn centre(jac: &Jacobians) -> Centred {
     Centred { mean, centred }
 }
 
+/// Second moments of the centred rows y_i (n rows of length p) without the p×p matrix when
+/// n ≤ p, and without the n×n Gram matrix when n > p.
+struct Moments {
+    /// tr(Σ y yᵀ) = Σ ‖y_i‖².
+    trace: f64,
+    /// ‖Σ y yᵀ‖²_F.
+    scatter_norm2: f64,
+    /// Σ y yᵀ (p×p) when n > p, else empty.
+    scatter: Vec<f64>,
+    n: usize,
+    p: usize,
+}
+
+impl Moments {
+    fn new(y: &[f64], n: usize, p: usize) -> Self {
+        let row = |i: usize| &y[i * p..(i + 1) * p];
+        let trace = (0..n).map(|i| dot(row(i), row(i))).sum();
+        if n <= p {
+            let mut norm2 = 0.0;
+            for i in 0..n {
+                for j in 0..=i {
+                    let v = dot(row(i), row(j));
+                    norm2 += if i == j { v * v } else { 2.0 * v * v };
+                }
+            }
+            Moments {
+                trace,
+                scatter_norm2: norm2,
+                scatter: Vec::new(),
+                n,
+                p,
+            }
+        } else {
+            let scatter = scatter(y, n, p);
+            let norm2 = scatter.iter().map(|x| x * x).sum();
+            Moments {
+                trace,
+                scatter_norm2: norm2,
+                scatter,
+                n,
+                p,
+            }
+        }
+    }
+
+    /// xᵀ(Σ y yᵀ)x = Σ_j (xᵀy_j)².
+    fn quad(&self, y: &[f64], x: &[f64]) -> f64 {
+        let p = self.p;
+        if self.scatter.is_empty() {
+            (0..self.n)
+                .map(|j| dot(x, &y[j * p..(j + 1) * p]).powi(2))
+                .sum()
+        } else {
+            (0..p)
+                .map(|r| x[r] * dot(&self.scatter[r * p..(r + 1) * p], x))
+                .sum()
+        }
+    }
+}
+
+/// Σ_i y_i y_iᵀ (p×p, full) of n rows.
+fn scatter(y: &[f64], n: usize, p: usize) -> Vec<f64> {
+    let mut s = vec![0.0; p * p];
+    for i in 0..n {
+        let x = &y[i * p..(i + 1) * p];
+        for r in 0..p {
+            let xr = x[r];
+            for (o, xs) in s[r * p..(r + 1) * p].iter_mut().zip(x) {
+                *o += xr * xs;
+            }
+        }
+    }
+    s
+}
+
 fn dot(a: &[f64], b: &[f64]) -> f64 {
     a.iter().zip(b).map(|(x, y)| x * y).sum()
 }
@@ -140,16 +215,10 @@ pub fn estimate(
     let y = &centred.centred;
     let row = |i: usize| &y[i * p..(i + 1) * p];
     let nm1 = (n - 1) as f64;
-    // Centred Gram K_ij = x̃_iᵀ x̃_j.
-    let mut k = vec![0.0; n * n];
-    for i in 0..n {
-        for j in 0..=i {
-            let v = dot(row(i), row(j));
-            k[i * n + j] = v;
-            k[j * n + i] = v;
-        }
-    }
-    let tr_s = (0..n).map(|i| k[i * n + i]).sum::<f64>() / nm1;
+    // Traces and norms through the cheaper of the n×n Gram matrix (n ≤ p) and the p×p
+    // scatter matrix (n > p).
+    let moments = Moments::new(y, n, p);
+    let tr_s = moments.trace / nm1;
     let m = tr_s / p as f64;
     if !(m > 0.0) {
         return Err(Error::Degenerate(format!(
@@ -205,25 +274,22 @@ pub fn estimate(
             })
         }
         CovarianceKind::LedoitWolf | CovarianceKind::Authors => {
-            // ‖S‖²_F = Σ_ij K_ij² / (n−1)².
-            let s_norm2 = k.iter().map(|x| x * x).sum::<f64>() / (nm1 * nm1);
+            // ‖S‖²_F = ‖Σ x̃x̃ᵀ‖²_F / (n−1)².
+            let s_norm2 = moments.scatter_norm2 / (nm1 * nm1);
             let delta2 = (s_norm2 - m * m * p as f64).max(0.0) / p as f64;
-            // Σ_i ‖x x ᵀ − S‖² = Σ_i (‖x‖⁴ − 2 xᵀSx + ‖S‖²), xᵀSx = Σ_j (xᵀx̃_j)²/(n−1).
+            // Σ_i ‖x xᵀ − S‖² = Σ_i (‖x‖⁴ − 2 xᵀSx + ‖S‖²), with x = x̃_i (textbook) or the
+            // raw x_i (authors).
+            let raw = jac.as_slice();
             let mut beta_bar = 0.0;
-            if kind == CovarianceKind::LedoitWolf {
-                for i in 0..n {
-                    let xx = k[i * n + i];
-                    let xsx = (0..n).map(|j| k[i * n + j].powi(2)).sum::<f64>() / nm1;
-                    beta_bar += xx * xx - 2.0 * xsx + s_norm2;
-                }
-            } else {
-                let raw = jac.as_slice();
-                for i in 0..n {
-                    let x = &raw[i * p..(i + 1) * p];
-                    let xx = dot(x, x);
-                    let xsx = (0..n).map(|j| dot(x, row(j)).powi(2)).sum::<f64>() / nm1;
-                    beta_bar += xx * xx - 2.0 * xsx + s_norm2;
-                }
+            for i in 0..n {
+                let x = if kind == CovarianceKind::LedoitWolf {
+                    row(i)
+                } else {
+                    &raw[i * p..(i + 1) * p]
+                };
+                let xx = dot(x, x);
+                let xsx = moments.quad(y, x) / nm1;
+                beta_bar += xx * xx - 2.0 * xsx + s_norm2;
             }
             let beta_bar = beta_bar.max(0.0) / (n as f64 * n as f64) / p as f64;
             let beta2 = beta_bar.min(delta2);
@@ -253,31 +319,34 @@ pub fn log_det(cov: &Covariance, centred: &Centred, n: usize, p: usize) -> Optio
     let y = &centred.centred;
     let row = |i: usize| &y[i * p..(i + 1) * p];
     if cov.c > 0.0 {
+        // det(cI_p + w YᵀY) = c^p det(I + (w/c) G), G the Gram (n×n) or scatter (p×p),
+        // whichever is smaller.
         let r = cov.w / cov.c;
-        let mut a = vec![0.0; n * n];
-        for i in 0..n {
-            for j in 0..=i {
-                let v = r * dot(row(i), row(j)) + if i == j { 1.0 } else { 0.0 };
-                a[i * n + j] = v;
-                a[j * n + i] = v;
+        let (mut a, m) = if n <= p {
+            let mut a = vec![0.0; n * n];
+            for i in 0..n {
+                for j in 0..=i {
+                    let v = dot(row(i), row(j));
+                    a[i * n + j] = v;
+                    a[j * n + i] = v;
+                }
             }
+            (a, n)
+        } else {
+            (scatter(y, n, p), p)
+        };
+        for (k, x) in a.iter_mut().enumerate() {
+            *x = r * *x + if k / m == k % m { 1.0 } else { 0.0 };
         }
-        crate::linalg::cholesky(&mut a, n).ok()?;
-        Some(p as f64 * cov.c.ln() + crate::linalg::cholesky_logdet(&a, n))
+        crate::linalg::cholesky(&mut a, m).ok()?;
+        Some(p as f64 * cov.c.ln() + crate::linalg::cholesky_logdet(&a, m))
     } else {
         // Pure sample covariance: full rank only when n − 1 ≥ p (rare); form it.
         if n < p + 1 {
             return None;
         }
-        let mut a = vec![0.0; p * p];
-        for i in 0..n {
-            let x = row(i);
-            for r in 0..p {
-                for s in 0..=r {
-                    a[r * p + s] += cov.w * x[r] * x[s];
-                }
-            }
-        }
+        let mut a = scatter(y, n, p);
+        a.iter_mut().for_each(|x| *x *= cov.w);
         crate::linalg::cholesky(&mut a, p).ok()?;
         Some(crate::linalg::cholesky_logdet(&a, p))
     }
