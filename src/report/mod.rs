@@ -1,1 +1,3 @@
-//! (under construction)
+//! Reports: human text and JSON renderings of results. Every command prints through here.
+
+pub mod segment;

@@ -1,0 +1,228 @@
+//! The incremental NS-Σ-GIRL engine: one episode in, one column out.
+//!
+//! `push(episode, label)` (T − 1 = the new episode's index):
+//!
+//! 1. the cost model takes the episode ([`IncrementalCost::push_episode`]);
+//! 2. the cost cache gains the column C(u, T−1), u = 0..=T−min_len — O(T) interval costs;
+//! 3. the k-DP gains column T−1 for every k ≤ K — O(K·T) additions ([`DpTable::extend`]);
+//! 4. with a fixed β the OP table gains P(T) — O(T); with an automatic β the penalized search is
+//!    re-run over the cache (O(T²) additions, no cost evaluations) because β itself moves;
+//! 5. the result is assembled exactly as the batch search does ([`super::run::summarize`]) and
+//!    compared with the previous watched answer ([`super::events`]).
+//!
+//! Because steps 2–4 are the very column updates the batch search performs, the result after
+//! every push is identical (bit for bit) to [`super::run_segment`] on the same prefix.
+//!
+//! State (all serde, see [`super::snapshot`]): settings, the cost model, the cost cache with
+//! solutions, the DP and OP tables, the labels, the watched change points and the event
+//! history. If a push fails after the cost model took the episode, the engine refuses further
+//! pushes (restore the last snapshot).
+
+use serde::{Deserialize, Serialize};
+
+use super::cache::CostCache;
+use super::dynp::DpTable;
+use super::events::{detect, watched, RegimeShift, Watch};
+use super::penalized::OpTable;
+use super::penalty::PenaltyMode;
+use super::run::{summarize, SegmentResult, SegmentSettings};
+use super::snapshot;
+use crate::cost::{IncrementalCost, RegimeSolution};
+use crate::error::{Error, Result};
+
+/// Engine settings: what to search for and what to watch.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct EngineSettings {
+    pub segment: SegmentSettings,
+    /// The segmentation whose change points raise events (default: the penalized one).
+    pub watch: Watch,
+}
+
+impl Default for EngineSettings {
+    fn default() -> Self {
+        EngineSettings {
+            segment: SegmentSettings::default(),
+            watch: Watch::Penalized,
+        }
+    }
+}
+
+/// What one push produced.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct PushOutcome<S> {
+    /// The result on the prefix 0..T (identical to the batch search).
+    pub result: SegmentResult<S>,
+    /// The event of this push, if the watched change points changed.
+    pub event: Option<RegimeShift>,
+}
+
+/// Bytes held by the engine's tables.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct EngineMemory {
+    pub cost_cache_bytes: usize,
+    pub dp_bytes: usize,
+    pub op_bytes: usize,
+}
+
+/// The streaming engine over an incremental cost `C`.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+#[serde(bound = "")]
+pub struct Engine<C: IncrementalCost> {
+    settings: EngineSettings,
+    cost: C,
+    cache: CostCache<C::Solution>,
+    dp: DpTable,
+    op: Option<OpTable>,
+    labels: Vec<String>,
+    watched_change_points: Vec<usize>,
+    events: Vec<RegimeShift>,
+    failed: Option<String>,
+}
+
+impl<C: IncrementalCost> Engine<C> {
+    /// An engine over an empty cost model.
+    pub fn new(cost: C, settings: EngineSettings) -> Result<Self> {
+        settings.segment.validate()?;
+        if cost.episodes() != 0 {
+            return Err(Error::Invalid(format!(
+                "the engine starts from an empty cost model; this one already has {} episodes",
+                cost.episodes()
+            )));
+        }
+        if let Watch::Regimes(k) = settings.watch {
+            if k == 0 || k > settings.segment.max_regimes {
+                return Err(Error::Invalid(format!(
+                    "watched number of regimes {k} must be in 1..={}",
+                    settings.segment.max_regimes
+                )));
+            }
+        }
+        let min_len = settings.segment.min_len;
+        let op = match settings.segment.penalty {
+            PenaltyMode::Fixed(beta) => Some(OpTable::new(beta, min_len)?),
+            PenaltyMode::Auto => None,
+        };
+        Ok(Engine {
+            cache: CostCache::new(min_len)?,
+            dp: DpTable::new(settings.segment.max_regimes, min_len)?,
+            op,
+            cost,
+            settings,
+            labels: Vec::new(),
+            watched_change_points: Vec::new(),
+            events: Vec::new(),
+            failed: None,
+        })
+    }
+
+    /// Adds one episode with its label (e.g. the year) and returns the new result and event.
+    pub fn push(
+        &mut self,
+        episode: C::Episode,
+        label: impl Into<String>,
+    ) -> Result<PushOutcome<C::Solution>> {
+        if let Some(why) = &self.failed {
+            return Err(Error::Invalid(format!(
+                "the engine stopped after an earlier failure ({why}); restore a snapshot"
+            )));
+        }
+        self.cost.push_episode(episode)?;
+        let outcome = self.advance(label.into());
+        if let Err(e) = &outcome {
+            self.failed = Some(e.to_string());
+        }
+        outcome
+    }
+
+    fn advance(&mut self, label: String) -> Result<PushOutcome<C::Solution>> {
+        self.cache.extend_from(&self.cost)?;
+        self.dp.extend(&self.cache)?;
+        if let Some(op) = &mut self.op {
+            op.extend(&self.cache)?;
+        }
+        self.labels.push(label);
+        let result = self.result()?;
+        let event = match watched(&result, self.settings.watch) {
+            Some((segmentation, beta)) => {
+                let event = detect(
+                    &self.watched_change_points,
+                    segmentation,
+                    beta,
+                    &self.cache,
+                    &self.labels,
+                    self.settings.watch,
+                );
+                self.watched_change_points = segmentation.change_points.clone();
+                event
+            }
+            None => None,
+        };
+        if let Some(e) = &event {
+            self.events.push(e.clone());
+        }
+        Ok(PushOutcome { result, event })
+    }
+
+    /// The result on the episodes pushed so far.
+    pub fn result(&self) -> Result<SegmentResult<C::Solution>> {
+        summarize(
+            &self.cache,
+            &self.dp,
+            self.op.as_ref(),
+            &self.settings.segment,
+        )
+    }
+
+    /// Episodes pushed.
+    pub fn episodes(&self) -> usize {
+        self.cache.episodes()
+    }
+
+    /// Every event so far, oldest first.
+    pub fn events(&self) -> &[RegimeShift] {
+        &self.events
+    }
+
+    /// The labels pushed, by episode.
+    pub fn labels(&self) -> &[String] {
+        &self.labels
+    }
+
+    /// The settings.
+    pub fn settings(&self) -> &EngineSettings {
+        &self.settings
+    }
+
+    /// Bytes held by the cache and tables (the cost model's own state not included).
+    pub fn memory(&self) -> EngineMemory
+    where
+        C::Solution: RegimeSolution,
+    {
+        EngineMemory {
+            cost_cache_bytes: self.cache.memory_bytes(),
+            dp_bytes: self.dp.memory_bytes(),
+            op_bytes: self.op.as_ref().map_or(0, OpTable::memory_bytes),
+        }
+    }
+
+    /// The whole state as a versioned JSON snapshot.
+    pub fn snapshot(&self) -> Result<String> {
+        snapshot::to_json(self)
+    }
+
+    /// Restores an engine from [`Engine::snapshot`] output; `name` names the source in errors.
+    pub fn restore(name: &std::path::Path, text: &str) -> Result<Self> {
+        let engine: Self = snapshot::from_json(name, text)?;
+        if engine.cost.episodes() != engine.cache.episodes()
+            || engine.dp.episodes() != engine.cache.episodes()
+            || engine.labels.len() != engine.cache.episodes()
+        {
+            return Err(Error::input(
+                name,
+                "field `engine`",
+                "inconsistent snapshot: cost model, cache, DP and labels cover different numbers of episodes",
+            ));
+        }
+        Ok(engine)
+    }
+}

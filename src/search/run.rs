@@ -1,0 +1,155 @@
+//! Batch segmentation: every k = 1..=K and the penalized optimum, from any interval cost.
+
+use serde::{Deserialize, Serialize};
+
+use super::cache::CostCache;
+use super::dynp::DpTable;
+use super::penalized::{OpTable, PenalizedResult};
+use super::penalty::{choose_auto, PenaltyChoice, PenaltyMode};
+use super::KSegmentation;
+use crate::cost::IntervalCost;
+use crate::error::{Error, Result};
+
+/// What to search for.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct SegmentSettings {
+    /// K: segmentations are computed for k = 1..=K (default 10).
+    pub max_regimes: usize,
+    /// Minimum regime length in episodes (default 2: a single episode has no covariance).
+    pub min_len: usize,
+    /// β of the penalized search, or automatic (default).
+    pub penalty: PenaltyMode,
+}
+
+impl Default for SegmentSettings {
+    fn default() -> Self {
+        SegmentSettings {
+            max_regimes: 10,
+            min_len: 2,
+            penalty: PenaltyMode::Auto,
+        }
+    }
+}
+
+impl SegmentSettings {
+    /// Checks the settings fit together.
+    pub fn validate(&self) -> Result<()> {
+        if self.max_regimes == 0 {
+            return Err(Error::Invalid("--max-regimes must be ≥ 1".into()));
+        }
+        if self.min_len == 0 {
+            return Err(Error::Invalid("--min-len must be ≥ 1 episode".into()));
+        }
+        if let PenaltyMode::Fixed(beta) = self.penalty {
+            if !beta.is_finite() {
+                return Err(Error::Invalid(format!(
+                    "--penalty must be finite, got {beta}"
+                )));
+            }
+        }
+        Ok(())
+    }
+}
+
+/// How a segmentation result was obtained.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct SearchDiagnostics {
+    /// Interval costs evaluated (calls to the cost) to fill the cache.
+    pub intervals_evaluated: u64,
+    /// DP candidate sums evaluated for the k-table.
+    pub dp_cells: u64,
+    /// Penalized searches (over the cache) run to choose and apply β.
+    pub penalized_searches: u32,
+}
+
+/// Everything the batch search (or the engine after a push) knows about a prefix 0..T.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct SegmentResult<S> {
+    pub episodes: usize,
+    pub min_len: usize,
+    pub max_regimes: usize,
+    /// k = 1..=K in order; infeasible k carry `segmentation: None`.
+    pub segmentations: Vec<KSegmentation<S>>,
+    /// β and how it was chosen (`None` when auto has no feasible k to work with).
+    pub penalty: Option<PenaltyChoice>,
+    /// The penalized optimum for that β.
+    pub penalized: Option<PenalizedResult<S>>,
+    /// Number of regimes of the penalized optimum.
+    pub selected_k: Option<usize>,
+    pub diagnostics: SearchDiagnostics,
+}
+
+/// Batch search on any interval cost: fills the cost cache (all intervals of ≥ `min_len`
+/// episodes), runs the k-DP and the penalized search. The Σ-GIRL cost, a matrix or the L2 cost
+/// all go through here.
+pub fn run_segment<C: IntervalCost>(
+    cost: &C,
+    settings: &SegmentSettings,
+) -> Result<SegmentResult<C::Solution>> {
+    settings.validate()?;
+    let cache = CostCache::from_cost(cost, settings.min_len)?;
+    let dp = DpTable::build(&cache, settings.max_regimes)?;
+    let op = match settings.penalty {
+        PenaltyMode::Fixed(beta) => Some(OpTable::build(&cache, beta)?),
+        PenaltyMode::Auto => None,
+    };
+    summarize(&cache, &dp, op.as_ref(), settings)
+}
+
+/// The result of a prefix from its cache and DP tables (shared by batch and engine, so both
+/// give identical answers). `fixed_op` is the OP table when β is fixed.
+pub(crate) fn summarize<S: Clone>(
+    cache: &CostCache<S>,
+    dp: &DpTable,
+    fixed_op: Option<&OpTable>,
+    settings: &SegmentSettings,
+) -> Result<SegmentResult<S>> {
+    let segmentations = dp.segmentations(cache)?;
+    let t = cache.episodes();
+    let mut searches = 0u32;
+    let (penalty, penalized) = match (settings.penalty, fixed_op) {
+        (PenaltyMode::Fixed(beta), Some(op)) => {
+            (Some(PenaltyChoice::fixed(beta)), Some(op.result(cache)?))
+        }
+        (PenaltyMode::Fixed(beta), None) => {
+            searches += 1;
+            let op = OpTable::build(cache, beta)?;
+            (Some(PenaltyChoice::fixed(beta)), Some(op.result(cache)?))
+        }
+        (PenaltyMode::Auto, _) => {
+            let curve: Vec<(usize, f64)> = (1..=dp.max_regimes())
+                .map(|k| (k, dp.optimum(k)))
+                .filter(|(_, l)| l.is_finite())
+                .collect();
+            if curve.is_empty() {
+                (None, None)
+            } else {
+                let choice = choose_auto(&curve, t / settings.min_len, |beta| {
+                    searches += 1;
+                    Ok(OpTable::build(cache, beta)?.optimum_summary(cache))
+                })?;
+                searches += 1;
+                let op = OpTable::build(cache, choice.penalty)?;
+                (Some(choice), Some(op.result(cache)?))
+            }
+        }
+    };
+    let selected_k = penalized
+        .as_ref()
+        .and_then(|p| p.segmentation.as_ref())
+        .map(|s| s.k);
+    Ok(SegmentResult {
+        episodes: t,
+        min_len: settings.min_len,
+        max_regimes: settings.max_regimes,
+        segmentations,
+        penalty,
+        penalized,
+        selected_k,
+        diagnostics: SearchDiagnostics {
+            intervals_evaluated: cache.intervals_evaluated(),
+            dp_cells: dp.cells_evaluated(),
+            penalized_searches: searches,
+        },
+    })
+}
