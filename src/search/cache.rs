@@ -105,6 +105,14 @@ impl<S: Clone> CostCache<S> {
         Ok(())
     }
 
+    /// Reserves room for `episodes` more columns (avoids re-allocation while streaming).
+    pub fn reserve(&mut self, episodes: usize) {
+        let t = self.episodes + episodes;
+        let more = (t * (t + 1) / 2).saturating_sub(self.costs.len());
+        self.costs.reserve(more);
+        self.solutions.reserve(more);
+    }
+
     /// Number of episodes T covered.
     pub fn episodes(&self) -> usize {
         self.episodes

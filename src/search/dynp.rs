@@ -111,6 +111,12 @@ impl DpTable {
         Ok(())
     }
 
+    /// Reserves room for `episodes` more columns.
+    pub fn reserve(&mut self, episodes: usize) {
+        self.values.iter_mut().for_each(|r| r.reserve(episodes));
+        self.starts.iter_mut().for_each(|r| r.reserve(episodes));
+    }
+
     /// Episodes covered.
     pub fn episodes(&self) -> usize {
         self.episodes

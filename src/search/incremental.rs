@@ -173,6 +173,17 @@ impl<C: IncrementalCost> Engine<C> {
         )
     }
 
+    /// Reserves room for `episodes` more pushes in the cache and tables, so that no push pays
+    /// for re-allocating them (growth is otherwise amortized O(1) per entry).
+    pub fn reserve(&mut self, episodes: usize) {
+        self.cache.reserve(episodes);
+        self.dp.reserve(episodes);
+        if let Some(op) = &mut self.op {
+            op.reserve(episodes);
+        }
+        self.labels.reserve(episodes);
+    }
+
     /// Episodes pushed.
     pub fn episodes(&self) -> usize {
         self.cache.episodes()

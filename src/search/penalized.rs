@@ -131,6 +131,12 @@ impl OpTable {
         self.objective.len() - 1
     }
 
+    /// Reserves room for `episodes` more columns.
+    pub fn reserve(&mut self, episodes: usize) {
+        self.objective.reserve(episodes);
+        self.starts.reserve(episodes);
+    }
+
     /// Adds P(n) for n = episodes + 1 from the cache's column n − 1.
     pub fn extend<S: Clone>(&mut self, cache: &CostCache<S>) -> Result<()> {
         let n = self.episodes() + 1;
