@@ -26,6 +26,7 @@ pub mod como;
 pub mod cost;
 pub mod data;
 pub mod error;
+pub mod fit;
 pub mod girl;
 pub mod gradient;
 pub mod linalg;

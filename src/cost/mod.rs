@@ -17,7 +17,8 @@
 //! ask for intervals shorter than their minimum regime length, so a cost only needs a rule for
 //! the lengths it accepts.
 //!
-//! Implementations: [`matrix::MatrixCost`] (a precomputed (T, T) `.npy` matrix) and
+//! Implementations: [`sigma_girl::SigmaGirlCost`] (NS-Σ-GIRL's cost: BC, Jacobians and
+//! Σ-GIRL on the interval), [`matrix::MatrixCost`] (a precomputed (T, T) `.npy` matrix) and
 //! [`l2::L2Cost`] (Gaussian-mean / L2 cost, the test cost).
 
 use serde::de::DeserializeOwned;
@@ -27,6 +28,7 @@ use crate::error::Result;
 
 pub mod l2;
 pub mod matrix;
+pub mod sigma_girl;
 
 /// What a cost fits on an interval, as far as reports are concerned.
 ///
@@ -72,6 +74,14 @@ pub trait IntervalCost {
     /// The cost of episodes `u..=v` and its solution. Callers guarantee `u ≤ v < episodes()` and
     /// `v − u + 1 ≥ min_len` of the search asking.
     fn fit(&self, u: usize, v: usize) -> Result<IntervalFit<Self::Solution>>;
+
+    /// The fits of every interval ending at `v` with at least `min_len` episodes: element `u`
+    /// is `fit(u, v)` for `u = 0..=v+1−min_len`. The default calls [`IntervalCost::fit`] in
+    /// order; a cost may compute them in parallel, but must return the same values.
+    fn fit_column(&self, v: usize, min_len: usize) -> Result<Vec<IntervalFit<Self::Solution>>> {
+        let count = (v + 2).saturating_sub(min_len.max(1));
+        (0..count).map(|u| self.fit(u, v)).collect()
+    }
 }
 
 /// A cost model extended one episode at a time (the incremental engine's view of a cost).
@@ -90,11 +100,11 @@ pub trait IncrementalCost: IntervalCost + Serialize + DeserializeOwned {
 
     /// The new column after a push: element `u` is the fit of `u..=T−1` for
     /// `u = 0..=T−min_len` (only intervals of at least `min_len` episodes; empty when
-    /// `T < min_len`). The default calls [`IntervalCost::fit`] for each `u`; a cost may override
-    /// it with something faster, but must return the same values.
+    /// `T < min_len`). The default is [`IntervalCost::fit_column`] of the last episode.
     fn new_column(&self, min_len: usize) -> Result<Vec<IntervalFit<Self::Solution>>> {
-        let t = self.episodes();
-        let count = (t + 1).saturating_sub(min_len.max(1));
-        (0..count).map(|u| self.fit(u, t - 1)).collect()
+        match self.episodes() {
+            0 => Ok(Vec::new()),
+            t => self.fit_column(t - 1, min_len),
+        }
     }
 }

@@ -49,11 +49,7 @@ impl<S: Clone> CostCache<S> {
         cache.costs.reserve(t * (t + 1) / 2);
         cache.solutions.reserve(t * (t + 1) / 2);
         for v in 0..t {
-            let count = (v + 2).saturating_sub(min_len);
-            let column = (0..count)
-                .map(|u| cost.fit(u, v))
-                .collect::<Result<Vec<_>>>()?;
-            cache.push_column(column)?;
+            cache.push_column(cost.fit_column(v, min_len)?)?;
         }
         Ok(cache)
     }

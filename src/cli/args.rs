@@ -1,0 +1,170 @@
+//! Argument groups shared by several commands (flattened into each command's arguments).
+
+use std::path::PathBuf;
+
+use anyhow::Context;
+
+use crate::data::{self, ActionKind, Columns, Dataset, LoadOptions};
+use crate::fit::{FitSettings, PolicyKind};
+use crate::girl::{self, CovarianceKind, Method};
+use crate::gradient::Baseline;
+use crate::policy::{ClassWeights, GaussianBcOptions, SigmaRule, SoftmaxBcOptions};
+
+/// Where demonstrations come from and how to cut them into episodes.
+#[derive(Debug, Clone, clap::Args)]
+pub struct DataArgs {
+    /// Demonstrations: a folder in the `.npy` layout (states.npy, actions.npy,
+    /// reward_features.npy or rewards.npy, optional episodes.npy) or a CSV file.
+    #[arg(long, value_name = "PATH")]
+    pub data: Option<PathBuf>,
+    /// Episodes of this fixed number of steps (when there is no episode column/file).
+    #[arg(long, value_name = "L")]
+    pub episode_len: Option<usize>,
+    /// Drop the steps left over after the last whole episode (as the paper does for Twitter).
+    #[arg(long)]
+    pub truncate: bool,
+    /// Discount factor γ.
+    #[arg(long, default_value_t = 0.99)]
+    pub gamma: f64,
+    /// Treat actions as discrete indices (integer `.npy` actions are discrete anyway).
+    #[arg(long, conflicts_with = "continuous")]
+    pub discrete: bool,
+    /// Treat actions as continuous values.
+    #[arg(long)]
+    pub continuous: bool,
+    /// CSV: the episode-id column.
+    #[arg(long, value_name = "NAME")]
+    pub episode_col: Option<String>,
+    /// CSV: state columns (comma-separated names, or `prefix*`); default `s_*`.
+    #[arg(long, value_name = "COLS")]
+    pub state_cols: Option<String>,
+    /// CSV: action columns (comma-separated names, or `prefix*`); default `action*`.
+    #[arg(long, value_name = "COLS")]
+    pub action_cols: Option<String>,
+    /// CSV: feature columns (comma-separated names, or `prefix*`); default `phi_*`.
+    #[arg(long, value_name = "COLS")]
+    pub feature_cols: Option<String>,
+    /// Feature names (comma-separated), for `.npy` data.
+    #[arg(long, value_name = "NAMES")]
+    pub feature_names: Option<String>,
+}
+
+fn columns(spec: &str) -> Columns {
+    match spec.strip_suffix('*') {
+        Some(prefix) => Columns::prefix(prefix),
+        None => Columns::names(spec.split(',').map(|s| s.trim().to_string())),
+    }
+}
+
+impl DataArgs {
+    /// The loader options these arguments describe.
+    pub fn options(&self) -> LoadOptions {
+        let mut o = LoadOptions::with_gamma(self.gamma).truncate(self.truncate);
+        o.episode_len = self.episode_len;
+        o.actions = if self.discrete {
+            ActionKind::Discrete
+        } else if self.continuous {
+            ActionKind::Continuous
+        } else {
+            ActionKind::Auto
+        };
+        if let Some(c) = &self.episode_col {
+            o.csv.episode = Some(c.clone());
+        }
+        if let Some(c) = &self.state_cols {
+            o.csv.states = columns(c);
+        }
+        if let Some(c) = &self.action_cols {
+            o.csv.actions = columns(c);
+        }
+        if let Some(c) = &self.feature_cols {
+            o.csv.features = columns(c);
+        }
+        if let Some(n) = &self.feature_names {
+            o.feature_names = n.split(',').map(|s| s.trim().to_string()).collect();
+        }
+        o
+    }
+
+    /// Loads the dataset named by `--data`.
+    pub fn load(&self) -> anyhow::Result<Dataset> {
+        let path = self
+            .data
+            .as_ref()
+            .context("no demonstrations given: pass --data PATH")?;
+        data::load(path, &self.options()).with_context(|| format!("loading {}", path.display()))
+    }
+}
+
+/// How Σ-GIRL is run: policy class, estimator, covariance, method.
+#[derive(Debug, Clone, clap::Args)]
+pub struct IrlArgs {
+    /// Policy class of behavioural cloning.
+    #[arg(long, value_enum, default_value_t = PolicyKind::Auto)]
+    pub policy: PolicyKind,
+    /// IRL criterion.
+    #[arg(long, value_enum, default_value_t = Method::SigmaGirl)]
+    pub method: Method,
+    /// Covariance estimate of the per-episode Jacobians.
+    #[arg(long, value_enum, default_value_t = CovarianceKind::LedoitWolf)]
+    pub covariance: CovarianceKind,
+    /// G(PO)MDP baseline.
+    #[arg(long, value_enum, default_value_t = Baseline::Optimal)]
+    pub baseline: Baseline,
+    /// Gaussian policy σ: a number, or `ml` for the maximum-likelihood estimate.
+    #[arg(long, default_value = "1")]
+    pub sigma: String,
+    /// Gaussian BC ridge λ.
+    #[arg(long, default_value_t = 0.0)]
+    pub ridge: f64,
+    /// Softmax BC L2 strength.
+    #[arg(long, default_value_t = 1e-3)]
+    pub l2: f64,
+    /// Softmax BC class weights: `none`, `balanced`, or comma-separated numbers.
+    #[arg(long, default_value = "none")]
+    pub class_weights: String,
+}
+
+impl IrlArgs {
+    /// The pipeline settings these arguments describe.
+    pub fn settings(&self) -> anyhow::Result<FitSettings> {
+        let sigma = if self.sigma == "ml" {
+            SigmaRule::MaxLikelihood
+        } else {
+            let s: f64 = self
+                .sigma
+                .parse()
+                .with_context(|| format!("--sigma {}: expected a number or `ml`", self.sigma))?;
+            anyhow::ensure!(s > 0.0 && s.is_finite(), "--sigma {s}: expected σ > 0");
+            SigmaRule::Fixed(s)
+        };
+        let class_weights = match self.class_weights.as_str() {
+            "none" => ClassWeights::None,
+            "balanced" => ClassWeights::Balanced,
+            list => ClassWeights::Given(
+                list.split(',')
+                    .map(|x| x.trim().parse::<f64>())
+                    .collect::<Result<_, _>>()
+                    .with_context(|| {
+                        format!("--class-weights {list}: expected none, balanced or numbers")
+                    })?,
+            ),
+        };
+        Ok(FitSettings {
+            policy: self.policy,
+            gaussian: GaussianBcOptions {
+                ridge: self.ridge,
+                sigma,
+            },
+            softmax: SoftmaxBcOptions {
+                l2: self.l2,
+                class_weights,
+                ..Default::default()
+            },
+            baseline: self.baseline,
+            girl: girl::Settings::default()
+                .method(self.method)
+                .covariance(self.covariance),
+        })
+    }
+}

@@ -1,0 +1,368 @@
+//! The Σ-GIRL interval cost of NS-Σ-GIRL (paper eq. 14, Algorithm 2).
+//!
+//! For the interval of episodes u..=v (n = v − u + 1):
+//!
+//! 1. BC: the linear-Gaussian policy θ_uv fitted on the interval's steps, from prefix sums of
+//!    the least-squares statistics (Σxxᵀ, Σxaᵀ, …): O(ds³), no pass over the data;
+//! 2. Jacobians: the per-episode G(PO)MDP estimates Ĵ_i(θ_uv), i = u..=v, with the baseline
+//!    computed over the interval's episodes — a pass over the interval's steps,
+//!    O(n·L·d·q) (the baseline couples all episodes of the interval, so unlike the
+//!    no-baseline estimator it cannot be assembled from per-episode precomputations);
+//!    parameters that are zero on every episode are dropped (the authors' filter);
+//! 3. Σ-GIRL: ω*_uv = argmin_Δ f(ω) under the chosen covariance, and
+//!
+//! ```text
+//! C(u, v) = n · f(ω*_uv)
+//! ```
+//!
+//! which is the authors' C1 (`loss(u, v+1) · (v − u + 1)`), kept so that published
+//! segmentations can be compared. Note that it is not −log p(D_uv|ω*) of eq. 11
+//! (= ½f + ½ log det 2πΣ): that adds a log-determinant whose size depends on n and d, and the
+//! authors' search (and ours) uses n·f alone.
+//!
+//! Degenerate intervals get `+inf` ("not allowed") with the reason in the solution's `note`:
+//! a single episode (n = 1) under any estimated covariance (no spread to estimate; with
+//! `--covariance identity` it is scored), identical Jacobians, or no parameter left after
+//! filtering. The search's minimum regime length (default 2) keeps n = 1 out anyway.
+//!
+//! A column (all intervals ending at v) is computed on all cores with scoped threads; each
+//! interval is computed independently, so the values do not depend on the thread count.
+
+use serde::{Deserialize, Serialize};
+
+use super::{IncrementalCost, IntervalCost, IntervalFit, RegimeSolution};
+use crate::data::{Actions, Episode};
+use crate::error::{Error, Result};
+use crate::girl::{self, CovarianceKind, SimplexSettings};
+use crate::gradient::{gpomdp, Baseline};
+use crate::policy::{GaussianBcOptions, GaussianStats, LinearGaussian};
+
+/// Settings of the Σ-GIRL interval cost.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct SigmaGirlCostSettings {
+    /// Discount γ.
+    pub gamma: f64,
+    pub covariance: CovarianceKind,
+    pub baseline: Baseline,
+    pub bc: GaussianBcOptions,
+    pub simplex: SimplexSettings,
+    /// Worker threads per column (0 = all cores). Does not change any value.
+    #[serde(default)]
+    pub threads: usize,
+}
+
+impl SigmaGirlCostSettings {
+    /// Defaults: Ledoit–Wolf, optimal baseline, σ = 1, for discount `gamma`.
+    pub fn new(gamma: f64) -> Self {
+        SigmaGirlCostSettings {
+            gamma,
+            covariance: CovarianceKind::LedoitWolf,
+            baseline: Baseline::Optimal,
+            bc: GaussianBcOptions::default(),
+            simplex: SimplexSettings::default(),
+            threads: 0,
+        }
+    }
+}
+
+/// What Σ-GIRL fitted on an interval.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct IntervalSolution {
+    /// ω*_uv (empty when the interval is not allowed).
+    pub weights: Vec<f64>,
+    /// f(ω*_uv); the cost is n times this.
+    #[serde(with = "crate::search::snapshot::nonfinite::scalar")]
+    pub objective: f64,
+    /// Number of episodes n.
+    pub n_episodes: usize,
+    /// The BC parameters θ_uv ((ds+1)×da, see [`LinearGaussian`]).
+    pub theta: Vec<f64>,
+    /// R² of the BC fit per action dimension.
+    #[serde(with = "crate::search::snapshot::nonfinite::vec")]
+    pub bc_r2: Vec<f64>,
+    /// Parameters dropped as identically zero.
+    pub dropped_params: Vec<usize>,
+    /// KKT residual of the simplex search.
+    #[serde(with = "crate::search::snapshot::nonfinite::scalar")]
+    pub kkt_residual: f64,
+    /// Why the interval is not allowed, when it is not.
+    pub note: Option<String>,
+}
+
+impl RegimeSolution for IntervalSolution {
+    fn weights(&self) -> Option<&[f64]> {
+        if self.weights.is_empty() {
+            None
+        } else {
+            Some(&self.weights)
+        }
+    }
+
+    fn heap_bytes(&self) -> usize {
+        8 * (self.weights.len() + self.theta.len() + self.bc_r2.len() + self.dropped_params.len())
+            + self.note.as_ref().map_or(0, String::len)
+    }
+}
+
+/// The Σ-GIRL interval cost over a growing history of episodes (continuous actions).
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct SigmaGirlCost {
+    settings: SigmaGirlCostSettings,
+    episodes: Vec<Episode>,
+    /// prefix[i] = Σ of the BC statistics of episodes 0..i.
+    prefix: Vec<GaussianStats>,
+}
+
+impl SigmaGirlCost {
+    /// An empty history.
+    pub fn new(settings: SigmaGirlCostSettings) -> Self {
+        SigmaGirlCost {
+            settings,
+            episodes: Vec::new(),
+            prefix: Vec::new(),
+        }
+    }
+
+    /// A history of the given episodes.
+    pub fn with_episodes(settings: SigmaGirlCostSettings, episodes: Vec<Episode>) -> Result<Self> {
+        let mut c = Self::new(settings);
+        for e in episodes {
+            c.push_episode(e)?;
+        }
+        Ok(c)
+    }
+
+    /// The settings.
+    pub fn settings(&self) -> &SigmaGirlCostSettings {
+        &self.settings
+    }
+
+    /// The episodes of the history.
+    pub fn history(&self) -> &[Episode] {
+        &self.episodes
+    }
+
+    fn not_allowed(
+        n: usize,
+        theta: Vec<f64>,
+        bc_r2: Vec<f64>,
+        note: String,
+    ) -> IntervalFit<IntervalSolution> {
+        IntervalFit {
+            cost: f64::INFINITY,
+            solution: IntervalSolution {
+                weights: Vec::new(),
+                objective: f64::INFINITY,
+                n_episodes: n,
+                theta,
+                bc_r2,
+                dropped_params: Vec::new(),
+                kkt_residual: f64::INFINITY,
+                note: Some(note),
+            },
+        }
+    }
+
+    fn threads(&self) -> usize {
+        match self.settings.threads {
+            0 => std::thread::available_parallelism().map_or(1, |n| n.get()),
+            t => t,
+        }
+    }
+}
+
+impl IntervalCost for SigmaGirlCost {
+    type Solution = IntervalSolution;
+
+    fn episodes(&self) -> usize {
+        self.episodes.len()
+    }
+
+    fn fit(&self, u: usize, v: usize) -> Result<IntervalFit<IntervalSolution>> {
+        if u > v || v >= self.episodes.len() {
+            return Err(Error::Invalid(format!(
+                "interval {u}..={v} outside the {} episodes",
+                self.episodes.len()
+            )));
+        }
+        let n = v - u + 1;
+        let stats = self.prefix[v + 1].sub(&self.prefix[u]);
+        let (policy, bc) = LinearGaussian::from_stats(&stats, &self.settings.bc)?;
+        if n == 1 && self.settings.covariance != CovarianceKind::Identity {
+            return Ok(Self::not_allowed(
+                n,
+                policy.theta,
+                bc.r2,
+                format!(
+                    "episode {u}: one episode has no covariance under {} (and with the baseline \
+                     its Jacobian is identically zero: b equals the episode's own features)",
+                    self.settings.covariance.name()
+                ),
+            ));
+        }
+        let eps = &self.episodes[u..=v];
+        let jac = gpomdp(eps, &policy, self.settings.gamma, self.settings.baseline)?;
+        let (jac, dropped) = match jac.filter_zero_params(1e-8) {
+            Ok(x) => x,
+            Err(e) => return Ok(Self::not_allowed(n, policy.theta, bc.r2, e.to_string())),
+        };
+        let what = format!("episodes {u}..={v}");
+        let problem = match girl::Problem::new(&jac, self.settings.covariance, &what) {
+            Ok(p) => p,
+            Err(Error::Degenerate(m)) => return Ok(Self::not_allowed(n, policy.theta, bc.r2, m)),
+            Err(e) => return Err(e),
+        };
+        let m = girl::simplex::minimize(&problem.objective, &self.settings.simplex, &[]);
+        if !m.value.is_finite() {
+            return Ok(Self::not_allowed(
+                n,
+                policy.theta,
+                bc.r2,
+                format!("{what}: the Σ-GIRL objective is undefined on the simplex"),
+            ));
+        }
+        Ok(IntervalFit {
+            cost: n as f64 * m.value,
+            solution: IntervalSolution {
+                weights: m.weights,
+                objective: m.value,
+                n_episodes: n,
+                theta: policy.theta,
+                bc_r2: bc.r2,
+                dropped_params: dropped,
+                kkt_residual: m.kkt_residual,
+                note: None,
+            },
+        })
+    }
+
+    fn fit_column(&self, v: usize, min_len: usize) -> Result<Vec<IntervalFit<IntervalSolution>>> {
+        let count = (v + 2).saturating_sub(min_len.max(1));
+        let threads = self.threads().min(count.max(1));
+        if threads <= 1 {
+            return (0..count).map(|u| self.fit(u, v)).collect();
+        }
+        // Interleave u over threads so long and short intervals are shared evenly.
+        let mut parts: Vec<Vec<(usize, Result<IntervalFit<IntervalSolution>>)>> = Vec::new();
+        std::thread::scope(|s| {
+            let handles: Vec<_> = (0..threads)
+                .map(|k| {
+                    s.spawn(move || {
+                        (k..count)
+                            .step_by(threads)
+                            .map(|u| (u, self.fit(u, v)))
+                            .collect::<Vec<_>>()
+                    })
+                })
+                .collect();
+            for h in handles {
+                parts.push(h.join().expect("interval cost worker panicked"));
+            }
+        });
+        let mut out: Vec<Option<IntervalFit<IntervalSolution>>> =
+            (0..count).map(|_| None).collect();
+        for part in parts {
+            for (u, r) in part {
+                out[u] = Some(r?);
+            }
+        }
+        Ok(out
+            .into_iter()
+            .map(|x| x.expect("every u computed"))
+            .collect())
+    }
+}
+
+impl IncrementalCost for SigmaGirlCost {
+    type Episode = Episode;
+
+    fn push_episode(&mut self, e: Episode) -> Result<()> {
+        let stats = GaussianStats::of_episode(&e).ok_or_else(|| {
+            Error::Invalid(
+                "the Σ-GIRL interval cost uses the linear-Gaussian policy: episodes need \
+                 continuous actions"
+                    .into(),
+            )
+        })?;
+        if let Some(first) = self.episodes.first() {
+            let same_actions = matches!(
+                (first.actions(), e.actions()),
+                (Actions::Continuous { dim: a, .. }, Actions::Continuous { dim: b, .. }) if a == b
+            );
+            if first.state_dim() != e.state_dim()
+                || first.n_features() != e.n_features()
+                || !same_actions
+            {
+                return Err(Error::Invalid(format!(
+                    "episode {} has dimensions (ds={}, q={}) different from the history's (ds={}, q={})",
+                    self.episodes.len(),
+                    e.state_dim(),
+                    e.n_features(),
+                    first.state_dim(),
+                    first.n_features()
+                )));
+            }
+        }
+        if self.prefix.is_empty() {
+            self.prefix
+                .push(GaussianStats::zeros(stats.state_dim, stats.action_dim));
+        }
+        let mut next = self.prefix.last().expect("nonempty").clone();
+        next.add(&stats);
+        self.prefix.push(next);
+        self.episodes.push(e);
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::lqg::Lqg;
+
+    #[test]
+    fn interval_cost_from_prefix_sums_equals_a_fresh_fit() {
+        let lqg = Lqg::scalar();
+        let k = lqg.optimal_gain(&[0.6, 0.4]).unwrap();
+        let data = lqg.simulate(&k, 12, 9);
+        let settings = SigmaGirlCostSettings::new(data.gamma);
+        let cost = SigmaGirlCost::with_episodes(settings.clone(), data.episodes.clone()).unwrap();
+        for &(u, v) in &[(0, 11), (3, 7), (5, 6), (10, 11)] {
+            let a = cost.fit(u, v).unwrap();
+            let fresh =
+                SigmaGirlCost::with_episodes(settings.clone(), data.episodes[u..=v].to_vec())
+                    .unwrap();
+            let b = fresh.fit(0, v - u).unwrap();
+            assert!(
+                (a.cost - b.cost).abs() <= 1e-9 * b.cost.abs(),
+                "{u}..={v}: {} vs {}",
+                a.cost,
+                b.cost
+            );
+            for (x, y) in a.solution.weights.iter().zip(&b.solution.weights) {
+                assert!((x - y).abs() < 1e-7);
+            }
+        }
+        // Parallel and sequential columns agree exactly.
+        let mut one = settings.clone();
+        one.threads = 1;
+        let seq = SigmaGirlCost::with_episodes(one, data.episodes.clone()).unwrap();
+        let c1 = cost.fit_column(11, 2).unwrap();
+        let c2 = seq.fit_column(11, 2).unwrap();
+        assert_eq!(c1, c2);
+    }
+
+    #[test]
+    fn a_single_episode_interval_is_not_allowed_under_an_estimated_covariance() {
+        let lqg = Lqg::scalar();
+        let k = lqg.optimal_gain(&[0.6, 0.4]).unwrap();
+        let data = lqg.simulate(&k, 3, 1);
+        let cost =
+            SigmaGirlCost::with_episodes(SigmaGirlCostSettings::new(data.gamma), data.episodes)
+                .unwrap();
+        let f = cost.fit(1, 1).unwrap();
+        assert_eq!(f.cost, f64::INFINITY);
+        let note = f.solution.note.unwrap();
+        assert!(note.contains("one episode"), "{note}");
+    }
+}
