@@ -1,1 +1,22 @@
-//! (under construction)
+//! The Lake Como pipeline and simulator (paper section 7, issue 4).
+//!
+//! | module | what it is |
+//! |---|---|
+//! | [`table`] | the daily table (year, month, day, level, release, inflow, demand), its CSV form, the 29 February merge |
+//! | [`features`] | reward features (deficit, flood, drought; eqs. 16–18) and the state (eq. 19) |
+//! | [`pipeline`] | daily table → [`crate::data::Dataset`], one episode per year |
+//! | [`hydrology`] | storage ↔ level, the release function, the mass balance (eq. 15) |
+//! | [`inflow`] | the stochastic cyclostationary inflow |
+//! | [`demand`] | the fixed annual demand curve |
+//! | [`random`] | seeded uniforms and normals (ChaCha8 streams, Box–Muller) |
+
+pub mod demand;
+pub mod features;
+pub mod hydrology;
+pub mod inflow;
+pub mod pipeline;
+pub mod random;
+pub mod table;
+
+pub use pipeline::{build_dataset, ComoDataset, FeatureScaling, MinMaxScaler, PipelineSettings};
+pub use table::{CsvPrecision, DailyRecord, DailyTable};

@@ -1,0 +1,116 @@
+//! The lake: storage ↔ level, the release function and the mass balance (paper eq. 15).
+//!
+//! - Storage above the level datum: S = A · h with the lake surface A (m², constant over the
+//!   range of levels that matter). A = 145.9 km²; the regulation range [h̲, h̄] = [−0.50, 1.24] m
+//!   holds the active storage A · (h̄ − h̲) = 254 Mm³.
+//! - Free outflow with the dam's gates fully open, growing with the level:
+//!   r_free(h) = c · (h + h₀)², c and h₀ such that r_free(h̲) = 250 m³/s and r_free(2.64 m) ≈ 918
+//!   m³/s (the largest release on record at the highest level on record).
+//! - Largest feasible release r_max(h): r_free(h) within and above the regulation range; below it
+//!   the allowed outflow falls linearly to 0 at the dead level h_dead = h̲ − 0.5 m.
+//! - Smallest feasible release r_min(h, q): the environmental flow (5 m³/s, or what the lake
+//!   holds), raised to the spill q − A (h̄ − h) / 86400 that keeps the end-of-day level at h̄, but
+//!   never above r_max(h): above the regulation range the gates stand fully open.
+//! - Release function: r_t = clamp(a_t, r_min(h_t, q_t), r_max(h_t)), evaluated once a day on the
+//!   level at the start of the day, and the mass balance S_{t+1} = S_t + 86400 (q_t − r_t).
+
+use serde::{Deserialize, Serialize};
+
+/// Seconds in a day: a flow of 1 m³/s for a day is 86 400 m³.
+pub const SECONDS_PER_DAY: f64 = 86_400.0;
+
+/// The lake's geometry and outlet.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Lake {
+    /// Lake surface A (m²).
+    pub surface: f64,
+    /// Lower end h̲ of the regulation range (m).
+    pub level_low: f64,
+    /// Upper end h̄ of the regulation range (m).
+    pub level_high: f64,
+    /// Dead level: no release is possible at or below it (m).
+    pub level_dead: f64,
+    /// Rating-curve coefficient c (m³/s per m²).
+    pub outflow_coefficient: f64,
+    /// Rating-curve offset h₀ (m).
+    pub outflow_offset: f64,
+    /// Minimum environmental flow (m³/s).
+    pub min_flow: f64,
+    /// Catchment area (m²), reported only (the inflow model is calibrated in m³/s).
+    pub catchment: f64,
+}
+
+impl Default for Lake {
+    fn default() -> Self {
+        // r_free(h̲) = 250 and r_free(2.64) = 918: (2.64 + h₀)/(h₀ − 0.5) = √(918/250).
+        let ratio = (918.0f64 / 250.0).sqrt();
+        let offset = (2.64 + 0.5 * ratio) / (ratio - 1.0);
+        Lake {
+            surface: 145.9e6,
+            level_low: -0.50,
+            level_high: 1.24,
+            level_dead: -1.00,
+            outflow_coefficient: 250.0 / ((offset - 0.5) * (offset - 0.5)),
+            outflow_offset: offset,
+            min_flow: 5.0,
+            catchment: 4552.0e6,
+        }
+    }
+}
+
+impl Lake {
+    /// Storage S = A h (m³) of a level h (m).
+    pub fn storage(&self, level: f64) -> f64 {
+        self.surface * level
+    }
+
+    /// Level h = S / A (m) of a storage S (m³).
+    pub fn level(&self, storage: f64) -> f64 {
+        storage / self.surface
+    }
+
+    /// Active storage A (h̄ − h̲) (m³).
+    pub fn active_storage(&self) -> f64 {
+        self.surface * (self.level_high - self.level_low)
+    }
+
+    /// Free outflow r_free(h) = c (h + h₀)² with the gates fully open (m³/s).
+    pub fn free_outflow(&self, level: f64) -> f64 {
+        let x = (level + self.outflow_offset).max(0.0);
+        self.outflow_coefficient * x * x
+    }
+
+    /// Largest feasible release r_max(h) (m³/s): r_free(h) for h ≥ h̲, falling linearly to 0 at
+    /// h_dead below the regulation range.
+    pub fn max_release(&self, level: f64) -> f64 {
+        if level >= self.level_low {
+            self.free_outflow(level)
+        } else if level > self.level_dead {
+            self.free_outflow(self.level_low) * (level - self.level_dead) / (self.level_low - self.level_dead)
+        } else {
+            0.0
+        }
+    }
+
+    /// Smallest feasible release r_min(h, q) (m³/s): max(environmental flow, spill to h̄), capped
+    /// by r_max(h). The environmental flow itself is capped by the water above the dead level.
+    pub fn min_release(&self, level: f64, inflow: f64) -> f64 {
+        let r_max = self.max_release(level);
+        let env = self.min_flow.min(r_max);
+        let spill = inflow - self.surface * (self.level_high - level) / SECONDS_PER_DAY;
+        env.max(spill).min(r_max)
+    }
+
+    /// The release function r = clamp(a, r_min(h, q), r_max(h)): the feasible release closest to
+    /// the decision `a`.
+    pub fn release(&self, level: f64, inflow: f64, decision: f64) -> f64 {
+        let lo = self.min_release(level, inflow);
+        let hi = self.max_release(level);
+        decision.max(lo).min(hi)
+    }
+
+    /// One day of the mass balance: S_{t+1} = S_t + 86400 (q_t − r_t), as levels (m).
+    pub fn next_level(&self, level: f64, inflow: f64, release: f64) -> f64 {
+        self.level(self.storage(level) + SECONDS_PER_DAY * (inflow - release))
+    }
+}
