@@ -49,7 +49,7 @@ impl Default for Lake {
             surface: 145.9e6,
             level_low: -0.50,
             level_high: 1.24,
-            level_dead: -1.00,
+            level_dead: -0.51,
             outflow_coefficient: 250.0 / ((offset - 0.5) * (offset - 0.5)),
             outflow_offset: offset,
             min_flow: 5.0,
@@ -80,31 +80,33 @@ impl Lake {
         self.outflow_coefficient * x * x
     }
 
-    /// Largest feasible release r_max(h) (m³/s): r_free(h) for h ≥ h̲, falling linearly to 0 at
-    /// h_dead below the regulation range.
+    /// Largest feasible release r_max(h) (m³/s): r_free(h) within and above the regulation
+    /// range; below it the allowed outflow falls linearly to the environmental flow at h_dead.
     pub fn max_release(&self, level: f64) -> f64 {
         if level >= self.level_low {
             self.free_outflow(level)
         } else if level > self.level_dead {
-            self.free_outflow(self.level_low) * (level - self.level_dead) / (self.level_low - self.level_dead)
+            let ramp = (level - self.level_dead) / (self.level_low - self.level_dead);
+            self.min_flow.max(self.free_outflow(self.level_low) * ramp)
         } else {
-            0.0
+            self.min_flow
         }
     }
 
-    /// Smallest feasible release r_min(h, q) (m³/s): max(environmental flow, spill to h̄), capped
-    /// by r_max(h). The environmental flow itself is capped by the water above the dead level.
-    pub fn min_release(&self, level: f64, inflow: f64) -> f64 {
-        let r_max = self.max_release(level);
-        let env = self.min_flow.min(r_max);
-        let spill = inflow - self.surface * (self.level_high - level) / SECONDS_PER_DAY;
-        env.max(spill).min(r_max)
+    /// Smallest feasible release r_min(h) (m³/s): the environmental flow within and below the
+    /// regulation range; above it the gates stand fully open and the lake spills r_free(h).
+    pub fn min_release(&self, level: f64) -> f64 {
+        if level > self.level_high {
+            self.free_outflow(level)
+        } else {
+            self.min_flow
+        }
     }
 
-    /// The release function r = clamp(a, r_min(h, q), r_max(h)): the feasible release closest to
+    /// The release function r = clamp(a, r_min(h), r_max(h)): the feasible release closest to
     /// the decision `a`.
-    pub fn release(&self, level: f64, inflow: f64, decision: f64) -> f64 {
-        let lo = self.min_release(level, inflow);
+    pub fn release(&self, level: f64, decision: f64) -> f64 {
+        let lo = self.min_release(level);
         let hi = self.max_release(level);
         decision.max(lo).min(hi)
     }

@@ -15,7 +15,10 @@ pub mod features;
 pub mod hydrology;
 pub mod inflow;
 pub mod pipeline;
+pub mod operator;
 pub mod random;
+pub mod schedule;
+pub mod simulate;
 pub mod table;
 
 pub use pipeline::{build_dataset, ComoDataset, FeatureScaling, MinMaxScaler, PipelineSettings};
