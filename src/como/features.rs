@@ -11,7 +11,13 @@ use super::table::DailyRecord;
 pub const FEATURE_NAMES: [&str; 3] = ["deficit", "flood", "drought"];
 
 /// Names of the state columns, in order.
-pub const STATE_NAMES: [&str; 5] = ["level", "inflow_prev", "demand", "release_prev", "release_prev2"];
+pub const STATE_NAMES: [&str; 5] = [
+    "level",
+    "inflow_prev",
+    "demand",
+    "release_prev",
+    "release_prev2",
+];
 
 /// Minimum environmental flow kept in the river before any user is served (m³/s).
 pub const MEF: f64 = 5.0;
@@ -58,7 +64,11 @@ pub fn drought(release: f64) -> f64 {
 
 /// The feature vector (deficit, flood, drought) of a day.
 pub fn features(release: f64, demand: f64, d_max: f64) -> [f64; 3] {
-    [deficit(release, demand, d_max), flood(release), drought(release)]
+    [
+        deficit(release, demand, d_max),
+        flood(release),
+        drought(release),
+    ]
 }
 
 /// The state of day t from the last three days: (h_t, q_{t−1}, d_t, r_{t−1}, r_{t−2}).
@@ -78,6 +88,12 @@ pub fn state(today: &DailyRecord, yesterday: &DailyRecord, two_days_ago: &DailyR
 /// the previous 31 December's inflow and releases.
 pub fn states(rows: &[DailyRecord]) -> Vec<[f64; 5]> {
     (0..rows.len())
-        .map(|t| state(&rows[t], &rows[t.saturating_sub(1)], &rows[t.saturating_sub(2)]))
+        .map(|t| {
+            state(
+                &rows[t],
+                &rows[t.saturating_sub(1)],
+                &rows[t.saturating_sub(2)],
+            )
+        })
         .collect()
 }

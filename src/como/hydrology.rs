@@ -7,12 +7,17 @@
 //!   r_free(h) = c · (h + h₀)², c and h₀ such that r_free(h̲) = 250 m³/s and r_free(2.64 m) ≈ 918
 //!   m³/s (the largest release on record at the highest level on record).
 //! - Largest feasible release r_max(h): r_free(h) within and above the regulation range; below it
-//!   the allowed outflow falls linearly to 0 at the dead level h_dead = h̲ − 0.5 m.
-//! - Smallest feasible release r_min(h, q): the environmental flow (5 m³/s, or what the lake
-//!   holds), raised to the spill q − A (h̄ − h) / 86400 that keeps the end-of-day level at h̄, but
-//!   never above r_max(h): above the regulation range the gates stand fully open.
-//! - Release function: r_t = clamp(a_t, r_min(h_t, q_t), r_max(h_t)), evaluated once a day on the
+//!   the allowed outflow falls linearly to the environmental flow at h_dead = h̲ − 0.01 m (below
+//!   the regulation range only the environmental flow may leave the lake).
+//! - Smallest feasible release r_min(h): the environmental flow (5 m³/s) within and below the
+//!   regulation range; above it the gates stand fully open and the lake spills r_free(h).
+//! - Release function: r_t = clamp(a_t, r_min(h_t), r_max(h_t)), evaluated once a day on the
 //!   level at the start of the day, and the mass balance S_{t+1} = S_t + 86400 (q_t − r_t).
+//!
+//! Why these constraints: the reward features see only the release, so the lake matters to the
+//! operator only through them. Being at either end is costly for every regime (below h̲: only
+//! 5 m³/s, a full deficit and flood penalty; above h̄: a forced release above 500 m³/s, the full
+//! drought penalty), which keeps optimal operators inside the range, where decision = release.
 
 use serde::{Deserialize, Serialize};
 

@@ -58,7 +58,13 @@ impl Default for InflowModel {
                 (345.0, 104.0),
                 (365.0, 84.0),
             ],
-            sigma_knots: vec![(1.0, 0.38), (120.0, 0.50), (200.0, 0.45), (300.0, 0.62), (365.0, 0.38)],
+            sigma_knots: vec![
+                (1.0, 0.38),
+                (120.0, 0.50),
+                (200.0, 0.45),
+                (300.0, 0.62),
+                (365.0, 0.38),
+            ],
             rho_fast: 0.90,
             rho_slow: 0.995,
             slow_share: 0.35,
@@ -99,8 +105,10 @@ impl InflowModel {
     pub fn step(&self, state: &mut InflowState, doy: usize, rng: &mut Random) -> f64 {
         let tau = doy as f64;
         let (rf, rs) = (self.rho_fast, self.rho_slow);
-        state.z_fast = rf * state.z_fast + ((1.0 - rf * rf) * (1.0 - self.slow_share)).sqrt() * rng.normal();
-        state.z_slow = rs * state.z_slow + ((1.0 - rs * rs) * self.slow_share).sqrt() * rng.normal();
+        state.z_fast =
+            rf * state.z_fast + ((1.0 - rf * rf) * (1.0 - self.slow_share)).sqrt() * rng.normal();
+        state.z_slow =
+            rs * state.z_slow + ((1.0 - rs * rs) * self.slow_share).sqrt() * rng.normal();
         let sigma = interpolate(&self.sigma_knots, tau);
         let mean = interpolate(&self.mean_knots, tau);
         let base = (mean.ln() - 0.5 * sigma * sigma + sigma * (state.z_fast + state.z_slow)).exp();

@@ -14,12 +14,14 @@ pub mod demand;
 pub mod features;
 pub mod hydrology;
 pub mod inflow;
-pub mod pipeline;
 pub mod operator;
+pub mod optimise;
+pub mod pipeline;
 pub mod random;
 pub mod schedule;
 pub mod simulate;
 pub mod table;
+pub mod world;
 
 pub use pipeline::{build_dataset, ComoDataset, FeatureScaling, MinMaxScaler, PipelineSettings};
 pub use table::{CsvPrecision, DailyRecord, DailyTable};

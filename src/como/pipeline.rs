@@ -11,8 +11,7 @@
 //! - Labels: the year. Discount γ (default 0.9999).
 //!
 //! Degenerate scaling: a column that is constant over the dataset has max = min; it is mapped to
-//! 0 (states) or 0 (features) and reported in [`MinMaxScaler::constant_columns`], never divided by
-//! zero.
+//! 0 and reported in [`MinMaxScaler::constant_columns`], never divided by zero.
 
 use serde::{Deserialize, Serialize};
 
@@ -87,8 +86,8 @@ impl MinMaxScaler {
     }
 
     /// x̃_j = low + (x_j − min_j) / (max_j − min_j), with low the target interval's lower end
-    /// (the interval has length 1); a constant column maps to `low + 0` when low = 0 and to 0
-    /// when low = −1 (a constant penalty carries no information about the trade-off).
+    /// (the interval has length 1). A constant column (max_j = min_j) maps to 0: a constant
+    /// state carries no information, and a constant penalty none about the trade-off.
     pub fn transform(&self, row: &mut [f64]) {
         for (j, x) in row.iter_mut().enumerate() {
             let span = self.max[j] - self.min[j];
@@ -125,7 +124,11 @@ pub struct ComoDataset {
 }
 
 /// Runs the pipeline on a daily table. `what` names the source in errors (the file).
-pub fn build_dataset(table: &DailyTable, what: &str, settings: PipelineSettings) -> Result<ComoDataset> {
+pub fn build_dataset(
+    table: &DailyTable,
+    what: &str,
+    settings: PipelineSettings,
+) -> Result<ComoDataset> {
     if !(settings.gamma > 0.0 && settings.gamma <= 1.0) {
         return Err(Error::Invalid(format!(
             "discount gamma = {}, expected 0 < gamma ≤ 1",

@@ -39,7 +39,10 @@ impl Schedule {
     /// The shipped history (the paper's five-regime result, Fig. 20 at k = 5): regimes starting in
     /// 1946, 1950, 1960, 1989 and 2003.
     pub fn paper() -> Self {
-        let r = |start_year, weights| Regime { start_year, weights };
+        let r = |start_year, weights| Regime {
+            start_year,
+            weights,
+        };
         Schedule {
             regimes: vec![
                 r(1946, [0.05, 0.70, 0.25]),
@@ -54,7 +57,11 @@ impl Schedule {
     /// Checks the schedule (`what` names its source in errors) and renormalises the weights.
     pub fn validated(mut self, what: &str) -> Result<Self> {
         if self.regimes.is_empty() {
-            return Err(Error::input(what, "regimes", "the schedule has no regimes (expected at least one)"));
+            return Err(Error::input(
+                what,
+                "regimes",
+                "the schedule has no regimes (expected at least one)",
+            ));
         }
         for i in 0..self.regimes.len() {
             let loc = format!("regimes[{i}]");
@@ -71,7 +78,10 @@ impl Schedule {
                 return Err(Error::input(
                     what,
                     format!("{loc}.weights"),
-                    format!("weights {:?} sum to {sum}; expected 1 (the simplex)", r.weights),
+                    format!(
+                        "weights {:?} sum to {sum}; expected 1 (the simplex)",
+                        r.weights
+                    ),
                 ));
             }
             r.weights.iter_mut().for_each(|w| *w /= sum);
@@ -104,11 +114,19 @@ impl Schedule {
                 ),
             ));
         }
-        if let Some((i, r)) = self.regimes.iter().enumerate().find(|(_, r)| r.start_year > last) {
+        if let Some((i, r)) = self
+            .regimes
+            .iter()
+            .enumerate()
+            .find(|(_, r)| r.start_year > last)
+        {
             return Err(Error::input(
                 what,
                 format!("regimes[{i}].start_year"),
-                format!("start year {} is after the history's last year {last}", r.start_year),
+                format!(
+                    "start year {} is after the history's last year {last}",
+                    r.start_year
+                ),
             ));
         }
         Ok(())
@@ -146,11 +164,17 @@ impl Schedule {
         let weights: [f64; 3] = w
             .try_into()
             .map_err(|w: Vec<f64>| bad(format!("{} weights; {expected}", w.len())))?;
-        Ok(Regime { start_year, weights })
+        Ok(Regime {
+            start_year,
+            weights,
+        })
     }
 
     /// The index of the regime in force in `year`.
     pub fn regime_of(&self, year: i32) -> usize {
-        self.regimes.iter().rposition(|r| r.start_year <= year).unwrap_or(0)
+        self.regimes
+            .iter()
+            .rposition(|r| r.start_year <= year)
+            .unwrap_or(0)
     }
 }

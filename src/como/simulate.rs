@@ -1,168 +1,220 @@
-//! The simulator: lake, inflow, demand and operator tied together, day by day.
+//! `simulate como`: a regime schedule → θ*(ω) per regime → a simulated history (the daily table)
+//! and its ground truth (`truth.json`).
 //!
-//! Day t (index 0 = 1 January of a 365-day year):
+//! 1. For every regime, θ*(ω) by policy-gradient ascent on training years ([`super::optimise`]),
+//!    all regimes on the same training years (seed streams `TrainingInflow`, `TrainingOperator`).
+//! 2. The history: one warm-up year under the first regime's operator (not written; it gives
+//!    1 January of the first year a lake, yesterday's inflow and releases), then every year under
+//!    the operator of its regime, on the inflows and decision noises of the streams
+//!    `HistoryInflow` and `HistoryOperator`.
 //!
-//! 1. state s_t = (h_t, q_{t−1}, d_t, r_{t−1}, r_{t−2}), x_t = [s̃_t; 1];
-//! 2. decision a_t = θᵀ x_t + σ ε_t (the regime's operator);
-//! 3. release r_t = clamp(a_t, r_min(h_t, q_t), r_max(h_t)) (the release function);
-//! 4. features φ_t = φ(r_t, d_t) (deficit, flood, drought);
-//! 5. h_{t+1} from S_{t+1} = S_t + 86400 (q_t − r_t).
-//!
-//! Inflows and decision noises are drawn ahead of time from their own seeded streams, so the
-//! same seed gives the same history bit for bit, and two operators can be compared on the same
-//! weather (common random numbers).
+//! Everything is a function of the seed and the settings: the same inputs give the same table and
+//! truth bit for bit.
 
 use serde::{Deserialize, Serialize};
 
-use super::demand::annual_demand;
-use super::features::features;
-use super::hydrology::Lake;
-use super::inflow::InflowModel;
-use super::operator::{Operator, OperatorScaling, N_PARAMS, STATE_DIM};
-use super::table::DailyRecord;
+use super::operator::{Operator, N_PARAMS};
+use super::optimise::{initial_theta, optimise, PgReport, PgSettings, TrainingYears};
+use super::random::{Random, Stream};
+use super::schedule::Schedule;
+use super::table::DailyTable;
+use super::world::{record, Carry, World, DAYS};
+use crate::error::{Error, Result};
 
-/// Days of a simulated year (29 February is never simulated).
-pub const DAYS: usize = 365;
-
-/// Month and day of day-of-year index `i` (0-based) of a 365-day year.
-pub fn month_day(i: usize) -> (u32, u32) {
-    const LEN: [usize; 12] = [31, 28, 31, 30, 31, 30, 31, 31, 30, 31, 30, 31];
-    let mut rest = i;
-    for (m, &len) in LEN.iter().enumerate() {
-        if rest < len {
-            return (m as u32 + 1, rest as u32 + 1);
-        }
-        rest -= len;
-    }
-    (12, 31)
-}
-
-/// Everything physical the operator acts in: lake, inflow model, demand curve and the operator's
-/// state scaling.
+/// Settings of a simulation.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-pub struct World {
-    pub lake: Lake,
-    pub inflow: InflowModel,
-    pub scaling: OperatorScaling,
-    /// Demand of each day of the year (m³/s).
-    #[serde(skip, default = "annual_demand_vec")]
-    pub demand: Vec<f64>,
+pub struct SimulationSettings {
+    pub seed: u64,
+    /// First calendar year of the history.
+    pub start_year: i32,
+    /// Number of years.
+    pub years: usize,
+    /// Decision noise σ of the operator (m³/s).
+    pub sigma: f64,
+    /// Policy-gradient settings.
+    pub pg: PgSettings,
 }
 
-fn annual_demand_vec() -> Vec<f64> {
-    annual_demand().to_vec()
-}
-
-impl Default for World {
+impl Default for SimulationSettings {
     fn default() -> Self {
-        World {
-            lake: Lake::default(),
-            inflow: InflowModel::default(),
-            scaling: OperatorScaling::default(),
-            demand: annual_demand_vec(),
+        SimulationSettings {
+            seed: 1946,
+            start_year: 1946,
+            years: 65,
+            sigma: 15.0,
+            pg: PgSettings::default(),
         }
     }
 }
 
-/// What carries over from one day to the next: h_t, q_{t−1}, r_{t−1}, r_{t−2}.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct Carry {
-    pub level: f64,
-    pub inflow_prev: f64,
-    pub release_prev: f64,
-    pub release_prev2: f64,
+/// The ground truth of one regime.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct RegimeTruth {
+    pub start_year: i32,
+    /// Last year (inclusive) of the regime within the history.
+    pub end_year: i32,
+    /// ω = (deficit, flood, drought).
+    pub weights: [f64; 3],
+    /// θ*(ω) over x = [s̃; 1] (s̃ under [`World::scaling`]).
+    pub theta: [f64; N_PARAMS],
+    pub sigma: f64,
+    /// The policy-gradient ascent: iterations, final gradient norm and standard error.
+    pub optimisation: PgReport,
+    /// Fraction of the regime's history days on which the release function bound.
+    pub bound_fraction: f64,
 }
 
-impl Carry {
-    /// A calm start: level `level`, yesterday's inflow and releases all equal to `flow`.
-    pub fn calm(level: f64, flow: f64) -> Self {
-        Carry {
-            level,
-            inflow_prev: flow,
-            release_prev: flow,
-            release_prev2: flow,
-        }
-    }
+/// `truth.json`: everything needed to reproduce and judge the history.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Truth {
+    pub seed: u64,
+    pub start_year: i32,
+    pub years: usize,
+    pub schedule: Schedule,
+    pub regimes: Vec<RegimeTruth>,
+    pub feature_names: Vec<String>,
+    pub settings: SimulationSettings,
+    pub world: World,
 }
 
-/// One simulated day.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct Day {
-    /// Day-of-year index (0 = 1 January).
-    pub index: usize,
-    /// The unscaled state s_t.
-    pub state: [f64; STATE_DIM],
-    /// x_t = [s̃_t; 1].
-    pub x: [f64; N_PARAMS],
-    pub decision: f64,
-    pub release: f64,
-    pub inflow: f64,
-    pub demand: f64,
-    pub features: [f64; 3],
-    /// True when the release function changed the decision.
-    pub bound: bool,
+/// A simulated history and its truth.
+#[derive(Clone, Debug)]
+pub struct Simulation {
+    pub table: DailyTable,
+    pub truth: Truth,
 }
 
-impl World {
-    /// max d over the year, the deficit's denominator.
-    pub fn demand_max(&self) -> f64 {
-        self.demand.iter().copied().fold(0.0, f64::max)
+/// θ*(ω) for every regime of `schedule`, on training years of `settings.seed`; `progress` is
+/// called after each regime.
+pub fn optimise_regimes(
+    world: &World,
+    schedule: &Schedule,
+    settings: &SimulationSettings,
+    mut progress: impl FnMut(usize, &PgReport),
+) -> Result<Vec<(Operator, PgReport)>> {
+    let years = TrainingYears::draw(world, &settings.pg, settings.seed);
+    let mut out = Vec::new();
+    for (i, r) in schedule.regimes.iter().enumerate() {
+        let start = Operator {
+            theta: initial_theta(),
+            sigma: settings.sigma,
+        };
+        let (op, report) = optimise(world, &r.weights, start, &years, &settings.pg)?;
+        progress(i, &report);
+        out.push((op, report));
     }
-
-    /// Runs one 365-day year: `inflow` and `noise` hold its 365 inflows and standard-normal
-    /// decision noises; `carry` is advanced; `on_day` sees every day in order.
-    pub fn run_year(
-        &self,
-        op: &Operator,
-        inflow: &[f64],
-        noise: &[f64],
-        carry: &mut Carry,
-        d_max: f64,
-        mut on_day: impl FnMut(&Day),
-    ) {
-        for t in 0..DAYS {
-            let demand = self.demand[t];
-            let state = [
-                carry.level,
-                carry.inflow_prev,
-                demand,
-                carry.release_prev,
-                carry.release_prev2,
-            ];
-            let x = self.scaling.features(&state);
-            let decision = op.decision(&x, noise[t]);
-            let q = inflow[t];
-            let release = self.lake.release(carry.level, decision);
-            let day = Day {
-                index: t,
-                state,
-                x,
-                decision,
-                release,
-                inflow: q,
-                demand,
-                features: features(release, demand, d_max),
-                bound: release != decision,
-            };
-            on_day(&day);
-            carry.level = self.lake.next_level(carry.level, q, release);
-            carry.inflow_prev = q;
-            carry.release_prev2 = carry.release_prev;
-            carry.release_prev = release;
-        }
-    }
+    Ok(out)
 }
 
-/// The daily record of a simulated day of `year`.
-pub fn record(year: i32, day: &Day) -> DailyRecord {
-    let (month, d) = month_day(day.index);
-    DailyRecord {
-        year,
-        month,
-        day: d,
-        level: day.state[0],
-        release: day.release,
-        inflow: day.inflow,
-        demand: day.demand,
+/// Simulates the history of `schedule` under the given operators (one per regime).
+pub fn simulate_history(
+    world: &World,
+    schedule: &Schedule,
+    operators: &[Operator],
+    settings: &SimulationSettings,
+) -> Result<(DailyTable, Vec<f64>)> {
+    let n = settings.years;
+    let mut rq = Random::new(settings.seed, Stream::HistoryInflow);
+    let inflow = world.inflow.generate(n + 1, &mut rq);
+    let mut rn = Random::new(settings.seed, Stream::HistoryOperator);
+    let noise: Vec<f64> = (0..(n + 1) * DAYS).map(|_| rn.normal()).collect();
+    let d_max = world.demand_max();
+    let mut carry = Carry::calm(0.4, inflow[0]);
+    world.run_year(
+        &operators[0],
+        &inflow[..DAYS],
+        &noise[..DAYS],
+        &mut carry,
+        d_max,
+        |_| {},
+    );
+    let mut rows = Vec::with_capacity(n * DAYS);
+    let mut bound = vec![0usize; operators.len()];
+    let mut days = vec![0usize; operators.len()];
+    for y in 0..n {
+        let year = settings.start_year + y as i32;
+        let k = schedule.regime_of(year);
+        let r = (y + 1) * DAYS..(y + 2) * DAYS;
+        world.run_year(
+            &operators[k],
+            &inflow[r.clone()],
+            &noise[r],
+            &mut carry,
+            d_max,
+            |d| {
+                rows.push(record(year, d));
+                bound[k] += d.bound as usize;
+                days[k] += 1;
+            },
+        );
     }
+    let table = DailyTable::new("simulated history", rows)?;
+    let frac = bound
+        .iter()
+        .zip(&days)
+        .map(|(&b, &d)| if d > 0 { b as f64 / d as f64 } else { 0.0 })
+        .collect();
+    Ok((table, frac))
+}
+
+/// The whole simulation: θ*(ω) per regime, then the history.
+pub fn simulate(
+    schedule: &Schedule,
+    settings: &SimulationSettings,
+    progress: impl FnMut(usize, &PgReport),
+) -> Result<Simulation> {
+    if settings.years == 0 {
+        return Err(Error::Invalid(
+            "--years 0: expected at least one year".into(),
+        ));
+    }
+    if !(settings.sigma > 0.0 && settings.sigma.is_finite()) {
+        return Err(Error::Invalid(format!(
+            "--sigma {}: expected σ > 0",
+            settings.sigma
+        )));
+    }
+    if settings.pg.chains == 0 || settings.pg.years_per_chain == 0 {
+        return Err(Error::Invalid(
+            "the policy-gradient ascent needs at least one training year".into(),
+        ));
+    }
+    schedule.check_covers("schedule", settings.start_year, settings.years)?;
+    let world = World::default();
+    let optimised = optimise_regimes(&world, schedule, settings, progress)?;
+    let operators: Vec<Operator> = optimised.iter().map(|(op, _)| op.clone()).collect();
+    let (table, bound) = simulate_history(&world, schedule, &operators, settings)?;
+    let last_year = settings.start_year + settings.years as i32 - 1;
+    let regimes = schedule
+        .regimes
+        .iter()
+        .enumerate()
+        .zip(optimised)
+        .map(|((i, r), (op, report))| RegimeTruth {
+            start_year: r.start_year,
+            end_year: schedule
+                .regimes
+                .get(i + 1)
+                .map_or(last_year, |n| n.start_year - 1),
+            weights: r.weights,
+            theta: op.theta,
+            sigma: op.sigma,
+            optimisation: report,
+            bound_fraction: bound[i],
+        })
+        .collect();
+    let truth = Truth {
+        seed: settings.seed,
+        start_year: settings.start_year,
+        years: settings.years,
+        schedule: schedule.clone(),
+        regimes,
+        feature_names: super::features::FEATURE_NAMES
+            .iter()
+            .map(|s| s.to_string())
+            .collect(),
+        settings: settings.clone(),
+        world,
+    };
+    Ok(Simulation { table, truth })
 }

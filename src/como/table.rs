@@ -31,7 +31,9 @@ use std::path::Path;
 use crate::error::{Error, Result};
 
 /// The column names of the CSV layout, in the order they are written.
-pub const COLUMNS: [&str; 7] = ["year", "month", "day", "level", "release", "inflow", "demand"];
+pub const COLUMNS: [&str; 7] = [
+    "year", "month", "day", "level", "release", "inflow", "demand",
+];
 
 /// One day of the table.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -55,7 +57,10 @@ pub enum CsvPrecision {
     /// The shortest text that reads back to the same f64 (exact round trip).
     Exact,
     /// Fixed decimals: `level` with `level_decimals`, flows and demand with `flow_decimals`.
-    Fixed { level_decimals: usize, flow_decimals: usize },
+    Fixed {
+        level_decimals: usize,
+        flow_decimals: usize,
+    },
 }
 
 impl Default for CsvPrecision {
@@ -241,7 +246,11 @@ impl DailyTable {
         for record in reader.records() {
             let record = record.map_err(|e| {
                 let line = e.position().map(|p| p.line()).unwrap_or(0);
-                Error::input(path, format!("line {line}"), format!("malformed CSV record: {e}"))
+                Error::input(
+                    path,
+                    format!("line {line}"),
+                    format!("malformed CSV record: {e}"),
+                )
             })?;
             let line = record.position().map(|p| p.line()).unwrap_or(0);
             let field = |k: usize| record.get(index[k]).unwrap_or("");
@@ -354,7 +363,11 @@ fn zero_sign(x: f64, decimals: usize) -> f64 {
 /// Calendar and value checks shared by [`DailyTable::new`] and the CSV reader.
 fn check_rows(path: &Path, rows: &[DailyRecord], locations: &[String]) -> Result<()> {
     let Some(first) = rows.first() else {
-        return Err(Error::input(path, "", "the table has no rows (expected whole years of days)"));
+        return Err(Error::input(
+            path,
+            "",
+            "the table has no rows (expected whole years of days)",
+        ));
     };
     if (first.month, first.day) != (1, 1) {
         return Err(Error::input(
@@ -379,7 +392,8 @@ fn check_rows(path: &Path, rows: &[DailyRecord], locations: &[String]) -> Result
             let p = rows[i - 1];
             let expected = next_day(p.year, p.month, p.day);
             // A 365-day table (29 February merged away) goes from 28 February to 1 March.
-            let skips_leap_day = expected == (p.year, 2, 29) && (r.year, r.month, r.day) == (p.year, 3, 1);
+            let skips_leap_day =
+                expected == (p.year, 2, 29) && (r.year, r.month, r.day) == (p.year, 3, 1);
             if (r.year, r.month, r.day) != expected && !skips_leap_day {
                 let got = (r.year, r.month, r.day);
                 let why = if got <= (p.year, p.month, p.day) {
@@ -406,7 +420,11 @@ fn check_rows(path: &Path, rows: &[DailyRecord], locations: &[String]) -> Result
             ("demand", r.demand),
         ] {
             if !v.is_finite() {
-                return Err(Error::input(path, loc(col), format!("value {v} is not finite")));
+                return Err(Error::input(
+                    path,
+                    loc(col),
+                    format!("value {v} is not finite"),
+                ));
             }
         }
         if r.release < 0.0 {
