@@ -274,6 +274,19 @@ pub fn kkt_residual<F: SimplexObjective + ?Sized>(f: &F, w: &[f64]) -> f64 {
     r / v.abs().max(1e-300)
 }
 
+/// ‖∇f − λ1‖ over the free coordinates (λ their mean gradient).
+fn reduced_norm(g: &[f64], free: &[bool]) -> f64 {
+    let idx: Vec<usize> = (0..g.len()).filter(|&k| free[k]).collect();
+    if idx.is_empty() {
+        return 0.0;
+    }
+    let lambda = idx.iter().map(|&k| g[k]).sum::<f64>() / idx.len() as f64;
+    idx.iter()
+        .map(|&k| (g[k] - lambda).powi(2))
+        .sum::<f64>()
+        .sqrt()
+}
+
 struct Refined {
     weights: Vec<f64>,
     value: f64,
@@ -439,9 +452,15 @@ fn refine<F: SimplexObjective + ?Sized>(f: &F, w0: &[f64], settings: &SimplexSet
             wn.iter_mut().for_each(|x| *x /= s);
             let fnew = f.value_grad(&wn, &mut gp);
             evaluations += 1;
-            if fnew.is_finite() && fnew <= fv + 1e-4 * t * slope {
+            let armijo = fnew.is_finite() && fnew <= fv + 1e-4 * t * slope;
+            // At the limit of f's precision the Armijo test cannot see progress; a step that
+            // keeps f within rounding and halves the reduced gradient is still progress.
+            let flat = fnew.is_finite()
+                && fnew <= fv + 8.0 * f64::EPSILON * fv.abs()
+                && reduced_norm(&gp, &free) < 0.5 * rnorm;
+            if armijo || flat {
                 accepted = true;
-                let strict = fnew < fv;
+                let strict = fnew < fv || flat;
                 fv = fnew;
                 w.copy_from_slice(&wn);
                 g.copy_from_slice(&gp);
