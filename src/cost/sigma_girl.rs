@@ -34,7 +34,7 @@ use super::{IncrementalCost, IntervalCost, IntervalFit, RegimeSolution};
 use crate::data::{Actions, Episode};
 use crate::error::{Error, Result};
 use crate::girl::{self, CovarianceKind, SimplexSettings};
-use crate::gradient::{gpomdp, Baseline};
+use crate::gradient::{gpomdp_linear, Baseline, LinearEpisode};
 use crate::policy::{GaussianBcOptions, GaussianStats, LinearGaussian};
 
 /// Settings of the Σ-GIRL interval cost.
@@ -108,7 +108,10 @@ impl RegimeSolution for IntervalSolution {
 #[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct SigmaGirlCost {
     settings: SigmaGirlCostSettings,
-    episodes: Vec<Episode>,
+    /// The history's episodes in the compact layout of the Jacobian estimator.
+    episodes: Vec<LinearEpisode>,
+    /// Dimensions of the first episode (state, actions, features), to check later ones.
+    dims: Option<(usize, usize, usize)>,
     /// prefix[i] = Σ of the BC statistics of episodes 0..i.
     prefix: Vec<GaussianStats>,
 }
@@ -119,6 +122,7 @@ impl SigmaGirlCost {
         SigmaGirlCost {
             settings,
             episodes: Vec::new(),
+            dims: None,
             prefix: Vec::new(),
         }
     }
@@ -135,11 +139,6 @@ impl SigmaGirlCost {
     /// The settings.
     pub fn settings(&self) -> &SigmaGirlCostSettings {
         &self.settings
-    }
-
-    /// The episodes of the history.
-    pub fn history(&self) -> &[Episode] {
-        &self.episodes
     }
 
     fn not_allowed(
@@ -201,7 +200,7 @@ impl IntervalCost for SigmaGirlCost {
             ));
         }
         let eps = &self.episodes[u..=v];
-        let jac = gpomdp(eps, &policy, self.settings.gamma, self.settings.baseline)?;
+        let jac = gpomdp_linear(eps, &policy.theta, policy.sigma, self.settings.baseline)?;
         let (jac, dropped) = match jac.filter_zero_params(1e-8) {
             Ok(x) => x,
             Err(e) => return Ok(Self::not_allowed(n, policy.theta, bc.r2, e.to_string())),
@@ -284,25 +283,20 @@ impl IncrementalCost for SigmaGirlCost {
                     .into(),
             )
         })?;
-        if let Some(first) = self.episodes.first() {
-            let same_actions = matches!(
-                (first.actions(), e.actions()),
-                (Actions::Continuous { dim: a, .. }, Actions::Continuous { dim: b, .. }) if a == b
-            );
-            if first.state_dim() != e.state_dim()
-                || first.n_features() != e.n_features()
-                || !same_actions
-            {
+        let da = match e.actions() {
+            Actions::Continuous { dim, .. } => *dim,
+            Actions::Discrete { .. } => unreachable!("checked above"),
+        };
+        let dims = (e.state_dim(), da, e.n_features());
+        if let Some(first) = self.dims {
+            if first != dims {
                 return Err(Error::Invalid(format!(
-                    "episode {} has dimensions (ds={}, q={}) different from the history's (ds={}, q={})",
-                    self.episodes.len(),
-                    e.state_dim(),
-                    e.n_features(),
-                    first.state_dim(),
-                    first.n_features()
+                    "episode {} has dimensions (ds, da, q) = {dims:?}, the history {first:?}",
+                    self.episodes.len()
                 )));
             }
         }
+        let compact = LinearEpisode::new(&e, self.settings.gamma).expect("continuous actions");
         if self.prefix.is_empty() {
             self.prefix
                 .push(GaussianStats::zeros(stats.state_dim, stats.action_dim));
@@ -310,7 +304,8 @@ impl IncrementalCost for SigmaGirlCost {
         let mut next = self.prefix.last().expect("nonempty").clone();
         next.add(&stats);
         self.prefix.push(next);
-        self.episodes.push(e);
+        self.episodes.push(compact);
+        self.dims = Some(dims);
         Ok(())
     }
 }

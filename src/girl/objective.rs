@@ -128,19 +128,29 @@ impl SigmaGirlObjective {
             }
             Path::LowRank { gram, cross }
         } else {
-            let mut blocks = vec![0.0; q * q * d * d];
+            // Σ_{v,v'} ω_v ω_v' S_vv' = Σ_v ω_v² S_vv + Σ_{v<v'} ω_v ω_v' (S_vv' + S_vv'ᵀ):
+            // q(q+1)/2 symmetric blocks, kept as full d×d (the lower triangle is used for A).
+            let pairs = q * (q + 1) / 2;
+            let mut blocks = vec![0.0; pairs * d * d];
             for i in 0..n {
                 let yi = &y[i * s..(i + 1) * s];
+                let mut pk = 0;
                 for v in 0..q {
-                    for v2 in 0..q {
-                        let blk = &mut blocks[(v * q + v2) * d * d..(v * q + v2 + 1) * d * d];
+                    for v2 in v..q {
+                        let blk = &mut blocks[pk * d * d..(pk + 1) * d * d];
                         for u in 0..d {
                             let a = yi[u * q + v];
+                            let b = yi[u * q + v2];
                             let row = &mut blk[u * d..(u + 1) * d];
                             for (r, u2) in row.iter_mut().zip(0..d) {
-                                *r += a * yi[u2 * q + v2];
+                                *r += if v == v2 {
+                                    a * yi[u2 * q + v2]
+                                } else {
+                                    a * yi[u2 * q + v2] + b * yi[u2 * q + v]
+                                };
                             }
                         }
+                        pk += 1;
                     }
                 }
             }
@@ -185,11 +195,26 @@ impl SigmaGirlObjective {
         linalg::symmetric_eigenvalues(&a, self.d)
     }
 
-    /// A(ω) as a dense d×d matrix (diagnostics and tests; the solver never needs it).
+    /// A(ω) as a dense d×d matrix (diagnostics and tests).
     pub fn assemble_dense(&self, w: &[f64]) -> Vec<f64> {
+        let mut a = vec![0.0; self.d * self.d];
+        self.assemble_into(w, &mut a);
+        // Mirror the lower triangle.
+        let d = self.d;
+        for r in 0..d {
+            for c in 0..r {
+                a[c * d + r] = a[r * d + c];
+            }
+        }
+        a
+    }
+
+    /// The lower triangle of A(ω) into `a` (d×d row-major; the strict upper part is left as
+    /// zeros or garbage — Cholesky reads only the lower triangle).
+    fn assemble_into(&self, w: &[f64], a: &mut [f64]) {
         let (d, q) = (self.d, self.q);
         let s2: f64 = w.iter().map(|x| x * x).sum();
-        let mut a = vec![0.0; d * d];
+        a.iter_mut().for_each(|x| *x = 0.0);
         for u in 0..d {
             a[u * d + u] = self.c * s2;
         }
@@ -202,24 +227,26 @@ impl SigmaGirlObjective {
         }
         match &self.path {
             Path::Dense { blocks } => {
+                let mut pk = 0;
                 for v in 0..q {
-                    for v2 in 0..q {
+                    for v2 in v..q {
                         let f = self.w * w[v] * w[v2];
-                        let blk = &blocks[(v * q + v2) * d * d..(v * q + v2 + 1) * d * d];
-                        for (x, b) in a.iter_mut().zip(blk) {
-                            *x += f * b;
+                        let blk = &blocks[pk * d * d..(pk + 1) * d * d];
+                        for r in 0..d {
+                            let ar = &mut a[r * d..r * d + r + 1];
+                            for (x, b) in ar.iter_mut().zip(&blk[r * d..r * d + r + 1]) {
+                                *x += f * b;
+                            }
                         }
+                        pk += 1;
                     }
                 }
             }
             Path::LowRank { .. } => {
-                // Only reachable from diagnostics: rebuild from the Gram structure is not
-                // possible without Y, so the low-rank path keeps its eigenvalues via M.
-                unreachable!("assemble_dense is not available on the low-rank path")
+                unreachable!("A(ω) is never formed on the low-rank path")
             }
             Path::Diagonal => {}
         }
-        a
     }
 
     /// Condition number of A(ω*) (λ_max/λ_min).
@@ -338,35 +365,56 @@ impl SigmaGirlObjective {
                 value
             }
             Path::Dense { blocks } => {
-                let mut a = self.assemble_dense(w);
-                let g = matvec_rect(&self.mean, w, d, q);
-                if linalg::cholesky(&mut a, d).is_err() {
+                let mut scratch = self.scratch.borrow_mut();
+                scratch.resize(d * d + 2 * d, 0.0);
+                let (a, rest) = scratch.split_at_mut(d * d);
+                let (g, h) = rest.split_at_mut(d);
+                self.assemble_into(w, a);
+                for u in 0..d {
+                    g[u] = dotp(&self.mean[u * q..(u + 1) * q], w);
+                }
+                if linalg::cholesky(a, d).is_err() {
                     if let Some(gr) = grad {
                         gr.iter_mut().for_each(|x| *x = 0.0);
                     }
                     return f64::INFINITY;
                 }
-                let mut h = g.clone();
-                linalg::cholesky_solve(&a, d, &mut h);
-                let value = nf * dotp(&g, &h).max(0.0);
+                h.copy_from_slice(g);
+                linalg::cholesky_solve(a, d, h);
+                let value = nf * dotp(g, h).max(0.0);
                 if let Some(grad) = grad {
-                    let hh = dotp(&h, &h);
-                    // hᵀ S_kv h for all k, v.
-                    let mut hsh = vec![0.0; q * q];
-                    for k in 0..q {
-                        for v in 0..q {
-                            let blk = &blocks[(k * q + v) * d * d..(k * q + v + 1) * d * d];
-                            let mut s = 0.0;
+                    let hh = dotp(h, h);
+                    // hᵀ(∂A/∂ω_k)h = 2cω_k hᵀh + 2w Σ_v ω_v hᵀS_kv h + 2ω_k Σ_u D_k[u] h_u²,
+                    // with hᵀS_kv h from the symmetric blocks: C_kk = S_kk, C_kv = S_kv + S_vk.
+                    let mut lowrank = [0.0f64; 8];
+                    let mut lowrank_vec;
+                    let lr: &mut [f64] = if q <= 8 {
+                        &mut lowrank[..q]
+                    } else {
+                        lowrank_vec = vec![0.0; q];
+                        &mut lowrank_vec
+                    };
+                    let mut pk = 0;
+                    for v in 0..q {
+                        for v2 in v..q {
+                            let blk = &blocks[pk * d * d..(pk + 1) * d * d];
+                            let mut quad_form = 0.0;
                             for u in 0..d {
-                                s += h[u] * dotp(&blk[u * d..(u + 1) * d], &h);
+                                quad_form += h[u] * dotp(&blk[u * d..(u + 1) * d], h);
                             }
-                            hsh[k * q + v] = s;
+                            if v == v2 {
+                                lr[v] += w[v] * quad_form;
+                            } else {
+                                // C_vv' = S_vv' + S_v'v and hᵀS_vv'h = hᵀS_v'vh = C/2.
+                                lr[v] += w[v2] * 0.5 * quad_form;
+                                lr[v2] += w[v] * 0.5 * quad_form;
+                            }
+                            pk += 1;
                         }
                     }
                     for k in 0..q {
                         let hjk: f64 = (0..d).map(|u| h[u] * self.mean[u * q + k]).sum();
-                        let mut dak = 2.0 * self.c * w[k] * hh
-                            + 2.0 * self.w * (0..q).map(|v| w[v] * hsh[k * q + v]).sum::<f64>();
+                        let mut dak = 2.0 * self.c * w[k] * hh + 2.0 * self.w * lr[k];
                         if !self.diag.is_empty() {
                             dak += 2.0
                                 * w[k]

@@ -52,7 +52,7 @@ impl Default for SimplexSettings {
     fn default() -> Self {
         SimplexSettings {
             grid: None,
-            max_starts: 6,
+            max_starts: 4,
             tol: 1e-10,
             max_iter: 100,
         }

@@ -4,8 +4,10 @@
 //! precomputed files (the authors' `.npy` of shape (n, d, q)).
 
 pub mod gpomdp;
+pub mod linear;
 
 pub use gpomdp::{gpomdp, Baseline};
+pub use linear::{gpomdp_linear, LinearEpisode};
 
 use serde::{Deserialize, Serialize};
 
