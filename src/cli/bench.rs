@@ -1,10 +1,278 @@
-//! `regimewatch bench` (being built).
+//! `regimewatch bench latency`: producer and monitor as two processes over iceoryx2, latencies
+//! recorded with hdrhistogram.
+//!
+//! This process runs the monitor (ingest thread + solver thread with the counting sink) and
+//! re-executes the current binary as the producer (`bench producer`, hidden). Every sample is
+//! stamped when it is sent; ingest records (a) publish → ingest per sample, the solver records
+//! (b) the end-of-episode sample's stamp → the sink's decision done, per episode.
+
+use std::process::{Command, Stdio};
+use std::sync::Arc;
+use std::time::Duration;
+
+use anyhow::Context;
+use serde::Serialize;
+
+use crate::data::{Actions, Dataset, Episode};
+use crate::transport::feeder::{feed, FeedOutcome, FeedSettings};
+use crate::transport::latency::Percentiles;
+use crate::transport::monitor::{self, MonitorSettings};
+use crate::transport::record::Output;
+use crate::transport::{CountingSinkFactory, FlowControl, Shutdown};
 
 /// Arguments of `regimewatch bench`.
 #[derive(Debug, clap::Args)]
-pub struct BenchArgs {}
+pub struct BenchArgs {
+    #[command(subcommand)]
+    command: BenchCommand,
+}
+
+#[derive(Debug, clap::Subcommand)]
+enum BenchCommand {
+    /// Publish → ingest and end-of-episode → decision latency between two processes.
+    Latency(LatencyArgs),
+    /// The producer side of `bench latency` (started by it).
+    #[command(hide = true)]
+    Producer(ProducerArgs),
+}
+
+/// The workload, shared by both sides.
+#[derive(Clone, Debug, clap::Args)]
+struct Workload {
+    /// Steps to publish.
+    #[arg(long, default_value_t = 1_000_000)]
+    samples: u64,
+    /// Samples per second; 0: as fast as possible.
+    #[arg(long, default_value_t = 100_000.0)]
+    rate: f64,
+    /// Steps per episode.
+    #[arg(long, default_value_t = 100)]
+    episode_len: usize,
+    /// One sample per episode instead of one per step.
+    #[arg(long)]
+    per_episode: bool,
+    /// Flow control of the producer.
+    #[arg(long, value_enum, default_value_t = FlowControl::Block)]
+    flow: FlowControl,
+}
+
+#[derive(Debug, clap::Args)]
+struct LatencyArgs {
+    #[command(flatten)]
+    work: Workload,
+    /// One JSON object instead of text.
+    #[arg(long)]
+    json: bool,
+}
+
+#[derive(Debug, clap::Args)]
+struct ProducerArgs {
+    #[command(flatten)]
+    work: Workload,
+    #[arg(long)]
+    service: String,
+}
 
 /// Runs `regimewatch bench`.
-pub fn run(_args: BenchArgs) -> anyhow::Result<()> {
-    anyhow::bail!("`bench` is not built yet")
+pub fn run(args: BenchArgs) -> anyhow::Result<()> {
+    match args.command {
+        BenchCommand::Latency(a) => latency(a),
+        BenchCommand::Producer(a) => producer(a),
+    }
+}
+
+/// A deterministic history of `samples` steps: ds = 4, one continuous action, q = 3, episodes of
+/// `len` steps (the values only need to be finite and distinct; nothing is learnt from them).
+fn synthetic(samples: u64, len: usize) -> anyhow::Result<Dataset> {
+    anyhow::ensure!(
+        samples > 0 && len > 0,
+        "--samples and --episode-len must be positive"
+    );
+    let mut episodes = Vec::new();
+    let mut done = 0u64;
+    while done < samples {
+        let n = len.min((samples - done) as usize);
+        let v = |k: u64, j: u64| ((done + k) * 7 + j * 13) as f64 * 1e-3;
+        let states = (0..n as u64)
+            .flat_map(|k| (0..4).map(move |j| v(k, j)))
+            .collect();
+        let actions = (0..n as u64).map(|k| v(k, 5)).collect();
+        let features = (0..n as u64)
+            .flat_map(|k| (0..3).map(move |j| v(k, 7 + j)))
+            .collect();
+        episodes.push(Episode::new(
+            "bench",
+            4,
+            states,
+            Actions::Continuous {
+                dim: 1,
+                values: actions,
+            },
+            3,
+            features,
+        )?);
+        done += n as u64;
+    }
+    Ok(Dataset::new(
+        "bench",
+        episodes,
+        vec![],
+        vec![],
+        vec![],
+        0.99,
+    )?)
+}
+
+fn producer(a: ProducerArgs) -> anyhow::Result<()> {
+    let shutdown = Shutdown::on_signals()?;
+    let dataset = synthetic(a.work.samples, a.work.episode_len)?;
+    let settings = FeedSettings {
+        service: a.service,
+        per_episode: a.work.per_episode,
+        rate: (a.work.rate > 0.0).then_some(a.work.rate),
+        from_seq: 0,
+        flow: a.work.flow,
+        subscribers: 1,
+        wait_timeout: Duration::from_secs(30),
+        crash_after_steps: None,
+    };
+    let outcome = feed(&dataset, &settings, &shutdown)?;
+    println!("{}", serde_json::to_string(&outcome)?);
+    Ok(())
+}
+
+#[derive(Serialize)]
+struct LatencyReport {
+    publish_to_ingest_ns: Percentiles,
+    episode_decision_ns: Percentiles,
+    samples: u64,
+    lost: u64,
+    throughput_per_s: f64,
+    episodes: u64,
+    rate_requested_per_s: f64,
+    producer_rate_per_s: f64,
+    per_episode: bool,
+    flow: FlowControl,
+    sink: &'static str,
+}
+
+fn latency(a: LatencyArgs) -> anyhow::Result<()> {
+    let w = &a.work;
+    anyhow::ensure!(
+        w.rate >= 0.0 && w.rate.is_finite(),
+        "--rate {}: expected ≥ 0 samples/s",
+        w.rate
+    );
+    let shutdown = Shutdown::on_signals()?;
+    let service = format!(
+        "regimewatch/bench/{}-{}",
+        std::process::id(),
+        crate::transport::payload::now_ns()
+    );
+    let exe = std::env::current_exe().context("cannot find the current executable")?;
+    let mut cmd = Command::new(exe);
+    cmd.args(["bench", "producer", "--service", &service])
+        .args(["--samples", &w.samples.to_string()])
+        .args(["--rate", &w.rate.to_string()])
+        .args(["--episode-len", &w.episode_len.to_string()])
+        .args([
+            "--flow",
+            if w.flow == FlowControl::Block {
+                "block"
+            } else {
+                "drop"
+            },
+        ])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::inherit());
+    if w.per_episode {
+        cmd.arg("--per-episode");
+    }
+    let child = cmd.spawn().context("cannot start the producer process")?;
+    // the producer runs on its own; if it fails, stop the monitor instead of waiting forever
+    let watchdog = {
+        let shutdown = shutdown.clone();
+        std::thread::spawn(move || {
+            let out = child.wait_with_output();
+            if !out.as_ref().is_ok_and(|o| o.status.success()) {
+                shutdown.request();
+            }
+            out
+        })
+    };
+    let settings = MonitorSettings {
+        services: vec![service.clone()],
+        state_dir: None,
+        until_end: true,
+        publish_events: false,
+        measure: true,
+    };
+    let outcome = monitor::run(
+        &settings,
+        Arc::new(CountingSinkFactory),
+        Output::discard(),
+        shutdown.clone(),
+    )?;
+    let out = watchdog
+        .join()
+        .map_err(|_| anyhow::anyhow!("the producer watchdog panicked"))?
+        .context("waiting for the producer")?;
+    anyhow::ensure!(out.status.success(), "the producer failed ({})", out.status);
+    let produced: FeedOutcome =
+        serde_json::from_slice(&out.stdout).context("reading the producer's summary")?;
+    let m = outcome
+        .measurements
+        .context("the monitor measured nothing")?;
+    let s = &outcome.streams[0];
+    let received = s.counters.steps - s.counters.duplicate_steps;
+    let span_s = (m.last_ingest_ns.saturating_sub(m.first_ingest_ns)) as f64 / 1e9;
+    let report = LatencyReport {
+        publish_to_ingest_ns: Percentiles::of(&m.publish_to_ingest_ns),
+        episode_decision_ns: Percentiles::of(&m.episode_decision_ns),
+        samples: w.samples,
+        lost: w.samples.saturating_sub(received),
+        throughput_per_s: if span_s > 0.0 {
+            received as f64 / span_s
+        } else {
+            0.0
+        },
+        episodes: s.counters.episodes,
+        rate_requested_per_s: w.rate,
+        producer_rate_per_s: produced.rate_per_s,
+        per_episode: w.per_episode,
+        flow: w.flow,
+        sink: "count",
+    };
+    if a.json {
+        println!("{}", serde_json::to_string(&report)?);
+    } else {
+        let rate = if w.rate > 0.0 {
+            format!("{} samples/s", w.rate)
+        } else {
+            "as fast as possible".into()
+        };
+        println!(
+            "bench latency: {} steps in episodes of {} ({}), {rate}, flow {:?}, sink count (transport only, not the IRL engine)",
+            w.samples,
+            w.episode_len,
+            if w.per_episode { "one sample per episode" } else { "one sample per step" },
+            w.flow
+        );
+        println!(
+            "  publish → ingest:         {}",
+            report.publish_to_ingest_ns.human_us()
+        );
+        println!(
+            "  end of episode → decision: {}",
+            report.episode_decision_ns.human_us()
+        );
+        println!(
+            "  throughput {:.0} steps/s at ingest (producer {:.0} samples/s); {} episodes; lost {}",
+            report.throughput_per_s, report.producer_rate_per_s, report.episodes, report.lost
+        );
+    }
+    if w.flow == FlowControl::Block && report.lost > 0 {
+        anyhow::bail!("{} samples lost in blocking mode", report.lost);
+    }
+    Ok(())
 }

@@ -1,10 +1,142 @@
-//! `regimewatch feed` (being built).
+//! `regimewatch feed`: publish a dataset on an iceoryx2 stream.
+
+use std::path::{Path, PathBuf};
+use std::time::Duration;
+
+use anyhow::Context;
+
+use crate::data::{Dataset, Episode};
+use crate::error::Error;
+use crate::transport::feeder::{feed, split_into_episodes, FeedEnd, FeedOutcome, FeedSettings};
+use crate::transport::{FlowControl, Shutdown};
 
 /// Arguments of `regimewatch feed`.
 #[derive(Debug, clap::Args)]
-pub struct FeedArgs {}
+pub struct FeedArgs {
+    /// The dataset to publish.
+    #[arg(long)]
+    data: PathBuf,
+    /// The stream (iceoryx2 service name), e.g. `como`.
+    #[arg(long)]
+    service: String,
+    /// One sample per episode instead of one per step.
+    #[arg(long)]
+    per_episode: bool,
+    /// Samples per second (steps, or episodes with --per-episode); default: as fast as possible.
+    #[arg(long)]
+    rate: Option<f64>,
+    /// First sequence number to publish (resume after a crash: the monitor prints where).
+    #[arg(long, default_value_t = 0)]
+    from_seq: u64,
+    /// Re-cut the history into episodes of this many steps.
+    #[arg(long)]
+    episode_len: Option<usize>,
+    /// When a subscriber is full: block (nothing dropped) or drop (counted and reported).
+    #[arg(long, value_enum, default_value_t = FlowControl::Block)]
+    flow: FlowControl,
+    /// Wait for this many subscribers before publishing (0: publish at once).
+    #[arg(long, default_value_t = 1)]
+    subscribers: usize,
+    /// Seconds to wait for them.
+    #[arg(long, default_value_t = 60.0)]
+    wait_timeout: f64,
+    /// Print the final summary as one JSON object.
+    #[arg(long)]
+    json: bool,
+    /// Test hook: abort (like a crash) after publishing this many steps.
+    #[arg(long, hide = true)]
+    crash_after_steps: Option<u64>,
+}
+
+/// Reads a dataset for `feed`: regimewatch's dataset JSON (the serde form of
+/// [`Dataset`]), re-checked through the data layer's constructors.
+pub fn load_dataset(path: &Path) -> crate::Result<Dataset> {
+    let text = std::fs::read_to_string(path)
+        .map_err(|e| Error::io(format!("cannot read {}", path.display()), e))?;
+    let raw: Dataset = serde_json::from_str(&text).map_err(|e| {
+        Error::input(
+            path,
+            format!("line {}, column {}", e.line(), e.column()),
+            format!("not a regimewatch dataset JSON: {e}"),
+        )
+    })?;
+    let what = path.display().to_string();
+    let episodes = raw
+        .episodes
+        .iter()
+        .enumerate()
+        .map(|(i, e)| {
+            Episode::new(
+                &format!("{what}, episode {i}"),
+                e.state_dim(),
+                e.states().to_vec(),
+                e.actions().clone(),
+                e.n_features(),
+                e.all_features().to_vec(),
+            )
+        })
+        .collect::<crate::Result<Vec<_>>>()?;
+    Dataset::new(
+        &what,
+        episodes,
+        raw.feature_names,
+        raw.state_names,
+        raw.labels,
+        raw.gamma,
+    )
+}
 
 /// Runs `regimewatch feed`.
-pub fn run(_args: FeedArgs) -> anyhow::Result<()> {
-    anyhow::bail!("`feed` is not built yet")
+pub fn run(args: FeedArgs) -> anyhow::Result<()> {
+    let shutdown = Shutdown::on_signals()?;
+    let mut dataset = load_dataset(&args.data)?;
+    if let Some(len) = args.episode_len {
+        dataset = split_into_episodes(&dataset, len)?;
+    }
+    if !(args.wait_timeout >= 0.0 && args.wait_timeout.is_finite()) {
+        anyhow::bail!(
+            "--wait-timeout {}: expected a non-negative number of seconds",
+            args.wait_timeout
+        );
+    }
+    let settings = FeedSettings {
+        service: args.service.clone(),
+        per_episode: args.per_episode,
+        rate: args.rate,
+        from_seq: args.from_seq,
+        flow: args.flow,
+        subscribers: args.subscribers,
+        wait_timeout: Duration::from_secs_f64(args.wait_timeout),
+        crash_after_steps: args.crash_after_steps,
+    };
+    let outcome = feed(&dataset, &settings, &shutdown)
+        .with_context(|| format!("feeding {} on '{}'", args.data.display(), args.service))?;
+    print_outcome(&outcome, args.json);
+    if outcome.end == FeedEnd::SubscriberLost {
+        anyhow::bail!(
+            "a subscriber of '{}' disappeared (its process ended or died) after seq {}: stopped so that nothing goes unseen; restart the monitor, then `feed --from-seq` the seq it prints",
+            outcome.service,
+            outcome.next_seq.saturating_sub(1)
+        );
+    }
+    Ok(())
+}
+
+fn print_outcome(o: &FeedOutcome, json: bool) {
+    if json {
+        println!("{}", serde_json::to_string(o).unwrap_or_default());
+        return;
+    }
+    for n in &o.notes {
+        eprintln!("note: {n}");
+    }
+    let end = match o.end {
+        FeedEnd::Finished => "finished".to_string(),
+        FeedEnd::Interrupted => format!("interrupted: resume with --from-seq {}", o.next_seq),
+        FeedEnd::SubscriberLost => "stopped: a subscriber disappeared".to_string(),
+    };
+    println!(
+        "feed '{}': {} samples ({} steps) in {:.3} s, {:.0} samples/s; dropped {}; next seq {} of {}; {end}",
+        o.service, o.stats.samples, o.stats.steps, o.elapsed_s, o.rate_per_s, o.stats.dropped, o.next_seq, o.total_steps
+    );
 }

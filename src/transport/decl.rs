@@ -1,0 +1,188 @@
+//! A stream's declaration: its dimensions (and discount), declared once as iceoryx2 service
+//! attributes by whoever creates the service, and checked by every producer and consumer that
+//! opens it.
+
+use iceoryx2::prelude::*;
+use iceoryx2::service::attribute::{AttributeKey, AttributeSet, AttributeValue};
+use serde::{Deserialize, Serialize};
+
+use crate::data::{ActionSpace, Dataset};
+use crate::error::{Error, Result};
+
+const KEY_FORMAT: &str = "regimewatch.format";
+const KEY_STATE_DIM: &str = "regimewatch.state_dim";
+const KEY_ACTIONS: &str = "regimewatch.actions";
+const KEY_FEATURES: &str = "regimewatch.n_features";
+const KEY_GAMMA: &str = "regimewatch.gamma";
+/// Version of the wire format ([`crate::transport::payload`]).
+pub const FORMAT: &str = "1";
+
+/// What every sample of a stream has: state dimension ds, action space, number of reward
+/// features q, and the discount γ the episodes are to be read with.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct StreamDecl {
+    pub state_dim: usize,
+    pub actions: ActionSpace,
+    pub n_features: usize,
+    pub gamma: f64,
+}
+
+impl StreamDecl {
+    /// The declaration of a dataset's stream.
+    pub fn of(dataset: &Dataset) -> Self {
+        StreamDecl {
+            state_dim: dataset.state_dim(),
+            actions: dataset.action_space(),
+            n_features: dataset.n_features(),
+            gamma: dataset.gamma,
+        }
+    }
+
+    /// Values per action on the wire: `dim` for continuous actions, 1 for a discrete index.
+    pub fn action_width(&self) -> usize {
+        match self.actions {
+            ActionSpace::Continuous { dim } => dim,
+            ActionSpace::Discrete { .. } => 1,
+        }
+    }
+
+    /// Values per step on the wire: ds + da + q.
+    pub fn width(&self) -> usize {
+        self.state_dim + self.action_width() + self.n_features
+    }
+
+    /// Human summary, e.g. `ds=3, actions continuous(1), q=2, gamma=0.99`.
+    pub fn describe(&self) -> String {
+        let actions = match self.actions {
+            ActionSpace::Continuous { dim } => format!("continuous({dim})"),
+            ActionSpace::Discrete { n_actions } => format!("discrete({n_actions})"),
+        };
+        format!(
+            "ds={}, actions {actions}, q={}, gamma={}",
+            self.state_dim, self.n_features, self.gamma
+        )
+    }
+
+    /// Fails with a clear message when `found` (what `who` has) differs from this declaration of
+    /// `service`.
+    pub fn check(&self, service: &str, found: &StreamDecl, who: &str) -> Result<()> {
+        if self == found {
+            Ok(())
+        } else {
+            Err(Error::Invalid(format!(
+                "dimension mismatch on stream '{service}': the stream declares {} but {who} has {}",
+                self.describe(),
+                found.describe()
+            )))
+        }
+    }
+
+    /// The service attributes that declare this stream.
+    pub fn to_attributes(&self) -> Result<AttributeSpecifier> {
+        let actions = match self.actions {
+            ActionSpace::Continuous { dim } => format!("continuous:{dim}"),
+            ActionSpace::Discrete { n_actions } => format!("discrete:{n_actions}"),
+        };
+        let mut spec = AttributeSpecifier::new();
+        for (k, v) in [
+            (KEY_FORMAT, FORMAT.to_string()),
+            (KEY_STATE_DIM, self.state_dim.to_string()),
+            (KEY_ACTIONS, actions),
+            (KEY_FEATURES, self.n_features.to_string()),
+            (KEY_GAMMA, format!("{}", self.gamma)),
+        ] {
+            spec = spec
+                .define(&key(k)?, &value(&v)?)
+                .map_err(|e| Error::Transport(format!("cannot declare attribute {k}: {e:?}")))?;
+        }
+        Ok(spec)
+    }
+
+    /// Reads the declaration from a service's attributes; a service that is not a regimewatch
+    /// stream (or of another format version) is a clear error.
+    pub fn from_attributes(service: &str, attrs: &AttributeSet) -> Result<Self> {
+        let get = |k: &str| -> Result<String> {
+            let v = attrs.key_value(&key(k)?, 0).ok_or_else(|| {
+                Error::Invalid(format!(
+                    "service '{service}' declares no attribute {k}: it is not a regimewatch stream"
+                ))
+            })?;
+            Ok(v.to_string())
+        };
+        let format = get(KEY_FORMAT)?;
+        if format != FORMAT {
+            return Err(Error::Invalid(format!(
+                "service '{service}' uses stream format {format}, this build reads format {FORMAT}"
+            )));
+        }
+        let bad = |k: &str, v: &str, expected: &str| {
+            Error::Invalid(format!(
+                "service '{service}' attribute {k} = {v:?}, expected {expected}"
+            ))
+        };
+        let int = |k: &str| -> Result<usize> {
+            let v = get(k)?;
+            v.parse().map_err(|_| bad(k, &v, "a non-negative integer"))
+        };
+        let actions = get(KEY_ACTIONS)?;
+        let actions = match actions.split_once(':') {
+            Some(("continuous", d)) => ActionSpace::Continuous {
+                dim: d
+                    .parse()
+                    .map_err(|_| bad(KEY_ACTIONS, &actions, "continuous:<dim>"))?,
+            },
+            Some(("discrete", n)) => ActionSpace::Discrete {
+                n_actions: n
+                    .parse()
+                    .map_err(|_| bad(KEY_ACTIONS, &actions, "discrete:<n_actions>"))?,
+            },
+            _ => {
+                return Err(bad(
+                    KEY_ACTIONS,
+                    &actions,
+                    "continuous:<dim> or discrete:<n>",
+                ))
+            }
+        };
+        let gamma = get(KEY_GAMMA)?;
+        Ok(StreamDecl {
+            state_dim: int(KEY_STATE_DIM)?,
+            actions,
+            n_features: int(KEY_FEATURES)?,
+            gamma: gamma
+                .parse()
+                .map_err(|_| bad(KEY_GAMMA, &gamma, "a number"))?,
+        })
+    }
+}
+
+fn key(k: &str) -> Result<AttributeKey> {
+    AttributeKey::try_from(k).map_err(|e| Error::Transport(format!("attribute key {k}: {e:?}")))
+}
+
+fn value(v: &str) -> Result<AttributeValue> {
+    AttributeValue::try_from(v).map_err(|e| Error::Transport(format!("attribute value {v}: {e:?}")))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn mismatch_names_both_sides() {
+        let a = StreamDecl {
+            state_dim: 3,
+            actions: ActionSpace::Continuous { dim: 1 },
+            n_features: 2,
+            gamma: 0.99,
+        };
+        let b = StreamDecl { state_dim: 4, ..a };
+        assert!(a.check("s", &a, "the dataset").is_ok());
+        let err = a.check("s", &b, "the dataset").unwrap_err().to_string();
+        assert!(
+            err.contains("declares ds=3") && err.contains("dataset has ds=4"),
+            "{err}"
+        );
+        assert_eq!(a.width(), 6);
+    }
+}

@@ -1,0 +1,370 @@
+//! The producer: publishes a dataset on a stream, in order, step by step or episode by episode,
+//! as fast as possible or at a fixed rate.
+//!
+//! Step `t` of episode `e` has the sequence number `Σ_{e' < e} len(e') + t`, so the numbers are
+//! a property of the dataset and a producer restarted with `from_seq` continues exactly where a
+//! consumer asks it to.
+
+use std::time::{Duration, Instant};
+
+use serde::{Deserialize, Serialize};
+
+use super::decl::StreamDecl;
+use super::node::{cleanup_dead_nodes, create_node};
+use super::payload::{encode_label, LABEL_BYTES};
+use super::publisher::{FlowControl, PublishError, PublishStats, StreamPublisher};
+use super::signal::Shutdown;
+use crate::data::{Actions, Dataset, Episode};
+use crate::error::{Error, Result};
+
+/// How a dataset is fed.
+#[derive(Clone, Debug)]
+pub struct FeedSettings {
+    /// The stream (iceoryx2 service name).
+    pub service: String,
+    /// One sample per episode instead of one per step.
+    pub per_episode: bool,
+    /// Samples per second (steps, or episodes with `per_episode`); `None`: as fast as possible.
+    pub rate: Option<f64>,
+    /// First sequence number to publish.
+    pub from_seq: u64,
+    /// What to do when a subscriber is full.
+    pub flow: FlowControl,
+    /// Wait for this many subscribers before publishing.
+    pub subscribers: usize,
+    /// How long to wait for them.
+    pub wait_timeout: Duration,
+    /// Test hook: abort the process (as a crash would) after publishing this many steps.
+    pub crash_after_steps: Option<u64>,
+}
+
+/// How a feed ended.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum FeedEnd {
+    /// Everything was published, and the end-of-stream marker.
+    Finished,
+    /// Ctrl-C / SIGTERM.
+    Interrupted,
+    /// A subscriber disappeared; publishing stopped so that nothing goes unseen.
+    SubscriberLost,
+}
+
+/// What a feed did.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct FeedOutcome {
+    pub service: String,
+    pub end: FeedEnd,
+    pub stats: PublishStats,
+    /// The first sequence number not published.
+    pub next_seq: u64,
+    /// Steps in the dataset.
+    pub total_steps: u64,
+    pub elapsed_s: f64,
+    /// Samples per second achieved.
+    pub rate_per_s: f64,
+    /// Warnings (e.g. `from_seq` inside an episode).
+    pub notes: Vec<String>,
+}
+
+/// Spaces samples `1 / rate` apart: sleeps for long waits, spins for the last 100 µs.
+struct Pacer {
+    start: Instant,
+    interval_ns: f64,
+    n: u64,
+}
+
+impl Pacer {
+    fn wait(&mut self) {
+        let target = Duration::from_nanos((self.n as f64 * self.interval_ns) as u64);
+        self.n += 1;
+        loop {
+            let now = self.start.elapsed();
+            if now >= target {
+                return;
+            }
+            let left = target - now;
+            if left > Duration::from_micros(200) {
+                std::thread::sleep(left - Duration::from_micros(100));
+            } else {
+                std::hint::spin_loop();
+            }
+        }
+    }
+}
+
+/// Publishes `dataset` on the stream of `settings`. The end is reported in the outcome
+/// (finished, interrupted, subscriber lost); errors are failures to publish at all.
+pub fn feed(
+    dataset: &Dataset,
+    settings: &FeedSettings,
+    shutdown: &Shutdown,
+) -> Result<FeedOutcome> {
+    let labels = dataset
+        .labels
+        .iter()
+        .map(|l| encode_label(l))
+        .collect::<Result<Vec<[u8; LABEL_BYTES]>>>()?;
+    let total: u64 = dataset.n_steps() as u64;
+    if settings.from_seq > total {
+        return Err(Error::Invalid(format!(
+            "--from-seq {} is past the end of the data ({total} steps, seq 0..{total})",
+            settings.from_seq
+        )));
+    }
+    if let Some(r) = settings.rate {
+        if !(r > 0.0 && r.is_finite()) {
+            return Err(Error::Invalid(format!(
+                "--rate {r}: expected a positive number of samples per second"
+            )));
+        }
+    }
+    let max_len = dataset.episodes.iter().map(Episode::len).max().unwrap_or(1);
+    let decl = StreamDecl::of(dataset);
+    cleanup_dead_nodes()?;
+    let node = create_node("regimewatch-feed")?;
+    let max_steps = if settings.per_episode { max_len } else { 1 };
+    let mut publisher = StreamPublisher::new(
+        &node,
+        &settings.service,
+        decl,
+        settings.flow,
+        max_steps,
+        shutdown.clone(),
+    )?;
+    let mut notes = Vec::new();
+    if !publisher.wait_for_subscribers(settings.subscribers, settings.wait_timeout) {
+        if shutdown.requested() {
+            return Ok(outcome(
+                settings,
+                FeedEnd::Interrupted,
+                &publisher,
+                settings.from_seq,
+                total,
+                Instant::now(),
+                notes,
+            ));
+        }
+        return Err(Error::Transport(format!(
+            "no subscriber on '{}' after {:.1} s (expected {}): start the monitor first, or pass --subscribers 0",
+            settings.service,
+            settings.wait_timeout.as_secs_f64(),
+            settings.subscribers
+        )));
+    }
+    let start = Instant::now();
+    let mut pacer = settings.rate.map(|r| Pacer {
+        start,
+        interval_ns: 1e9 / r,
+        n: 0,
+    });
+    let mut seq = 0u64;
+    let mut published_steps = 0u64;
+    for (e, episode) in dataset.episodes.iter().enumerate() {
+        let len = episode.len() as u64;
+        if seq + len <= settings.from_seq {
+            seq += len;
+            continue;
+        }
+        let first_t = settings.from_seq.saturating_sub(seq) as usize;
+        if first_t > 0 {
+            notes.push(format!(
+                "--from-seq {} is step {first_t} of episode {e} (which starts at seq {seq}): consumers drop that partial episode; --from-seq {seq} would resend it whole",
+                settings.from_seq
+            ));
+        }
+        let chunks: Vec<std::ops::Range<usize>> = if settings.per_episode {
+            std::iter::once(first_t..episode.len()).collect()
+        } else {
+            (first_t..episode.len()).map(|t| t..t + 1).collect()
+        };
+        for steps in chunks {
+            if shutdown.requested() {
+                return Ok(outcome(
+                    settings,
+                    FeedEnd::Interrupted,
+                    &publisher,
+                    seq + steps.start as u64,
+                    total,
+                    start,
+                    notes,
+                ));
+            }
+            if let Some(p) = &mut pacer {
+                p.wait();
+            }
+            let first_seq = seq + steps.start as u64;
+            let ends = steps.end == episode.len();
+            let n = steps.len() as u64;
+            match publisher.publish(episode, e as u64, &labels[e], first_seq, steps, ends) {
+                Ok(()) => {}
+                Err(PublishError::Interrupted) => {
+                    return Ok(outcome(
+                        settings,
+                        FeedEnd::Interrupted,
+                        &publisher,
+                        first_seq,
+                        total,
+                        start,
+                        notes,
+                    ))
+                }
+                Err(PublishError::SubscriberLost) => {
+                    return Ok(outcome(
+                        settings,
+                        FeedEnd::SubscriberLost,
+                        &publisher,
+                        first_seq + n,
+                        total,
+                        start,
+                        notes,
+                    ))
+                }
+                Err(PublishError::Failed(err)) => return Err(err),
+            }
+            published_steps += n;
+            if settings
+                .crash_after_steps
+                .is_some_and(|k| published_steps >= k)
+            {
+                std::process::abort();
+            }
+        }
+        seq += len;
+    }
+    match publisher.end_of_stream(total) {
+        Ok(()) => Ok(outcome(
+            settings,
+            FeedEnd::Finished,
+            &publisher,
+            total,
+            total,
+            start,
+            notes,
+        )),
+        Err(PublishError::Interrupted) => Ok(outcome(
+            settings,
+            FeedEnd::Interrupted,
+            &publisher,
+            total,
+            total,
+            start,
+            notes,
+        )),
+        Err(PublishError::SubscriberLost) => Ok(outcome(
+            settings,
+            FeedEnd::SubscriberLost,
+            &publisher,
+            total,
+            total,
+            start,
+            notes,
+        )),
+        Err(PublishError::Failed(err)) => Err(err),
+    }
+}
+
+fn outcome(
+    settings: &FeedSettings,
+    end: FeedEnd,
+    publisher: &StreamPublisher,
+    next_seq: u64,
+    total_steps: u64,
+    start: Instant,
+    notes: Vec<String>,
+) -> FeedOutcome {
+    let stats = publisher.stats();
+    let elapsed_s = start.elapsed().as_secs_f64();
+    FeedOutcome {
+        service: settings.service.clone(),
+        end,
+        stats,
+        next_seq,
+        total_steps,
+        elapsed_s,
+        rate_per_s: if elapsed_s > 0.0 {
+            stats.samples as f64 / elapsed_s
+        } else {
+            0.0
+        },
+        notes,
+    }
+}
+
+/// Re-cuts a history into episodes of `len` steps: all steps in order, a new episode every
+/// `len` steps (the last one may be shorter). Labels become the new episode indices.
+pub fn split_into_episodes(dataset: &Dataset, len: usize) -> Result<Dataset> {
+    if len == 0 {
+        return Err(Error::Invalid(
+            "--episode-len 0: expected at least one step per episode".into(),
+        ));
+    }
+    let (ds, q) = (dataset.state_dim(), dataset.n_features());
+    let states: Vec<f64> = dataset
+        .episodes
+        .iter()
+        .flat_map(|e| e.states().iter().copied())
+        .collect();
+    let features: Vec<f64> = dataset
+        .episodes
+        .iter()
+        .flat_map(|e| e.all_features().iter().copied())
+        .collect();
+    let n = states.len() / ds;
+    let all_actions = match dataset.action_space() {
+        crate::data::ActionSpace::Continuous { dim } => Actions::Continuous {
+            dim,
+            values: dataset
+                .episodes
+                .iter()
+                .flat_map(|e| match e.actions() {
+                    Actions::Continuous { values, .. } => values.clone(),
+                    Actions::Discrete { .. } => Vec::new(),
+                })
+                .collect(),
+        },
+        crate::data::ActionSpace::Discrete { n_actions } => Actions::Discrete {
+            n_actions,
+            values: dataset
+                .episodes
+                .iter()
+                .flat_map(|e| match e.actions() {
+                    Actions::Discrete { values, .. } => values.clone(),
+                    Actions::Continuous { .. } => Vec::new(),
+                })
+                .collect(),
+        },
+    };
+    let mut episodes = Vec::new();
+    let mut start = 0;
+    while start < n {
+        let end = (start + len).min(n);
+        let actions = match &all_actions {
+            Actions::Continuous { dim, values } => Actions::Continuous {
+                dim: *dim,
+                values: values[start * dim..end * dim].to_vec(),
+            },
+            Actions::Discrete { n_actions, values } => Actions::Discrete {
+                n_actions: *n_actions,
+                values: values[start..end].to_vec(),
+            },
+        };
+        episodes.push(Episode::new(
+            "re-cut history",
+            ds,
+            states[start * ds..end * ds].to_vec(),
+            actions,
+            q,
+            features[start * q..end * q].to_vec(),
+        )?);
+        start = end;
+    }
+    Dataset::new(
+        "re-cut history",
+        episodes,
+        dataset.feature_names.clone(),
+        dataset.state_names.clone(),
+        Vec::new(),
+        dataset.gamma,
+    )
+}
