@@ -134,6 +134,7 @@ fn producer(a: ProducerArgs) -> anyhow::Result<()> {
         flow: a.work.flow,
         subscribers: 1,
         wait_timeout: Duration::from_secs(30),
+        ack_timeout: Duration::from_secs(10),
         crash_after_steps: None,
     };
     let outcome = feed(&dataset, &settings, &shutdown)?;
@@ -204,7 +205,7 @@ fn latency(a: LatencyArgs) -> anyhow::Result<()> {
         services: vec![service.clone()],
         state_dir: None,
         until_end: true,
-        publish_events: false,
+        publish_events: true,
         measure: true,
     };
     let outcome = monitor::run(

@@ -40,6 +40,9 @@ pub struct FeedArgs {
     /// Seconds to wait for them.
     #[arg(long, default_value_t = 60.0)]
     wait_timeout: f64,
+    /// Seconds to wait, after the last sample, for a monitor to acknowledge the end of stream.
+    #[arg(long, default_value_t = 5.0)]
+    ack_timeout: f64,
     /// Print the final summary as one JSON object.
     #[arg(long)]
     json: bool,
@@ -107,6 +110,7 @@ pub fn run(args: FeedArgs) -> anyhow::Result<()> {
         flow: args.flow,
         subscribers: args.subscribers,
         wait_timeout: Duration::from_secs_f64(args.wait_timeout),
+        ack_timeout: Duration::from_secs_f64(args.ack_timeout.max(0.0)),
         crash_after_steps: args.crash_after_steps,
     };
     let outcome = feed(&dataset, &settings, &shutdown)
@@ -131,7 +135,10 @@ fn print_outcome(o: &FeedOutcome, json: bool) {
         eprintln!("note: {n}");
     }
     let end = match o.end {
-        FeedEnd::Finished => "finished".to_string(),
+        FeedEnd::Finished => match o.acknowledged {
+            Some(true) => "finished, acknowledged by the monitor".to_string(),
+            _ => "finished".to_string(),
+        },
         FeedEnd::Interrupted => format!("interrupted: resume with --from-seq {}", o.next_seq),
         FeedEnd::SubscriberLost => "stopped: a subscriber disappeared".to_string(),
     };

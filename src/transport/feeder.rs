@@ -10,6 +10,7 @@ use std::time::{Duration, Instant};
 use serde::{Deserialize, Serialize};
 
 use super::decl::StreamDecl;
+use super::events::EventSubscriber;
 use super::node::{cleanup_dead_nodes, create_node};
 use super::payload::{encode_label, LABEL_BYTES};
 use super::publisher::{FlowControl, PublishError, PublishStats, StreamPublisher};
@@ -34,6 +35,10 @@ pub struct FeedSettings {
     pub subscribers: usize,
     /// How long to wait for them.
     pub wait_timeout: Duration,
+    /// After the end-of-stream marker, wait this long for a monitor to acknowledge it on
+    /// `NAME/events` (a producer that exits before its subscriber has connected to it would
+    /// take its undelivered samples with it).
+    pub ack_timeout: Duration,
     /// Test hook: abort the process (as a crash would) after publishing this many steps.
     pub crash_after_steps: Option<u64>,
 }
@@ -63,6 +68,8 @@ pub struct FeedOutcome {
     pub elapsed_s: f64,
     /// Samples per second achieved.
     pub rate_per_s: f64,
+    /// Whether a monitor acknowledged the end of the stream (`None`: not asked).
+    pub acknowledged: Option<bool>,
     /// Warnings (e.g. `from_seq` inside an episode).
     pub notes: Vec<String>,
 }
@@ -152,6 +159,14 @@ pub fn feed(
             settings.subscribers
         )));
     }
+    // acknowledgements come on the events service; drop the history of earlier runs
+    let events = if settings.subscribers > 0 {
+        let ev = EventSubscriber::new(&node, &settings.service)?;
+        while ev.receive()?.is_some() {}
+        Some(ev)
+    } else {
+        None
+    };
     let start = Instant::now();
     let mut pacer = settings.rate.map(|r| Pacer {
         start,
@@ -233,15 +248,28 @@ pub fn feed(
         seq += len;
     }
     match publisher.end_of_stream(total) {
-        Ok(()) => Ok(outcome(
-            settings,
-            FeedEnd::Finished,
-            &publisher,
-            total,
-            total,
-            start,
-            notes,
-        )),
+        Ok(()) => {
+            let mut o = outcome(
+                settings,
+                FeedEnd::Finished,
+                &publisher,
+                total,
+                total,
+                start,
+                notes,
+            );
+            if let Some(ev) = &events {
+                let acked = wait_for_ack(ev, total, settings.ack_timeout, shutdown)?;
+                if !acked {
+                    o.notes.push(format!(
+                        "no monitor acknowledged the end of the stream within {:.1} s: a consumer that had not connected yet may have missed samples",
+                        settings.ack_timeout.as_secs_f64()
+                    ));
+                }
+                o.acknowledged = Some(acked);
+            }
+            Ok(o)
+        }
         Err(PublishError::Interrupted) => Ok(outcome(
             settings,
             FeedEnd::Interrupted,
@@ -262,6 +290,24 @@ pub fn feed(
         )),
         Err(PublishError::Failed(err)) => Err(err),
     }
+}
+
+/// Waits for a `stream_end` record with `next_seq` on the events service.
+fn wait_for_ack(
+    ev: &EventSubscriber,
+    next_seq: u64,
+    timeout: Duration,
+    shutdown: &Shutdown,
+) -> Result<bool> {
+    let start = Instant::now();
+    while start.elapsed() < timeout && !shutdown.requested() {
+        match ev.receive()? {
+            Some(v) if v["event"] == "stream_end" && v["next_seq"] == next_seq => return Ok(true),
+            Some(_) => {}
+            None => std::thread::sleep(Duration::from_millis(1)),
+        }
+    }
+    Ok(false)
 }
 
 fn outcome(
@@ -287,6 +333,7 @@ fn outcome(
         } else {
             0.0
         },
+        acknowledged: None,
         notes,
     }
 }

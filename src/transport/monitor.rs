@@ -388,7 +388,11 @@ fn open_stream(
     s.port = Some(Port {
         service,
         subscriber,
-        reassembler: Reassembler::new(&s.name, decl, resume_seq, counters),
+        reassembler: if s.snapshot.is_some() {
+            Reassembler::new(&s.name, decl, resume_seq, counters).strict_resume()
+        } else {
+            Reassembler::new(&s.name, decl, resume_seq, counters)
+        },
     });
     Ok(())
 }

@@ -72,6 +72,8 @@ pub struct StreamPublisher {
     waited: Arc<AtomicBool>,
     /// The subscribers connected when publishing started; losing one stops the producer.
     watched: Vec<UniqueSubscriberId>,
+    /// Subscriber count at the last send; a change triggers a check of the watched ones.
+    last_count: usize,
     stats: PublishStats,
 }
 
@@ -122,6 +124,7 @@ impl StreamPublisher {
             shutdown,
             waited,
             watched: Vec::new(),
+            last_count: 0,
             stats: PublishStats::default(),
         })
     }
@@ -147,6 +150,7 @@ impl StreamPublisher {
             ids.push(d.subscriber_id);
             CallbackProgression::Continue
         });
+        self.last_count = ids.len();
         self.watched = ids;
         true
     }
@@ -255,12 +259,18 @@ impl StreamPublisher {
         };
         self.stats.samples += 1;
         self.stats.steps += steps;
+        let count = self.subscribers();
         if self.flow == FlowControl::Drop {
-            self.stats.dropped += self.subscribers().saturating_sub(recipients) as u64;
+            self.stats.dropped += count.saturating_sub(recipients) as u64;
         }
-        // A send that had to wait may have been released by the cleanup of a dead subscriber;
-        // check the watched subscribers then, and every 1024 samples in any case.
-        if self.waited.swap(false, Ordering::Relaxed) || self.stats.samples.is_multiple_of(1024) {
+        // A dead subscriber is removed by whoever cleans up dead nodes (a restarted monitor),
+        // which also releases a send waiting on it. Check the watched subscribers after such a
+        // send, when the count changes, and every 16 samples.
+        let changed = std::mem::replace(&mut self.last_count, count) != count;
+        if self.waited.swap(false, Ordering::Relaxed)
+            || changed
+            || self.stats.samples.is_multiple_of(16)
+        {
             self.check_watched()?;
         }
         Ok(())

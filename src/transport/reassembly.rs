@@ -75,6 +75,10 @@ pub enum StreamReport {
     MalformedSample { seq: u64, reason: String },
     /// The producer published everything; `next_seq` is where a continuation would start.
     StreamEnd { next_seq: u64 },
+    /// After a restart from a snapshot, the producer sent seq `got_seq` beyond the resume point
+    /// `resume_seq`: processing it would lose the steps between for good, so everything beyond
+    /// is held back (ignored) until the producer restarts at `--from-seq resume_seq` or earlier.
+    AwaitingRewind { resume_seq: u64, got_seq: u64 },
 }
 
 /// The output of the reassembler.
@@ -96,6 +100,8 @@ pub struct StreamCounters {
     pub incomplete_episodes: u64,
     pub invalid_episodes: u64,
     pub malformed_samples: u64,
+    /// Steps ignored while waiting for a producer to rewind after a restart.
+    pub held_back_steps: u64,
 }
 
 struct Partial {
@@ -121,6 +127,8 @@ pub struct Reassembler {
     partial: Option<Partial>,
     duplicates: Option<(u64, u64, u64)>,
     ended: bool,
+    awaiting_rewind: bool,
+    rewind_reported: bool,
     counters: StreamCounters,
 }
 
@@ -137,8 +145,18 @@ impl Reassembler {
             partial: None,
             duplicates: None,
             ended: false,
+            awaiting_rewind: false,
+            rewind_reported: false,
             counters,
         }
+    }
+
+    /// Resuming from a snapshot: until a sample at or before the resume point arrives, samples
+    /// beyond it are held back and reported ([`StreamReport::AwaitingRewind`]) instead of being
+    /// treated as a gap, so a producer that did not rewind cannot make episodes be lost.
+    pub fn strict_resume(mut self) -> Self {
+        self.awaiting_rewind = true;
+        self
     }
 
     /// The counters so far.
@@ -174,6 +192,20 @@ impl Reassembler {
                 ),
                 out,
             );
+        }
+        if self.awaiting_rewind {
+            if h.seq > self.expected {
+                self.counters.held_back_steps += u64::from(h.n_steps);
+                if !self.rewind_reported {
+                    self.rewind_reported = true;
+                    out.push(Reassembled::Report(StreamReport::AwaitingRewind {
+                        resume_seq: self.expected,
+                        got_seq: h.seq,
+                    }));
+                }
+                return;
+            }
+            self.awaiting_rewind = false;
         }
         if h.ends_stream() {
             self.flush(out);
@@ -580,6 +612,28 @@ mod tests {
             Reassembled::Report(StreamReport::StreamEnd { next_seq: 3 })
         );
         assert!(r.ended());
+    }
+
+    #[test]
+    fn a_resumed_stream_holds_back_samples_beyond_the_resume_point_until_the_producer_rewinds() {
+        let mut r = Reassembler::new(SVC, decl(), 3, StreamCounters::default()).strict_resume();
+        let mut s = episode_steps(0, 0, 3);
+        s.extend(episode_steps(3, 1, 2));
+        s.extend(episode_steps(5, 2, 2));
+        // the old producer goes on at episode 2, then a restarted one replays from seq 0
+        let mut samples = s[5..].to_vec();
+        samples.extend(s.iter().cloned());
+        let out = feed(&mut r, &samples);
+        assert_eq!(
+            out[0],
+            Reassembled::Report(StreamReport::AwaitingRewind {
+                resume_seq: 3,
+                got_seq: 5
+            })
+        );
+        assert_eq!(episodes(&out), vec![(1, 3, 2), (2, 5, 2)]);
+        assert_eq!(r.counters().held_back_steps, 2);
+        assert_eq!(r.counters().gaps, 0);
     }
 
     #[test]

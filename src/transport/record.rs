@@ -185,6 +185,10 @@ impl Record {
             StreamReport::MalformedSample { seq, reason } => {
                 ("malformed_sample", format!("MALFORMED sample at seq {seq}, ignored: {reason}"))
             }
+            StreamReport::AwaitingRewind { resume_seq, got_seq } => (
+                "awaiting_rewind",
+                format!("HELD BACK: the producer sent seq {got_seq} but this monitor resumed at seq {resume_seq}; samples beyond it are ignored until the producer restarts with --from-seq {resume_seq} (or earlier)"),
+            ),
             StreamReport::StreamEnd { next_seq } => (
                 "stream_end",
                 format!("the producer finished; a continuation starts at seq {next_seq}"),
@@ -228,8 +232,8 @@ impl Record {
             stream,
             "summary",
             format!(
-                "summary: {} episodes processed, {} samples ({} steps), {} gaps ({} missing steps), {} duplicate steps, {} incomplete, {} invalid, {} malformed; resume at seq {resume_seq}; sink: {sink}",
-                c.episodes, c.samples, c.steps, c.gaps, c.missing_steps, c.duplicate_steps, c.incomplete_episodes, c.invalid_episodes, c.malformed_samples
+                "summary: {} episodes processed, {} samples ({} steps), {} gaps ({} missing steps), {} duplicate steps, {} incomplete, {} invalid, {} malformed, {} held back; resume at seq {resume_seq}; sink: {sink}",
+                c.episodes, c.samples, c.steps, c.gaps, c.missing_steps, c.duplicate_steps, c.incomplete_episodes, c.invalid_episodes, c.malformed_samples, c.held_back_steps
             ),
             object(json!({ "counters": c, "resume_seq": resume_seq, "sink": sink })),
         )
