@@ -37,7 +37,11 @@ pub enum Error {
 
 impl Error {
     /// Malformed input at a location of a file.
-    pub fn input(path: impl AsRef<Path>, location: impl Into<String>, detail: impl Into<String>) -> Self {
+    pub fn input(
+        path: impl AsRef<Path>,
+        location: impl Into<String>,
+        detail: impl Into<String>,
+    ) -> Self {
         Error::Input {
             path: path.as_ref().to_path_buf(),
             location: location.into(),

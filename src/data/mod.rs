@@ -16,7 +16,10 @@ pub enum Actions {
     /// Continuous actions, `values` row-major with `dim` entries per step.
     Continuous { dim: usize, values: Vec<f64> },
     /// Discrete actions, an index in `0..n_actions` per step.
-    Discrete { n_actions: usize, values: Vec<usize> },
+    Discrete {
+        n_actions: usize,
+        values: Vec<usize>,
+    },
 }
 
 impl Actions {
@@ -262,7 +265,11 @@ impl Dataset {
         let first = episodes
             .first()
             .ok_or_else(|| Error::input(what, "", "the dataset has no episodes"))?;
-        let (ds, q, space) = (first.state_dim(), first.n_features(), first.actions().space());
+        let (ds, q, space) = (
+            first.state_dim(),
+            first.n_features(),
+            first.actions().space(),
+        );
         for (i, e) in episodes.iter().enumerate() {
             if e.state_dim() != ds || e.n_features() != q || e.actions().space() != space {
                 return Err(Error::input(
@@ -353,7 +360,13 @@ impl Dataset {
     }
 }
 
-fn fill_names(what: &str, kind: &str, names: Vec<String>, n: usize, prefix: &str) -> Result<Vec<String>> {
+fn fill_names(
+    what: &str,
+    kind: &str,
+    names: Vec<String>,
+    n: usize,
+    prefix: &str,
+) -> Result<Vec<String>> {
     if names.is_empty() {
         Ok((0..n).map(|i| format!("{prefix}{i}")).collect())
     } else if names.len() != n {
@@ -407,7 +420,10 @@ mod tests {
             vec![0.0; 2],
         )
         .unwrap_err();
-        assert!(err.to_string().contains("do not fill rows of width 2"), "{err}");
+        assert!(
+            err.to_string().contains("do not fill rows of width 2"),
+            "{err}"
+        );
         let err = Episode::new(
             "f.npy",
             1,

@@ -36,7 +36,12 @@ impl Jacobians {
         if let Some(k) = data.iter().position(|x| !x.is_finite()) {
             return Err(Error::input(
                 what,
-                format!("episode {}, parameter {}, feature {}", k / (d * q), (k / q) % d, k % q),
+                format!(
+                    "episode {}, parameter {}, feature {}",
+                    k / (d * q),
+                    (k / q) % d,
+                    k % q
+                ),
                 format!("value {} is not finite", data[k]),
             ));
         }

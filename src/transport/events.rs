@@ -95,6 +95,12 @@ impl EventSubscriber {
         })
     }
 
+    /// Publishers of these events (monitors) connected right now.
+    pub fn publishers(&self) -> usize {
+        use iceoryx2::prelude::PortFactory as _;
+        self._service.dynamic_config().number_of_publishers()
+    }
+
     /// The next event, if one is waiting.
     pub fn receive(&self) -> Result<Option<serde_json::Value>> {
         let Some(sample) = self

@@ -162,6 +162,15 @@ pub fn feed(
     // acknowledgements come on the events service; drop the history of earlier runs
     let events = if settings.subscribers > 0 {
         let ev = EventSubscriber::new(&node, &settings.service)?;
+        // connect to the monitor's events publisher now: one that ends right after the stream
+        // (monitor --until-end) would otherwise be gone before this subscriber saw it
+        let wait = Instant::now();
+        while ev.publishers() == 0
+            && wait.elapsed() < settings.ack_timeout.min(Duration::from_secs(2))
+            && !shutdown.requested()
+        {
+            std::thread::sleep(Duration::from_millis(1));
+        }
         while ev.receive()?.is_some() {}
         Some(ev)
     } else {
@@ -258,6 +267,12 @@ pub fn feed(
                 start,
                 notes,
             );
+            if settings.flow == FlowControl::Block && o.stats.dropped > 0 {
+                o.notes.push(format!(
+                    "{} deliveries did not reach a subscriber that was registered but not connected (or gone): consumers report the gap",
+                    o.stats.dropped
+                ));
+            }
             if let Some(ev) = &events {
                 let acked = wait_for_ack(ev, total, settings.ack_timeout, shutdown)?;
                 if !acked {

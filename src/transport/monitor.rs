@@ -588,5 +588,13 @@ fn solve(
             }
         }
     }
+    if streams.iter().flatten().any(|s| s.events.is_some()) {
+        // A subscriber that has not polled since the last records would lose them with the
+        // publisher: give readers of NAME/events a moment before the publishers go.
+        thread::sleep(EVENTS_LINGER);
+    }
     Ok((outcomes.into_iter().flatten().collect(), hist))
 }
+
+/// How long the monitor keeps its events publishers after the last record.
+pub const EVENTS_LINGER: Duration = Duration::from_millis(200);

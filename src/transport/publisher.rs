@@ -38,7 +38,8 @@ pub struct PublishStats {
     pub samples: u64,
     /// Steps sent (a sample carries one step or a whole episode).
     pub steps: u64,
-    /// Deliveries dropped because a subscriber's buffer was full (drop mode only).
+    /// Deliveries that did not reach a connected subscriber: its buffer was full (drop mode),
+    /// or it was not connected yet or any more.
     pub dropped: u64,
 }
 
@@ -66,7 +67,6 @@ pub struct StreamPublisher {
     publisher: Publisher<Ipc, [f64], SampleHeader>,
     decl: StreamDecl,
     stream_id: u64,
-    flow: FlowControl,
     shutdown: Shutdown,
     /// Set by the backpressure handler when a send had to wait.
     waited: Arc<AtomicBool>,
@@ -120,7 +120,6 @@ impl StreamPublisher {
             publisher,
             decl,
             stream_id: stream_id(name),
-            flow,
             shutdown,
             waited,
             watched: Vec::new(),
@@ -259,10 +258,10 @@ impl StreamPublisher {
         };
         self.stats.samples += 1;
         self.stats.steps += steps;
+        // In drop mode these are the drops; in blocking mode a subscriber not reached (one not
+        // yet connected, or gone) — counted either way, never silent.
         let count = self.subscribers();
-        if self.flow == FlowControl::Drop {
-            self.stats.dropped += count.saturating_sub(recipients) as u64;
-        }
+        self.stats.dropped += count.saturating_sub(recipients) as u64;
         // A dead subscriber is removed by whoever cleans up dead nodes (a restarted monitor),
         // which also releases a send waiting on it. Check the watched subscribers after such a
         // send, when the count changes, and every 16 samples.
