@@ -6,6 +6,7 @@ use std::sync::Arc;
 use std::thread;
 use std::time::{Duration, Instant};
 
+use iceoryx2::prelude::PortFactory as _;
 use regimewatch::data::{Actions, Dataset, Episode};
 use regimewatch::transport::monitor::{self, MonitorSettings};
 use regimewatch::transport::node::{cleanup_dead_nodes, create_node};
@@ -89,8 +90,21 @@ fn feed_against_a_stalled_subscriber(
         .buffer_size(service::SUBSCRIBER_BUFFER)
         .create()
         .unwrap();
-    release(&shutdown);
+    // a subscriber connects to publishers when it polls: poll once, as a monitor would
+    // a subscriber connects to a publisher when it polls after the publisher appeared: do so
+    // once, as a monitor's polling loop would, then stall
+    while svc.dynamic_config().number_of_publishers() == 0 {
+        assert!(
+            Instant::now() < deadline,
+            "the feed never created its publisher"
+        );
+        thread::sleep(Duration::from_millis(1));
+    }
     let mut seqs = Vec::new();
+    if let Some(s) = sub.receive().unwrap() {
+        seqs.push(s.user_header().seq);
+    }
+    release(&shutdown);
     loop {
         while let Some(s) = sub.receive().unwrap() {
             if s.user_header().n_steps > 0 {

@@ -144,6 +144,13 @@ impl StreamPublisher {
             }
             std::thread::sleep(Duration::from_millis(5));
         }
+        // A subscriber connects to a new publisher the next time it polls; a monitor polls at
+        // least every 0.5 ms, so a short grace makes sure the first samples find it connected
+        // (a sample sent to a registered but unconnected subscriber is not delivered; such
+        // deliveries are counted in `dropped`).
+        if n > 0 {
+            std::thread::sleep(Duration::from_millis(20));
+        }
         let mut ids = Vec::new();
         self.service.dynamic_config().list_subscribers(|d| {
             ids.push(d.subscriber_id);
