@@ -74,7 +74,7 @@ pub struct FeedOutcome {
     pub notes: Vec<String>,
 }
 
-/// Spaces samples `1 / rate` apart: sleeps for long waits, spins for the last 100 µs.
+/// Spaces samples `1 / rate` apart: sleeps for long waits, yields the CPU for the last 100 µs.
 struct Pacer {
     start: Instant,
     interval_ns: f64,
@@ -94,7 +94,8 @@ impl Pacer {
             if left > Duration::from_micros(200) {
                 std::thread::sleep(left - Duration::from_micros(100));
             } else {
-                std::hint::spin_loop();
+                // yield rather than spin: on a busy machine the consumer may need this core
+                std::thread::yield_now();
             }
         }
     }

@@ -4,8 +4,9 @@
 //! `NAME/events`. Ingest never waits on the math: the channel is unbounded and its depth is in
 //! every status line.
 //!
-//! Ingest polls its subscribers: it spins while samples flow (the latency path), yields after
-//! 200 µs without one, and sleeps 0.5 ms at a time after 5 ms, so an idle monitor costs nothing.
+//! Ingest polls its subscribers: between samples it yields the CPU (sched_yield, about a
+//! microsecond, and the producer or the solver may need the core on a 2-core machine), and
+//! after 5 ms without a sample it sleeps 0.5 ms at a time, so an idle monitor costs nothing.
 
 use std::path::PathBuf;
 use std::sync::Arc;
@@ -296,9 +297,7 @@ fn ingest(
         {
             return Ok((first, last, hist));
         }
-        if idle < Duration::from_micros(200) {
-            std::hint::spin_loop();
-        } else if idle < Duration::from_millis(5) {
+        if idle < Duration::from_millis(5) {
             thread::yield_now();
         } else {
             thread::sleep(Duration::from_micros(500));
