@@ -26,10 +26,14 @@ pub mod como;
 pub mod cost;
 pub mod data;
 pub mod error;
+pub mod fit;
 pub mod girl;
 pub mod gradient;
+pub mod linalg;
+pub mod lqg;
 pub mod policy;
 pub mod report;
+pub mod rng;
 pub mod search;
 pub mod transport;
 
