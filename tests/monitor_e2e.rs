@@ -11,7 +11,8 @@ use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::mpsc;
 use std::time::{Duration, Instant};
 
-use regimewatch::data::{Actions, Dataset, Episode};
+use regimewatch::data::npy::{write_f64, write_i64};
+use regimewatch::data::{load, Actions, Dataset, Episode, LoadOptions};
 use regimewatch::transport::node::cleanup_dead_nodes;
 use regimewatch::transport::sink::episode_digest;
 use serde_json::Value;
@@ -81,10 +82,55 @@ fn dataset(seed: u64, n: usize, ds: usize) -> Dataset {
     Dataset::new("test", episodes, vec![], vec![], labels, 0.95).unwrap()
 }
 
-fn write_dataset(dir: &Path, name: &str, d: &Dataset) -> PathBuf {
-    let p = dir.join(format!("{name}.json"));
-    std::fs::write(&p, serde_json::to_string(d).unwrap()).unwrap();
-    p
+/// Writes `d` as an `.npy` folder (states, actions, reward_features, episodes with ids
+/// 1990, 1991, …) and returns the folder and the dataset as the loader reads it back.
+fn write_dataset(dir: &Path, name: &str, d: &Dataset) -> (PathBuf, Dataset) {
+    let p = dir.join(name);
+    std::fs::create_dir_all(&p).unwrap();
+    let n = d.n_steps();
+    let (ds, q) = (d.state_dim(), d.n_features());
+    let cat =
+        |f: &dyn Fn(&Episode) -> Vec<f64>| d.episodes.iter().flat_map(f).collect::<Vec<f64>>();
+    write_f64(
+        &p.join("states.npy"),
+        &[n, ds],
+        &cat(&|e| e.states().to_vec()),
+    )
+    .unwrap();
+    write_f64(
+        &p.join("actions.npy"),
+        &[n],
+        &cat(&|e| e.continuous_action_values()),
+    )
+    .unwrap();
+    write_f64(
+        &p.join("reward_features.npy"),
+        &[n, q],
+        &cat(&|e| e.all_features().to_vec()),
+    )
+    .unwrap();
+    let ids: Vec<i64> = d
+        .episodes
+        .iter()
+        .enumerate()
+        .flat_map(|(i, e)| std::iter::repeat_n(1990 + i as i64, e.len()))
+        .collect();
+    write_i64(&p.join("episodes.npy"), &[n], &ids).unwrap();
+    let loaded = load(&p, &LoadOptions::with_gamma(0.99)).unwrap();
+    assert_eq!(loaded.len(), d.len());
+    (p, loaded)
+}
+
+trait ContinuousValues {
+    fn continuous_action_values(&self) -> Vec<f64>;
+}
+
+impl ContinuousValues for Episode {
+    fn continuous_action_values(&self) -> Vec<f64> {
+        (0..self.len())
+            .flat_map(|t| self.continuous_action(t).to_vec())
+            .collect()
+    }
 }
 
 /// A running monitor whose JSON lines are read on a thread.
@@ -276,7 +322,7 @@ fn cleanup() {
 fn every_episode_arrives_intact_per_step_and_per_episode() {
     let dir = Scratch::new("intact");
     let d = dataset(1, 6, 3);
-    let data = write_dataset(&dir.0, "d", &d);
+    let (data, d) = write_dataset(&dir.0, "d", &d);
     for per_episode in [false, true] {
         let s = unique("intact");
         let mut m = Monitor::start(&[&s], &["--until-end"]);
@@ -317,7 +363,7 @@ fn a_sigkilled_monitor_resumes_from_its_snapshot_without_losing_or_repeating_an_
     let state = dir.0.join("state");
     let state_s = state.to_str().unwrap();
     let d = dataset(2, 10, 2);
-    let data = write_dataset(&dir.0, "d", &d);
+    let (data, d) = write_dataset(&dir.0, "d", &d);
     let s = unique("restart");
 
     let mut m1 = Monitor::start(&[&s], &["--state-dir", state_s]);
@@ -365,7 +411,7 @@ fn a_sigkilled_monitor_resumes_from_its_snapshot_without_losing_or_repeating_an_
 fn a_producer_dying_mid_episode_is_reported_and_the_episode_resent_whole() {
     let dir = Scratch::new("crash");
     let d = dataset(3, 5, 2);
-    let data = write_dataset(&dir.0, "d", &d);
+    let (data, d) = write_dataset(&dir.0, "d", &d);
     let s = unique("crash");
     let mut m = Monitor::start(&[&s], &["--until-end"]);
     m.wait_for("waiting", |v| v["event"] == "waiting");
@@ -396,7 +442,7 @@ fn a_producer_dying_mid_episode_is_reported_and_the_episode_resent_whole() {
 fn a_sequence_gap_is_reported_and_processing_resumes_at_the_next_whole_episode() {
     let dir = Scratch::new("gap");
     let d = dataset(4, 5, 2);
-    let data = write_dataset(&dir.0, "d", &d);
+    let (data, d) = write_dataset(&dir.0, "d", &d);
     let s = unique("gap");
     let mut m = Monitor::start(&[&s], &["--until-end"]);
     m.wait_for("waiting", |v| v["event"] == "waiting");
@@ -437,8 +483,8 @@ fn mismatched_dimensions_are_refused_with_a_clear_error_on_both_sides() {
     let state_s = state.to_str().unwrap();
     let a = dataset(5, 3, 2);
     let b = dataset(5, 3, 3);
-    let data_a = write_dataset(&dir.0, "a", &a);
-    let data_b = write_dataset(&dir.0, "b", &b);
+    let (data_a, a) = write_dataset(&dir.0, "a", &a);
+    let (data_b, _) = write_dataset(&dir.0, "b", &b);
     let s = unique("dims");
 
     // producer side: the stream exists (held by the monitor) with ds = 2; a ds = 3 feed is refused
@@ -490,25 +536,28 @@ fn mismatched_dimensions_are_refused_with_a_clear_error_on_both_sides() {
 #[test]
 fn one_monitor_watches_eight_streams_at_once() {
     let dir = Scratch::new("multi");
-    let sets: Vec<(String, Dataset)> = (0..8)
-        .map(|i| (unique("multi"), dataset(100 + i, 4, 1 + (i as usize % 3))))
+    let sets: Vec<(String, PathBuf, Dataset)> = (0..8)
+        .map(|i| {
+            let (p, d) = write_dataset(
+                &dir.0,
+                &format!("d{i}"),
+                &dataset(100 + i, 4, 1 + (i as usize % 3)),
+            );
+            (unique("multi"), p, d)
+        })
         .collect();
-    let names: Vec<&str> = sets.iter().map(|(s, _)| s.as_str()).collect();
+    let names: Vec<&str> = sets.iter().map(|(s, _, _)| s.as_str()).collect();
     let mut m = Monitor::start(&names, &["--until-end"]);
     for n in &names {
         m.wait_for("waiting", |v| v["event"] == "waiting" && v["stream"] == *n);
     }
-    let mut feeds: Vec<Child> = sets
-        .iter()
-        .enumerate()
-        .map(|(i, (s, d))| spawn_feed(&write_dataset(&dir.0, &format!("d{i}"), d), s, &[]))
-        .collect();
+    let mut feeds: Vec<Child> = sets.iter().map(|(s, p, _)| spawn_feed(p, s, &[])).collect();
     for f in &mut feeds {
         assert!(wait_child(f, "feed").success());
     }
     let (status, records, err) = m.finish();
     assert!(status.success(), "{err}");
-    for (s, d) in &sets {
+    for (s, _, d) in &sets {
         assert_eq!(seen(summary(&records, s)), expected(d, 0..4), "stream {s}");
     }
     cleanup();

@@ -1,21 +1,18 @@
 //! `regimewatch feed`: publish a dataset on an iceoryx2 stream.
 
-use std::path::{Path, PathBuf};
 use std::time::Duration;
 
 use anyhow::Context;
 
-use crate::data::{Dataset, Episode};
-use crate::error::Error;
-use crate::transport::feeder::{feed, split_into_episodes, FeedEnd, FeedOutcome, FeedSettings};
+use super::args::DataArgs;
+use crate::transport::feeder::{feed, FeedEnd, FeedOutcome, FeedSettings};
 use crate::transport::{FlowControl, Shutdown};
 
 /// Arguments of `regimewatch feed`.
 #[derive(Debug, clap::Args)]
 pub struct FeedArgs {
-    /// The dataset to publish.
-    #[arg(long)]
-    data: PathBuf,
+    #[command(flatten)]
+    data: DataArgs,
     /// The stream (iceoryx2 service name), e.g. `como`.
     #[arg(long)]
     service: String,
@@ -28,9 +25,6 @@ pub struct FeedArgs {
     /// First sequence number to publish (resume after a crash: the monitor prints where).
     #[arg(long, default_value_t = 0)]
     from_seq: u64,
-    /// Re-cut the history into episodes of this many steps.
-    #[arg(long)]
-    episode_len: Option<usize>,
     /// When a subscriber is full: block (nothing dropped) or drop (counted and reported).
     #[arg(long, value_enum, default_value_t = FlowControl::Block)]
     flow: FlowControl,
@@ -51,51 +45,10 @@ pub struct FeedArgs {
     crash_after_steps: Option<u64>,
 }
 
-/// Reads a dataset for `feed`: regimewatch's dataset JSON (the serde form of
-/// [`Dataset`]), re-checked through the data layer's constructors.
-pub fn load_dataset(path: &Path) -> crate::Result<Dataset> {
-    let text = std::fs::read_to_string(path)
-        .map_err(|e| Error::io(format!("cannot read {}", path.display()), e))?;
-    let raw: Dataset = serde_json::from_str(&text).map_err(|e| {
-        Error::input(
-            path,
-            format!("line {}, column {}", e.line(), e.column()),
-            format!("not a regimewatch dataset JSON: {e}"),
-        )
-    })?;
-    let what = path.display().to_string();
-    let episodes = raw
-        .episodes
-        .iter()
-        .enumerate()
-        .map(|(i, e)| {
-            Episode::new(
-                &format!("{what}, episode {i}"),
-                e.state_dim(),
-                e.states().to_vec(),
-                e.actions().clone(),
-                e.n_features(),
-                e.all_features().to_vec(),
-            )
-        })
-        .collect::<crate::Result<Vec<_>>>()?;
-    Dataset::new(
-        &what,
-        episodes,
-        raw.feature_names,
-        raw.state_names,
-        raw.labels,
-        raw.gamma,
-    )
-}
-
 /// Runs `regimewatch feed`.
 pub fn run(args: FeedArgs) -> anyhow::Result<()> {
     let shutdown = Shutdown::on_signals()?;
-    let mut dataset = load_dataset(&args.data)?;
-    if let Some(len) = args.episode_len {
-        dataset = split_into_episodes(&dataset, len)?;
-    }
+    let dataset = args.data.load()?;
     if !(args.wait_timeout >= 0.0 && args.wait_timeout.is_finite()) {
         anyhow::bail!(
             "--wait-timeout {}: expected a non-negative number of seconds",
@@ -114,7 +67,7 @@ pub fn run(args: FeedArgs) -> anyhow::Result<()> {
         crash_after_steps: args.crash_after_steps,
     };
     let outcome = feed(&dataset, &settings, &shutdown)
-        .with_context(|| format!("feeding {} on '{}'", args.data.display(), args.service))?;
+        .with_context(|| format!("feeding on '{}'", args.service))?;
     print_outcome(&outcome, args.json);
     if outcome.end == FeedEnd::SubscriberLost {
         anyhow::bail!(

@@ -15,7 +15,7 @@ use super::node::{cleanup_dead_nodes, create_node};
 use super::payload::{encode_label, LABEL_BYTES};
 use super::publisher::{FlowControl, PublishError, PublishStats, StreamPublisher};
 use super::signal::Shutdown;
-use crate::data::{Actions, Dataset, Episode};
+use crate::data::{Dataset, Episode};
 use crate::error::{Error, Result};
 
 /// How a dataset is fed.
@@ -352,82 +352,4 @@ fn outcome(
         acknowledged: None,
         notes,
     }
-}
-
-/// Re-cuts a history into episodes of `len` steps: all steps in order, a new episode every
-/// `len` steps (the last one may be shorter). Labels become the new episode indices.
-pub fn split_into_episodes(dataset: &Dataset, len: usize) -> Result<Dataset> {
-    if len == 0 {
-        return Err(Error::Invalid(
-            "--episode-len 0: expected at least one step per episode".into(),
-        ));
-    }
-    let (ds, q) = (dataset.state_dim(), dataset.n_features());
-    let states: Vec<f64> = dataset
-        .episodes
-        .iter()
-        .flat_map(|e| e.states().iter().copied())
-        .collect();
-    let features: Vec<f64> = dataset
-        .episodes
-        .iter()
-        .flat_map(|e| e.all_features().iter().copied())
-        .collect();
-    let n = states.len() / ds;
-    let all_actions = match dataset.action_space() {
-        crate::data::ActionSpace::Continuous { dim } => Actions::Continuous {
-            dim,
-            values: dataset
-                .episodes
-                .iter()
-                .flat_map(|e| match e.actions() {
-                    Actions::Continuous { values, .. } => values.clone(),
-                    Actions::Discrete { .. } => Vec::new(),
-                })
-                .collect(),
-        },
-        crate::data::ActionSpace::Discrete { n_actions } => Actions::Discrete {
-            n_actions,
-            values: dataset
-                .episodes
-                .iter()
-                .flat_map(|e| match e.actions() {
-                    Actions::Discrete { values, .. } => values.clone(),
-                    Actions::Continuous { .. } => Vec::new(),
-                })
-                .collect(),
-        },
-    };
-    let mut episodes = Vec::new();
-    let mut start = 0;
-    while start < n {
-        let end = (start + len).min(n);
-        let actions = match &all_actions {
-            Actions::Continuous { dim, values } => Actions::Continuous {
-                dim: *dim,
-                values: values[start * dim..end * dim].to_vec(),
-            },
-            Actions::Discrete { n_actions, values } => Actions::Discrete {
-                n_actions: *n_actions,
-                values: values[start..end].to_vec(),
-            },
-        };
-        episodes.push(Episode::new(
-            "re-cut history",
-            ds,
-            states[start * ds..end * ds].to_vec(),
-            actions,
-            q,
-            features[start * q..end * q].to_vec(),
-        )?);
-        start = end;
-    }
-    Dataset::new(
-        "re-cut history",
-        episodes,
-        dataset.feature_names.clone(),
-        dataset.state_names.clone(),
-        Vec::new(),
-        dataset.gamma,
-    )
 }
