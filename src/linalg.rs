@@ -4,6 +4,26 @@
 //! hundred (usually 3–60), where call overhead dominates; these loops are plain row-major
 //! `&[f64]` code. Decompositions for diagnostics (SVD, eigenvalues) use faer.
 
+/// Dot product with four accumulators: vectorises, and its summation order is fixed, so the
+/// result is the same on every run.
+#[inline]
+pub fn dot(a: &[f64], b: &[f64]) -> f64 {
+    let n = a.len().min(b.len());
+    let (a, b) = (&a[..n], &b[..n]);
+    let mut acc = [0.0f64; 4];
+    let split = n - n % 4;
+    for (x, y) in a[..split].chunks_exact(4).zip(b[..split].chunks_exact(4)) {
+        for k in 0..4 {
+            acc[k] += x[k] * y[k];
+        }
+    }
+    let mut s = (acc[0] + acc[1]) + (acc[2] + acc[3]);
+    for (x, y) in a[split..].iter().zip(&b[split..]) {
+        s += x * y;
+    }
+    s
+}
+
 /// In-place Cholesky factorisation A = L Lᵀ of a symmetric positive-definite n×n row-major
 /// matrix; only the lower triangle is read, and L overwrites it (the strict upper triangle is
 /// left untouched). Returns `Err(k)` when the leading minor of order k+1 is not positive
@@ -18,16 +38,10 @@ pub fn cholesky(a: &mut [f64], n: usize) -> Result<(), usize> {
         let row_i = &mut lower[..n];
         for j in 0..i {
             let row_j = &upper[j * n..j * n + j + 1];
-            let mut s = row_i[j];
-            for (x, y) in row_i[..j].iter().zip(&row_j[..j]) {
-                s -= x * y;
-            }
+            let s = row_i[j] - dot(&row_i[..j], &row_j[..j]);
             row_i[j] = s / row_j[j];
         }
-        let mut d = row_i[i];
-        for x in &row_i[..i] {
-            d -= x * x;
-        }
+        let d = row_i[i] - dot(&row_i[..i], &row_i[..i]);
         if d <= tiny || !d.is_finite() {
             return Err(i);
         }
@@ -39,11 +53,7 @@ pub fn cholesky(a: &mut [f64], n: usize) -> Result<(), usize> {
 /// Solves L y = b in place (forward substitution) with the factor from [`cholesky`].
 pub fn forward_solve(l: &[f64], n: usize, b: &mut [f64]) {
     for i in 0..n {
-        let row = &l[i * n..i * n + i];
-        let mut s = b[i];
-        for (x, y) in row.iter().zip(&b[..i]) {
-            s -= x * y;
-        }
+        let s = b[i] - dot(&l[i * n..i * n + i], &b[..i]);
         b[i] = s / l[i * n + i];
     }
 }

@@ -29,6 +29,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::error::{Error, Result};
 use crate::gradient::Jacobians;
+use crate::linalg::dot;
 
 /// Which covariance estimate Σ̂ of the per-episode Jacobians to use.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default, clap::ValueEnum)]
@@ -175,10 +176,6 @@ fn scatter(y: &[f64], n: usize, p: usize) -> Vec<f64> {
         }
     }
     s
-}
-
-fn dot(a: &[f64], b: &[f64]) -> f64 {
-    a.iter().zip(b).map(|(x, y)| x * y).sum()
 }
 
 /// Estimates Σ̂ of the kind asked for. `what` names the data in errors.

@@ -30,9 +30,12 @@ use crate::linalg;
 #[derive(Clone, Debug)]
 enum Path {
     LowRank {
-        /// G_ij = Y_iᵀY_j, q×q, stored [i][j][k][l] (full, symmetric in (i,j)↔(j,i)ᵀ).
+        /// G^{kl} (n×n), (G^{kl})_ij = Σ_u Y_i[u,k] Y_j[u,l], stored [k][l][i][j].
         gram: Vec<f64>,
-        /// H_i = Y_iᵀĴ̄, q×q, [i][k][l].
+        /// Symmetric combinations C^{kk} = G^{kk}, C^{kl} = G^{kl} + G^{lk} (k < l), pair-major
+        /// in the order (0,0), (0,1), …, (1,1), …: M(ω) = Σ_{k≤l} ω_k ω_l C^{kl}.
+        sym: Vec<f64>,
+        /// H^{kl}_i = Σ_u Y_i[u,k] Ĵ̄[u,l], stored [k][l][i].
         cross: Vec<f64>,
     },
     Dense {
@@ -92,41 +95,46 @@ impl SigmaGirlObjective {
         let path = if cov.w == 0.0 {
             Path::Diagonal
         } else if cov.c > 0.0 && cov.diag.is_empty() && n < d {
-            let mut gram = vec![0.0; n * n * q * q];
-            for i in 0..n {
-                let yi = &y[i * s..(i + 1) * s];
-                for j in 0..=i {
-                    let yj = &y[j * s..(j + 1) * s];
-                    let mut blk = vec![0.0; q * q];
-                    for u in 0..d {
-                        let a = &yi[u * q..(u + 1) * q];
-                        let b = &yj[u * q..(u + 1) * q];
-                        for k in 0..q {
-                            for l in 0..q {
-                                blk[k * q + l] += a[k] * b[l];
-                            }
-                        }
-                    }
-                    for k in 0..q {
-                        for l in 0..q {
-                            gram[((i * n + j) * q + k) * q + l] = blk[k * q + l];
-                            gram[((j * n + i) * q + l) * q + k] = blk[k * q + l];
+            // Column k of every Y_i as a d×n matrix; then G^{kl} = Y^{kᵀ} Y^l by faer.
+            let cols: Vec<faer::Mat<f64>> = (0..q)
+                .map(|k| faer::Mat::from_fn(d, n, |u, i| y[i * s + u * q + k]))
+                .collect();
+            let mut gram = vec![0.0; q * q * n * n];
+            for k in 0..q {
+                for l in 0..q {
+                    let g = cols[k].transpose() * &cols[l];
+                    let blk = &mut gram[(k * q + l) * n * n..(k * q + l + 1) * n * n];
+                    for i in 0..n {
+                        for j in 0..n {
+                            blk[i * n + j] = g[(i, j)];
                         }
                     }
                 }
             }
-            let mut cross = vec![0.0; n * q * q];
+            let mut sym = Vec::with_capacity(q * (q + 1) / 2 * n * n);
+            for k in 0..q {
+                for l in k..q {
+                    let gkl = &gram[(k * q + l) * n * n..(k * q + l + 1) * n * n];
+                    if k == l {
+                        sym.extend_from_slice(gkl);
+                    } else {
+                        let glk = &gram[(l * q + k) * n * n..(l * q + k + 1) * n * n];
+                        sym.extend(gkl.iter().zip(glk).map(|(a, b)| a + b));
+                    }
+                }
+            }
+            let mut cross = vec![0.0; q * q * n];
             for i in 0..n {
                 let yi = &y[i * s..(i + 1) * s];
                 for u in 0..d {
                     for k in 0..q {
                         for l in 0..q {
-                            cross[(i * q + k) * q + l] += yi[u * q + k] * mean[u * q + l];
+                            cross[(k * q + l) * n + i] += yi[u * q + k] * mean[u * q + l];
                         }
                     }
                 }
             }
-            Path::LowRank { gram, cross }
+            Path::LowRank { gram, sym, cross }
         } else {
             // Σ_{v,v'} ω_v ω_v' S_vv' = Σ_v ω_v² S_vv + Σ_{v<v'} ω_v ω_v' (S_vv' + S_vv'ᵀ):
             // q(q+1)/2 symmetric blocks, kept as full d×d (the lower triangle is used for A).
@@ -249,20 +257,36 @@ impl SigmaGirlObjective {
         }
     }
 
+    /// M(ω) = Σ_{k≤l} ω_k ω_l C^{kl} (n×n, row-major, full: one contiguous pass per pair).
+    fn assemble_m(&self, sym: &[f64], w: &[f64]) -> Vec<f64> {
+        let (n, q) = (self.n, self.q);
+        let mut m = vec![0.0; n * n];
+        let mut pk = 0;
+        for k in 0..q {
+            for l in k..q {
+                let f = w[k] * w[l];
+                let c = &sym[pk * n * n..(pk + 1) * n * n];
+                for (o, x) in m.iter_mut().zip(c) {
+                    *o += f * x;
+                }
+                pk += 1;
+            }
+        }
+        m
+    }
+
     /// Condition number of A(ω*) (λ_max/λ_min).
     pub fn condition_at(&self, w: &[f64]) -> f64 {
         match &self.path {
-            Path::LowRank { gram, .. } => {
+            Path::LowRank { sym, .. } => {
                 // A = c'I + w UUᵀ: eigenvalues c' (multiplicity d − rank) and c' + w·eig(M).
                 let n = self.n;
-                let q = self.q;
                 let s2: f64 = w.iter().map(|x| x * x).sum();
                 let cp = self.c * s2;
-                let mut m = vec![0.0; n * n];
+                let mut m = self.assemble_m(sym, w);
                 for i in 0..n {
-                    for j in 0..n {
-                        m[i * n + j] =
-                            quad(&gram[(i * n + j) * q * q..(i * n + j + 1) * q * q], w, q);
+                    for j in 0..i {
+                        m[j * n + i] = m[i * n + j];
                     }
                 }
                 let eig = linalg::symmetric_eigenvalues(&m, n);
@@ -286,76 +310,66 @@ impl SigmaGirlObjective {
         let pw = matvec(&self.mean_gram, w, q);
         let gg: f64 = dotp(&pw, w);
         match &self.path {
-            Path::LowRank { gram, cross } => {
+            Path::LowRank { gram, sym, cross } => {
                 let cp = self.c * s2;
                 let rho = cp / self.w;
-                let want_grad = grad.is_some();
-                let mut scratch = self.scratch.borrow_mut();
-                scratch.resize(n * n + 2 * n + if want_grad { n * n * q } else { 0 }, 0.0);
-                let (m, rest) = scratch.split_at_mut(n * n);
-                let (b, rest) = rest.split_at_mut(n);
-                let (alpha, gw) = rest.split_at_mut(n);
+                let mut m = self.assemble_m(sym, w);
                 for i in 0..n {
-                    b[i] = quad(&cross[i * q * q..(i + 1) * q * q], w, q);
-                    for j in 0..=i {
-                        let blk = &gram[(i * n + j) * q * q..(i * n + j + 1) * q * q];
-                        let v = if want_grad {
-                            // Keep G_ij ω and G_ji ω = G_ijᵀ ω for the gradient.
-                            matvec_into(blk, w, q, &mut gw[(i * n + j) * q..(i * n + j + 1) * q]);
-                            if j != i {
-                                matvec_t_into(
-                                    blk,
-                                    w,
-                                    q,
-                                    &mut gw[(j * n + i) * q..(j * n + i + 1) * q],
-                                );
-                            }
-                            dotp(&gw[(i * n + j) * q..(i * n + j + 1) * q], w)
-                        } else {
-                            quad(blk, w, q)
-                        };
-                        m[i * n + j] = v;
-                        m[j * n + i] = v;
-                    }
                     m[i * n + i] += rho;
                 }
-                if linalg::cholesky(m, n).is_err() {
+                // b = Σ_kl ω_k ω_l H^{kl}.
+                let mut b = vec![0.0; n];
+                for k in 0..q {
+                    for l in 0..q {
+                        let f = w[k] * w[l];
+                        for (o, h) in b
+                            .iter_mut()
+                            .zip(&cross[(k * q + l) * n..(k * q + l + 1) * n])
+                        {
+                            *o += f * h;
+                        }
+                    }
+                }
+                if linalg::cholesky(&mut m, n).is_err() {
                     if let Some(g) = grad {
                         g.iter_mut().for_each(|x| *x = 0.0);
                     }
                     return f64::INFINITY;
                 }
-                alpha.copy_from_slice(b);
-                linalg::cholesky_solve(m, n, alpha);
-                let ba = dotp(b, alpha);
+                let mut alpha = b.clone();
+                linalg::cholesky_solve(&m, n, &mut alpha);
+                let ba = dotp(&b, &alpha);
                 let value = nf * (gg - ba).max(0.0) / cp;
                 if let Some(grad) = grad {
-                    // hᵀY_i = [H_i ω − Σ_j α_j G_ij ω]/c' and hᵀĴ̄ = [Pω − Σ_j α_j H_jᵀω]/c'.
+                    // t_k = Σ_l ω_l G^{kl} α; hᵀY_i = [Σ_l ω_l H^{kl}_i − t_k(i)]/c' (row_i);
+                    // hᵀĴ̄ = [Pω − Σ_l ω_l H^{lk}·α]/c'.
+                    let mut rows = vec![0.0; q * n];
                     let mut hj = pw.clone();
-                    let mut lowrank = vec![0.0; q];
-                    let mut row = vec![0.0; q];
-                    let mut tmp = vec![0.0; q];
-                    for i in 0..n {
-                        let ci = &cross[i * q * q..(i + 1) * q * q];
-                        matvec_into(ci, w, q, &mut row);
-                        for j in 0..n {
-                            let g = &gw[(i * n + j) * q..(i * n + j + 1) * q];
-                            for (r, x) in row.iter_mut().zip(g) {
-                                *r -= alpha[j] * x;
+                    for k in 0..q {
+                        let rk = &mut rows[k * n..(k + 1) * n];
+                        for l in 0..q {
+                            let wl = w[l];
+                            let g = &gram[(k * q + l) * n * n..(k * q + l + 1) * n * n];
+                            let h = &cross[(k * q + l) * n..(k * q + l + 1) * n];
+                            for i in 0..n {
+                                rk[i] += wl * (h[i] - dotp(&g[i * n..(i + 1) * n], &alpha));
                             }
-                        }
-                        let rw = dotp(&row, w) / (cp * cp);
-                        for (l, r) in lowrank.iter_mut().zip(&row) {
-                            *l += r * rw;
-                        }
-                        matvec_t_into(ci, w, q, &mut tmp);
-                        for (h, t) in hj.iter_mut().zip(&tmp) {
-                            *h -= alpha[i] * t;
+                            hj[k] -=
+                                wl * dotp(&cross[(l * q + k) * n..(l * q + k + 1) * n], &alpha);
                         }
                     }
                     hj.iter_mut().for_each(|x| *x /= cp);
+                    // Σ_i (hᵀY_i)_k (hᵀY_i ω), with hᵀY_i = rows[·][i]/c'.
+                    let mut lowrank = vec![0.0; q];
+                    for i in 0..n {
+                        let rw: f64 =
+                            (0..q).map(|k| rows[k * n + i] * w[k]).sum::<f64>() / (cp * cp);
+                        for k in 0..q {
+                            lowrank[k] += rows[k * n + i] * rw;
+                        }
+                    }
                     // hᵀh = [gg − 2bᵀα + αᵀMα]/c'²; with (ρI + M)α = b: αᵀMα = bᵀα − ρ‖α‖².
-                    let aa = dotp(alpha, alpha);
+                    let aa = dotp(&alpha, &alpha);
                     let hh = (gg - 2.0 * ba + (ba - rho * aa)) / (cp * cp);
                     for k in 0..q {
                         let dak = 2.0 * self.c * w[k] * hh + 2.0 * self.w * lowrank[k];
@@ -482,37 +496,14 @@ impl SimplexObjective for SigmaGirlObjective {
     }
 }
 
-/// ωᵀ B ω for a q×q row-major B.
-#[inline]
-fn quad(b: &[f64], w: &[f64], q: usize) -> f64 {
-    let mut s = 0.0;
-    for k in 0..q {
-        let row = &b[k * q..(k + 1) * q];
-        s += w[k] * dotp(row, w);
-    }
-    s
-}
-
 #[inline]
 fn dotp(a: &[f64], b: &[f64]) -> f64 {
-    a.iter().zip(b).map(|(x, y)| x * y).sum()
+    linalg::dot(a, b)
 }
 
 /// B ω for q×q B.
 fn matvec(b: &[f64], w: &[f64], q: usize) -> Vec<f64> {
     (0..q).map(|k| dotp(&b[k * q..(k + 1) * q], w)).collect()
-}
-
-fn matvec_into(b: &[f64], w: &[f64], q: usize, out: &mut [f64]) {
-    for (k, o) in out.iter_mut().enumerate() {
-        *o = dotp(&b[k * q..(k + 1) * q], w);
-    }
-}
-
-fn matvec_t_into(b: &[f64], w: &[f64], q: usize, out: &mut [f64]) {
-    for (l, o) in out.iter_mut().enumerate() {
-        *o = (0..q).map(|k| b[k * q + l] * w[k]).sum();
-    }
 }
 
 /// M ω for r×c row-major M.

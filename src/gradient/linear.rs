@@ -16,6 +16,7 @@ use serde::{Deserialize, Serialize};
 use super::{Baseline, Jacobians};
 use crate::data::{Actions, Episode};
 use crate::error::{Error, Result};
+use crate::linalg::dot;
 
 /// An episode laid out for [`gpomdp_linear`]: every quantity as a contiguous time series
 /// (column-major), so that the estimator's loops run over t and vectorise.
@@ -78,24 +79,6 @@ impl LinearEpisode {
     pub fn is_empty(&self) -> bool {
         self.len == 0
     }
-}
-
-#[inline]
-fn dot(a: &[f64], b: &[f64]) -> f64 {
-    // Four accumulators: vectorises, and the summation order is fixed (deterministic).
-    let mut acc = [0.0f64; 4];
-    let (ca, ra) = a.split_at(a.len() - a.len() % 4);
-    let (cb, rb) = b.split_at(ca.len());
-    for (x, y) in ca.chunks_exact(4).zip(cb.chunks_exact(4)) {
-        for k in 0..4 {
-            acc[k] += x[k] * y[k];
-        }
-    }
-    let mut s = (acc[0] + acc[1]) + (acc[2] + acc[3]);
-    for (x, y) in ra.iter().zip(rb) {
-        s += x * y;
-    }
-    s
 }
 
 /// Per-episode G(PO)MDP Jacobians of the linear-Gaussian policy (θ: dx×da row-major, σ).
