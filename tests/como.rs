@@ -8,7 +8,7 @@ use regimewatch::como::demand::annual_demand;
 use regimewatch::como::features::{deficit, drought, flood, states};
 use regimewatch::como::hydrology::{Lake, SECONDS_PER_DAY};
 use regimewatch::como::operator::Operator;
-use regimewatch::como::optimise::{initial_theta, PgSettings};
+use regimewatch::como::optimise::{initial_theta, OptimiserSettings};
 use regimewatch::como::random::{Random, Stream};
 use regimewatch::como::schedule::Schedule;
 use regimewatch::como::simulate::{simulate, simulate_history, SimulationSettings};
@@ -422,9 +422,26 @@ fn release_function_respects_the_lake() {
     // Environmental flow is the floor, the outlet the ceiling.
     assert_eq!(lake.release(0.5, -20.0), lake.min_flow);
     assert_eq!(lake.release(0.5, 5000.0), lake.free_outflow(0.5));
-    // Below the range only the environmental flow; above it the gates are open.
-    assert_eq!(lake.release(-0.6, 200.0), lake.min_flow);
-    assert_eq!(lake.release(1.5, 100.0), lake.free_outflow(1.5));
+    // Below the dead level only the environmental flow; above h̄ + δ the gates are fully open.
+    assert_eq!(lake.release(lake.level_dead - 0.05, 200.0), lake.min_flow);
+    let open = lake.level_high + lake.spill_ramp + 0.1;
+    assert_eq!(lake.release(open, 100.0), lake.free_outflow(open));
+    // The ramps are continuous and gentle enough for a stable daily level (|dr/dh| < A/86400).
+    let limit = lake.surface / SECONDS_PER_DAY;
+    for i in 0..3000 {
+        let h = -1.0 + 0.001 * i as f64;
+        for r in [Lake::min_release, Lake::max_release] {
+            let slope = (r(&lake, h + 1e-4) - r(&lake, h)) / 1e-4;
+            let ramp_slope = if (lake.level_dead..=lake.level_high + lake.spill_ramp).contains(&h)
+                && !(lake.level_low..=lake.level_high).contains(&h)
+            {
+                slope
+            } else {
+                0.0
+            };
+            assert!(ramp_slope.abs() < limit, "slope {slope} at h = {h}");
+        }
+    }
     // r_max grows with the level.
     let mut prev = 0.0;
     for i in 0..400 {
@@ -440,11 +457,12 @@ fn small_settings(seed: u64) -> SimulationSettings {
         start_year: 1946,
         years: 12,
         sigma: 15.0,
-        pg: PgSettings {
+        optimiser: OptimiserSettings {
             chains: 2,
             years_per_chain: 3,
             max_iterations: 5,
-            ..PgSettings::default()
+            check_chains: 2,
+            ..OptimiserSettings::default()
         },
     }
 }
@@ -487,7 +505,7 @@ fn simulation_is_deterministic_per_seed() {
     assert!(t
         .regimes
         .iter()
-        .all(|r| r.optimisation.last.standard_error > 0.0));
+        .all(|r| r.optimisation.check_gpomdp.standard_error > 0.0));
     let json = serde_json::to_string(t).unwrap();
     assert!(json.contains("\"gradient\"") && json.contains("\"theta\""));
 }

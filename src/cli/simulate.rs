@@ -4,7 +4,7 @@ use std::path::PathBuf;
 
 use anyhow::Context;
 
-use crate::como::optimise::PgSettings;
+use crate::como::optimise::OptimiserSettings;
 use crate::como::schedule::Schedule;
 use crate::como::simulate::{simulate, SimulationSettings};
 use crate::como::table::CsvPrecision;
@@ -41,15 +41,18 @@ pub struct SimulateArgs {
     /// Decision noise σ of the operator (m³/s).
     #[arg(long, default_value_t = 15.0)]
     sigma: f64,
-    /// Training runs of the policy-gradient ascent (each: a warm-up year then the episodes).
-    #[arg(long, default_value_t = 10)]
+    /// Training runs of the operator optimisation (each: a warm-up year then the episodes).
+    #[arg(long, default_value_t = 20)]
     chains: usize,
     /// Training episodes (years) per run.
     #[arg(long, default_value_t = 20)]
     years_per_chain: usize,
-    /// Iteration cap of the policy-gradient ascent per regime.
-    #[arg(long, default_value_t = 300)]
+    /// Iteration cap of the Newton ascent per regime.
+    #[arg(long, default_value_t = 60)]
     max_iterations: usize,
+    /// Worker threads of the optimisation (0 = all cores); does not change any value.
+    #[arg(long, default_value_t = 2)]
+    threads: usize,
     /// Write every number with full precision (exact round trip) instead of 0.1 mm / 0.001 m³/s.
     #[arg(long)]
     exact: bool,
@@ -78,11 +81,12 @@ pub fn run(args: SimulateArgs) -> anyhow::Result<()> {
         start_year: args.start_year,
         years: args.years,
         sigma: args.sigma,
-        pg: PgSettings {
+        optimiser: OptimiserSettings {
             chains: args.chains,
             years_per_chain: args.years_per_chain,
             max_iterations: args.max_iterations,
-            ..PgSettings::default()
+            threads: args.threads,
+            ..OptimiserSettings::default()
         },
     };
     let bar = indicatif::ProgressBar::new(schedule.regimes.len() as u64);
@@ -107,17 +111,20 @@ pub fn run(args: SimulateArgs) -> anyhow::Result<()> {
     std::fs::write(&truth_path, json + "\n")
         .with_context(|| format!("writing {}", truth_path.display()))?;
     for r in &sim.truth.regimes {
+        let o = &r.optimisation;
         println!(
-            "{}–{}: ω = ({:.2}, {:.2}, {:.2}); θ* after {} iterations, ‖g‖ = {:.4} (SE {:.4}{}), release function bound on {:.1}% of days",
+            "{}–{}: ω = ({:.2}, {:.2}, {:.2}); θ* after {} quasi-Newton iterations{}, ‖∇J‖ = {:.1e} (training years); fresh years: G(PO)MDP ‖g‖ = {:.3} (SE {:.3}, ratio {:.2}); release function bound on {:.1}% of days",
             r.start_year,
             r.end_year,
             r.weights[0],
             r.weights[1],
             r.weights[2],
-            r.optimisation.iterations,
-            r.optimisation.last.norm,
-            r.optimisation.last.standard_error,
-            if r.optimisation.converged { ", statistically zero" } else { ", NOT converged" },
+            o.iterations,
+            if o.converged { "" } else { " (NOT converged)" },
+            o.gradient_norm,
+            o.check_gpomdp.norm,
+            o.check_gpomdp.standard_error,
+            o.check_gpomdp.ratio,
             100.0 * r.bound_fraction
         );
     }

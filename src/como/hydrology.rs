@@ -7,10 +7,21 @@
 //!   r_free(h) = c · (h + h₀)², c and h₀ such that r_free(h̲) = 250 m³/s and r_free(2.64 m) ≈ 918
 //!   m³/s (the largest release on record at the highest level on record).
 //! - Largest feasible release r_max(h): r_free(h) within and above the regulation range; below it
-//!   the allowed outflow falls linearly to the environmental flow at h_dead = h̲ − 0.01 m (below
-//!   the regulation range only the environmental flow may leave the lake).
+//!   the allowed outflow falls linearly to the environmental flow at h_dead = h̲ − 0.20 m (below
+//!   the regulation range the outlet is progressively restricted; at h_dead only the environmental
+//!   flow may leave the lake; the record's lowest level is −0.705 m).
 //! - Smallest feasible release r_min(h): the environmental flow (5 m³/s) within and below the
-//!   regulation range; above it the gates stand fully open and the lake spills r_free(h).
+//!   regulation range; above it the gates are opened progressively over δ = 0.5 m,
+//!   r_min(h) = 5 + (r_free(h) − 5) · min((h − h̄)/δ, 1), and from h̄ + δ on they stand fully
+//!   open and the lake spills r_free(h).
+//!
+//! Why ramps and why these widths: a forced release that depends on the level closes a feedback
+//! loop h_{t+1} = h_t − (86400/A) r(h_t) + …, which is stable day to day only if the slope
+//! |dr/dh| < A/86400 ≈ 1690 m³/s per m. Both ramps stay below it (245/0.20 = 1225 at the bottom,
+//! ≤ 1150 above h̄). A jump (5 → r_free(h̄) ≈ 570 m³/s at h̄) or a ramp of a few centimetres makes
+//! the level oscillate in and out of the ramp, and the expected return on common random numbers
+//! becomes a rough, nearly discontinuous function of the operator's parameters that defeats any
+//! derivative-based optimiser.
 //! - Release function: r_t = clamp(a_t, r_min(h_t), r_max(h_t)), evaluated once a day on the
 //!   level at the start of the day, and the mass balance S_{t+1} = S_t + 86400 (q_t − r_t).
 //!
@@ -41,6 +52,8 @@ pub struct Lake {
     pub outflow_offset: f64,
     /// Minimum environmental flow (m³/s).
     pub min_flow: f64,
+    /// Height δ above h̄ over which the gates are opened progressively (m).
+    pub spill_ramp: f64,
     /// Catchment area (m²), reported only (the inflow model is calibrated in m³/s).
     pub catchment: f64,
 }
@@ -54,10 +67,11 @@ impl Default for Lake {
             surface: 145.9e6,
             level_low: -0.50,
             level_high: 1.24,
-            level_dead: -0.51,
+            level_dead: -0.70,
             outflow_coefficient: 250.0 / ((offset - 0.5) * (offset - 0.5)),
             outflow_offset: offset,
             min_flow: 5.0,
+            spill_ramp: 0.5,
             catchment: 4552.0e6,
         }
     }
@@ -99,10 +113,12 @@ impl Lake {
     }
 
     /// Smallest feasible release r_min(h) (m³/s): the environmental flow within and below the
-    /// regulation range; above it the gates stand fully open and the lake spills r_free(h).
+    /// regulation range; above it 5 + (r_free(h) − 5) · min((h − h̄)/δ, 1) (gates opened
+    /// progressively over δ, then fully open: the lake spills r_free(h)).
     pub fn min_release(&self, level: f64) -> f64 {
         if level > self.level_high {
-            self.free_outflow(level)
+            let open = ((level - self.level_high) / self.spill_ramp).min(1.0);
+            self.min_flow + (self.free_outflow(level) - self.min_flow) * open
         } else {
             self.min_flow
         }

@@ -9,6 +9,12 @@
 //! | [`inflow`] | the stochastic cyclostationary inflow |
 //! | [`demand`] | the fixed annual demand curve |
 //! | [`random`] | seeded uniforms and normals (ChaCha8 streams, Box–Muller) |
+//! | [`operator`] | the simulated operator: a linear-Gaussian policy on the scaled state |
+//! | [`world`] | lake, inflow, demand and operator day by day |
+//! | [`optimise`] | θ*(ω): quasi-Newton ascent on common random numbers, finite-difference Jacobians |
+//! | [`schedule`] | regime schedules (JSON, `--regime`) |
+//! | [`simulate`] | `simulate como`: θ* per regime, the history, `truth.json` |
+//! | [`recover`] | recoverability: the pipeline's ω̂ on simulated years of one operator |
 
 pub mod demand;
 pub mod features;
@@ -18,6 +24,7 @@ pub mod operator;
 pub mod optimise;
 pub mod pipeline;
 pub mod random;
+pub mod recover;
 pub mod schedule;
 pub mod simulate;
 pub mod table;

@@ -36,11 +36,11 @@ impl Default for OperatorScaling {
 }
 
 impl OperatorScaling {
-    /// x = [s̃; 1].
+    /// x = [s̃; 1], s̃_i = (s_i − low_i) · (1 / (high_i − low_i)) (as the daily loop computes it).
     pub fn features(&self, s: &[f64; STATE_DIM]) -> [f64; N_PARAMS] {
         let mut x = [1.0; N_PARAMS];
         for i in 0..STATE_DIM {
-            x[i] = (s[i] - self.low[i]) / (self.high[i] - self.low[i]);
+            x[i] = (s[i] - self.low[i]) * (1.0 / (self.high[i] - self.low[i]));
         }
         x
     }

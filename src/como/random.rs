@@ -17,6 +17,10 @@ pub enum Stream {
     TrainingInflow = 3,
     /// Decision noise of the training years.
     TrainingOperator = 4,
+    /// Inflow of the fresh years on which θ* is checked.
+    CheckInflow = 5,
+    /// Decision noise of the check years.
+    CheckOperator = 6,
 }
 
 /// A seeded source of uniforms and standard normals.

@@ -14,7 +14,7 @@
 use serde::{Deserialize, Serialize};
 
 use super::operator::{Operator, N_PARAMS};
-use super::optimise::{initial_theta, optimise, PgReport, PgSettings, TrainingYears};
+use super::optimise::{initial_theta, optimise, OptimiserReport, OptimiserSettings, TrainingYears};
 use super::random::{Random, Stream};
 use super::schedule::Schedule;
 use super::table::DailyTable;
@@ -31,8 +31,8 @@ pub struct SimulationSettings {
     pub years: usize,
     /// Decision noise σ of the operator (m³/s).
     pub sigma: f64,
-    /// Policy-gradient settings.
-    pub pg: PgSettings,
+    /// Operator optimisation settings.
+    pub optimiser: OptimiserSettings,
 }
 
 impl Default for SimulationSettings {
@@ -42,7 +42,7 @@ impl Default for SimulationSettings {
             start_year: 1946,
             years: 65,
             sigma: 15.0,
-            pg: PgSettings::default(),
+            optimiser: OptimiserSettings::default(),
         }
     }
 }
@@ -59,7 +59,7 @@ pub struct RegimeTruth {
     pub theta: [f64; N_PARAMS],
     pub sigma: f64,
     /// The policy-gradient ascent: iterations, final gradient norm and standard error.
-    pub optimisation: PgReport,
+    pub optimisation: OptimiserReport,
     /// Fraction of the regime's history days on which the release function bound.
     pub bound_fraction: f64,
 }
@@ -90,16 +90,24 @@ pub fn optimise_regimes(
     world: &World,
     schedule: &Schedule,
     settings: &SimulationSettings,
-    mut progress: impl FnMut(usize, &PgReport),
-) -> Result<Vec<(Operator, PgReport)>> {
-    let years = TrainingYears::draw(world, &settings.pg, settings.seed);
+    mut progress: impl FnMut(usize, &OptimiserReport),
+) -> Result<Vec<(Operator, OptimiserReport)>> {
+    let years = TrainingYears::draw(world, &settings.optimiser, settings.seed);
+    let check = TrainingYears::draw_check(world, &settings.optimiser, settings.seed);
     let mut out = Vec::new();
     for (i, r) in schedule.regimes.iter().enumerate() {
         let start = Operator {
             theta: initial_theta(),
             sigma: settings.sigma,
         };
-        let (op, report) = optimise(world, &r.weights, start, &years, &settings.pg)?;
+        let (op, report) = optimise(
+            world,
+            &r.weights,
+            start,
+            &years,
+            &check,
+            &settings.optimiser,
+        )?;
         progress(i, &report);
         out.push((op, report));
     }
@@ -161,7 +169,7 @@ pub fn simulate_history(
 pub fn simulate(
     schedule: &Schedule,
     settings: &SimulationSettings,
-    progress: impl FnMut(usize, &PgReport),
+    progress: impl FnMut(usize, &OptimiserReport),
 ) -> Result<Simulation> {
     if settings.years == 0 {
         return Err(Error::Invalid(
@@ -174,7 +182,7 @@ pub fn simulate(
             settings.sigma
         )));
     }
-    if settings.pg.chains == 0 || settings.pg.years_per_chain == 0 {
+    if settings.optimiser.chains == 0 || settings.optimiser.years_per_chain == 0 {
         return Err(Error::Invalid(
             "the policy-gradient ascent needs at least one training year".into(),
         ));

@@ -120,6 +120,12 @@ impl World {
         d_max: f64,
         mut on_day: impl FnMut(&Day),
     ) {
+        // x_i = (s_i − low_i) · inv_i: multiplications in the daily loop.
+        let low = self.scaling.low;
+        let mut inv = [0.0; STATE_DIM];
+        for i in 0..STATE_DIM {
+            inv[i] = 1.0 / (self.scaling.high[i] - low[i]);
+        }
         for t in 0..DAYS {
             let demand = self.demand[t];
             let state = [
@@ -129,7 +135,10 @@ impl World {
                 carry.release_prev,
                 carry.release_prev2,
             ];
-            let x = self.scaling.features(&state);
+            let mut x = [1.0; N_PARAMS];
+            for i in 0..STATE_DIM {
+                x[i] = (state[i] - low[i]) * inv[i];
+            }
             let decision = op.decision(&x, noise[t]);
             let q = inflow[t];
             let release = self.lake.release(carry.level, decision);
