@@ -413,9 +413,10 @@ fn pipeline_rejects_a_bad_discount_and_zero_demand() {
 #[test]
 fn release_function_respects_the_lake() {
     let lake = Lake::default();
-    // 254 Mm³ of active storage on a 145.9 km² lake.
-    assert!((lake.active_storage() / 1e6 - 254.0).abs() < 0.5);
-    assert!((lake.free_outflow(lake.level_low) - 250.0).abs() < 1e-9);
+    // A 145.9 km² lake regulated over [−0.25, 1.24] m: 217 Mm³ (see docs/como.md on why not
+    // the paper's 254 Mm³ over [−0.50, 1.24]).
+    assert!((lake.active_storage() / 1e6 - 217.4).abs() < 0.5);
+    assert!((lake.free_outflow(-0.5) - 250.0).abs() < 1e-9);
     assert!((lake.free_outflow(2.64) - 918.0).abs() < 1e-6);
     // Inside the range the decision is the release.
     assert_eq!(lake.release(0.5, 180.0), 180.0);
@@ -426,8 +427,9 @@ fn release_function_respects_the_lake() {
     assert_eq!(lake.release(lake.level_dead - 0.05, 200.0), lake.min_flow);
     let open = lake.level_high + lake.spill_ramp + 0.1;
     assert_eq!(lake.release(open, 100.0), lake.free_outflow(open));
-    // The ramps are continuous and gentle enough for a stable daily level (|dr/dh| < A/86400).
-    let limit = lake.surface / SECONDS_PER_DAY;
+    // The ramps are continuous and gentle enough for a stable daily level: a perturbation δh of
+    // the level is multiplied by 1 − (86400/A)·dr/dh each day, so |dr/dh| < 2A/86400.
+    let limit = 2.0 * lake.surface / SECONDS_PER_DAY;
     for i in 0..3000 {
         let h = -1.0 + 0.001 * i as f64;
         for r in [Lake::min_release, Lake::max_release] {
@@ -650,4 +652,126 @@ fn schedules_validate() {
         .contains("after the history's last year"));
     assert_eq!(s.regime_of(1988), 2);
     assert_eq!(s.regime_of(1989), 3);
+}
+
+// ---- The shipped fixture (fixtures/como: `simulate como --seed 1946 --out fixtures/como`) ----
+
+fn fixture() -> (DailyTable, regimewatch::como::simulate::Truth) {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("fixtures/como");
+    let table = DailyTable::read_csv(dir.join("daily.csv")).unwrap();
+    let truth =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("truth.json")).unwrap()).unwrap();
+    (table, truth)
+}
+
+fn within(x: f64, real: f64, tol: f64, what: &str) {
+    assert!(
+        (x / real - 1.0).abs() <= tol,
+        "{what}: simulated {x}, real {real} (more than {}% off)",
+        100.0 * tol
+    );
+}
+
+#[test]
+fn fixture_matches_the_real_statistics() {
+    let (table, truth) = fixture();
+    assert_eq!(table.len(), 65 * 365);
+    assert!(table.is_365_day());
+    assert_eq!(table.rows()[0].year, 1946);
+    assert_eq!(table.rows()[table.len() - 1].year, 2010);
+    let col = |f: fn(&DailyRecord) -> f64| -> Vec<f64> { table.rows().iter().map(f).collect() };
+    // Real 1946–2010 (issue 4, the authors' notebook).
+    let (m, s) = mean_std(&col(|r| r.inflow));
+    within(m, 156.7, 0.15, "inflow mean");
+    within(s, 128.0, 0.15, "inflow std");
+    let (m, s) = mean_std(&col(|r| r.release));
+    within(m, 156.8, 0.15, "release mean");
+    within(s, 101.3, 0.15, "release std");
+    let (m, _) = mean_std(&col(|r| r.level));
+    within(m, 0.47, 0.15, "level mean");
+    // The level's std (0.71 m vs 0.53) is NOT within 15 %: see docs/como.md, "Calibration".
+    let (m, s) = mean_std(&col(|r| r.demand));
+    within(m, 140.1, 0.15, "demand mean");
+    within(s, 57.2, 0.15, "demand std");
+    // truth.json carries the same statistics.
+    let c = &truth.calibration;
+    assert!((c.release.mean - mean_std(&col(|r| r.release)).0).abs() < 1e-3);
+    assert!(c.bound_fraction > 0.0 && c.bound_fraction < 1.0);
+}
+
+#[test]
+fn fixture_level_follows_the_annual_cycle() {
+    let (table, _) = fixture();
+    let mut sum = [0.0; 12];
+    let mut n = [0.0; 12];
+    for r in table.rows() {
+        sum[r.month as usize - 1] += r.level;
+        n[r.month as usize - 1] += 1.0;
+    }
+    let m: Vec<f64> = sum.iter().zip(&n).map(|(s, n)| s / n).collect();
+    let lo = (0..12).min_by(|&a, &b| m[a].total_cmp(&m[b])).unwrap();
+    let hi = (0..12).max_by(|&a, &b| m[a].total_cmp(&m[b])).unwrap();
+    assert!(
+        (1..=3).contains(&lo),
+        "level minimum in month {}: {m:?}",
+        lo + 1
+    );
+    assert!(
+        (4..=6).contains(&hi),
+        "level maximum in month {}: {m:?}",
+        hi + 1
+    );
+    // Real: about 0.4 m on 1 January, 0.0 in mid-March, 1.05 in late June, 0.45 from September.
+    assert!((m[0] - 0.4).abs() < 0.15, "January {m:?}");
+    assert!(m[2].abs() < 0.15, "March {m:?}");
+    assert!((m[5] - 1.05).abs() < 0.15, "June {m:?}");
+    assert!((m[8] - 0.45).abs() < 0.15, "September {m:?}");
+}
+
+#[test]
+fn fixture_closes_the_mass_balance_to_rounding() {
+    let (table, _) = fixture();
+    let lake = Lake::default();
+    // 0.1 mm levels and 0.001 m³/s flows: 2 × 0.05 mm over the lake plus 2 × 0.0005 m³/s.
+    let bound = 2.0 * 0.5e-4 * lake.surface / SECONDS_PER_DAY + 1e-3 + 1e-9;
+    for w in table.rows().windows(2) {
+        let ds = lake.storage(w[1].level) - lake.storage(w[0].level);
+        let flow = SECONDS_PER_DAY * (w[0].inflow - w[0].release);
+        assert!(
+            (ds - flow).abs() / SECONDS_PER_DAY <= bound,
+            "{}-{}-{}: off by {} m³/s",
+            w[0].year,
+            w[0].month,
+            w[0].day,
+            (ds - flow).abs() / SECONDS_PER_DAY
+        );
+    }
+}
+
+#[test]
+fn fixture_regenerates_byte_for_byte_from_its_truth() {
+    // The history under the shipped θ* (no optimisation): its first 3 years must be the shipped
+    // file's first 3 years, character for character.
+    let (_, truth) = fixture();
+    let settings = SimulationSettings {
+        years: 3,
+        ..truth.settings.clone()
+    };
+    let ops: Vec<Operator> = truth
+        .regimes
+        .iter()
+        .map(|r| Operator {
+            theta: r.theta,
+            sigma: r.sigma,
+        })
+        .collect();
+    let (table, _) = simulate_history(&truth.world, &truth.schedule, &ops, &settings).unwrap();
+    let text = table.to_csv_string(CsvPrecision::default());
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("fixtures/como");
+    let shipped = std::fs::read_to_string(dir.join("daily.csv")).unwrap();
+    let lines = 1 + 3 * DAYS;
+    let head: Vec<&str> = shipped.lines().take(lines).collect();
+    let mine: Vec<&str> = text.lines().collect();
+    assert_eq!(mine.len(), lines);
+    assert_eq!(mine, head);
 }

@@ -1,26 +1,30 @@
 //! The lake: storage ↔ level, the release function and the mass balance (paper eq. 15).
 //!
 //! - Storage above the level datum: S = A · h with the lake surface A (m², constant over the
-//!   range of levels that matter). A = 145.9 km²; the regulation range [h̲, h̄] = [−0.50, 1.24] m
-//!   holds the active storage A · (h̄ − h̲) = 254 Mm³.
+//!   range of levels that matter). A = 145.9 km²; the regulation range [h̲, h̄] = [−0.25, 1.24] m
+//!   holds A · (h̄ − h̲) = 217 Mm³, and the ramps below and above it (to h_dead = −0.45 m and
+//!   h̄ + δ = 1.64 m) another 88 Mm³. (The paper's 254 Mm³ is [−0.50, 1.24] m; with it the optimal
+//!   operators drain the lake to −0.3 m every March, against about 0.0 m on record: the regulation
+//!   range is the calibration lever of the level statistics, see docs/como.md.)
 //! - Free outflow with the dam's gates fully open, growing with the level:
-//!   r_free(h) = c · (h + h₀)², c and h₀ such that r_free(h̲) = 250 m³/s and r_free(2.64 m) ≈ 918
+//!   r_free(h) = c · (h + h₀)², c and h₀ such that r_free(−0.50 m) = 250 m³/s and r_free(2.64 m) ≈ 918
 //!   m³/s (the largest release on record at the highest level on record).
 //! - Largest feasible release r_max(h): r_free(h) within and above the regulation range; below it
 //!   the allowed outflow falls linearly to the environmental flow at h_dead = h̲ − 0.20 m (below
 //!   the regulation range the outlet is progressively restricted; at h_dead only the environmental
-//!   flow may leave the lake; the record's lowest level is −0.705 m).
+//!   flow may leave the lake).
 //! - Smallest feasible release r_min(h): the environmental flow (5 m³/s) within and below the
-//!   regulation range; above it the gates are opened progressively over δ = 0.5 m,
+//!   regulation range; above it the gates are opened progressively over δ = 0.4 m,
 //!   r_min(h) = 5 + (r_free(h) − 5) · min((h − h̄)/δ, 1), and from h̄ + δ on they stand fully
 //!   open and the lake spills r_free(h).
 //!
 //! Why ramps and why these widths: a forced release that depends on the level closes a feedback
-//! loop h_{t+1} = h_t − (86400/A) r(h_t) + …, which is stable day to day only if the slope
-//! |dr/dh| < A/86400 ≈ 1690 m³/s per m. Both ramps stay below it (245/0.20 = 1225 at the bottom,
-//! ≤ 1150 above h̄). A jump (5 → r_free(h̄) ≈ 570 m³/s at h̄) or a ramp of a few centimetres makes
-//! the level oscillate in and out of the ramp, and the expected return on common random numbers
-//! becomes a rough, nearly discontinuous function of the operator's parameters that defeats any
+//! loop h_{t+1} = h_t − (86400/A) r(h_t) + …; a perturbation of the level is multiplied by
+//! 1 − (86400/A)·dr/dh each day, which is stable only if |dr/dh| < 2A/86400 ≈ 3380 m³/s per m
+//! (the bottom ramp: ≈ 1430; the spill ramp: ≤ 1900; the test checks both). A jump (5 →
+//! r_free(h̄) ≈ 570 m³/s at h̄) or a ramp of a few centimetres makes the level oscillate in and
+//! out of the ramp, and the expected return on common random numbers becomes a rough, nearly
+//! discontinuous function of the operator's parameters that defeats any
 //! derivative-based optimiser.
 //! - Release function: r_t = clamp(a_t, r_min(h_t), r_max(h_t)), evaluated once a day on the
 //!   level at the start of the day, and the mass balance S_{t+1} = S_t + 86400 (q_t − r_t).
@@ -60,18 +64,18 @@ pub struct Lake {
 
 impl Default for Lake {
     fn default() -> Self {
-        // r_free(h̲) = 250 and r_free(2.64) = 918: (2.64 + h₀)/(h₀ − 0.5) = √(918/250).
+        // r_free(−0.50) = 250 and r_free(2.64) = 918: (2.64 + h₀)/(h₀ − 0.5) = √(918/250).
         let ratio = (918.0f64 / 250.0).sqrt();
         let offset = (2.64 + 0.5 * ratio) / (ratio - 1.0);
         Lake {
             surface: 145.9e6,
-            level_low: -0.50,
+            level_low: -0.25,
             level_high: 1.24,
-            level_dead: -0.70,
+            level_dead: -0.45,
             outflow_coefficient: 250.0 / ((offset - 0.5) * (offset - 0.5)),
             outflow_offset: offset,
             min_flow: 5.0,
-            spill_ramp: 0.5,
+            spill_ramp: 0.4,
             catchment: 4552.0e6,
         }
     }

@@ -73,6 +73,10 @@ pub struct OptimiserSettings {
     pub check_chains: usize,
     /// Worker threads (0 = all cores). Does not change any value.
     pub threads: usize,
+    /// Cap on the rounds of the episodic fixed point.
+    pub fixed_point_iterations: usize,
+    /// The fixed point is reached when no θ component moves by more than this (m³/s).
+    pub fixed_point_tolerance: f64,
 }
 
 impl Default for OptimiserSettings {
@@ -87,6 +91,8 @@ impl Default for OptimiserSettings {
             gamma: 0.9999,
             check_chains: 20,
             threads: 2,
+            fixed_point_iterations: 6,
+            fixed_point_tolerance: 1.0,
         }
     }
 }
@@ -107,6 +113,9 @@ pub struct TrainingYears {
     years_per_chain: usize,
     inflow: Vec<f64>,
     noise: Vec<f64>,
+    /// Episodic mode: the state on 1 January of every episode (run-major), fixed whatever the
+    /// operator; `None`: each episode starts where the operator left the previous one.
+    starts: Option<Vec<Carry>>,
 }
 
 impl TrainingYears {
@@ -133,6 +142,35 @@ impl TrainingYears {
             years_per_chain,
             inflow,
             noise,
+            starts: None,
+        }
+    }
+
+    /// The same years in episodic mode, every episode starting from the 1 January state that
+    /// `op` reaches when it runs the years in sequence (see [`optimise`]).
+    pub fn with_starts_of(&self, world: &World, op: &Operator) -> Self {
+        let d_max = world.demand_max();
+        let mut starts = Vec::with_capacity(self.n_episodes());
+        for c in 0..self.chains {
+            let (q, e) = self.chain(c);
+            let mut carry = Carry::calm(0.4, q[0]);
+            for y in 0..self.years_per_chain {
+                let r = y * DAYS..(y + 1) * DAYS;
+                world.run_year(op, &q[r.clone()], &e[r], &mut carry, d_max, |_| {});
+                starts.push(carry);
+            }
+        }
+        TrainingYears {
+            starts: Some(starts),
+            ..self.clone()
+        }
+    }
+
+    /// The start of episode `y` (1-based) of run `c` given the carry the previous year left.
+    fn start(&self, c: usize, y: usize, carry: Carry) -> Carry {
+        match &self.starts {
+            Some(s) => s[c * self.years_per_chain + y - 1],
+            None => carry,
         }
     }
 
@@ -194,6 +232,7 @@ impl TrainingYears {
         let mut bound = 0usize;
         for y in 1..=self.years_per_chain {
             let r = y * DAYS..(y + 1) * DAYS;
+            carry = self.start(c, y, carry);
             let mut disc = 1.0;
             world.run_year(op, &q[r.clone()], &e[r], &mut carry, d_max, |d| {
                 for v in 0..Q {
@@ -230,6 +269,7 @@ impl TrainingYears {
             world.run_year(op, &q[..DAYS], &e[..DAYS], &mut carry, d_max, |_| {});
             for y in 1..=self.years_per_chain {
                 let r = y * DAYS..(y + 1) * DAYS;
+                carry = self.start(c, y, carry);
                 let mut states = Vec::with_capacity(DAYS * STATE_DIM);
                 let mut decisions = Vec::with_capacity(DAYS);
                 let mut phi = Vec::with_capacity(DAYS * Q);
@@ -565,8 +605,10 @@ pub fn gpomdp_gradient(
 /// How the ascent ended and what θ* looks like.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct OptimiserReport {
-    /// Quasi-Newton iterations run.
+    /// Quasi-Newton iterations run (over all fixed-point rounds).
     pub iterations: usize,
+    /// Rounds of the episodic fixed point (starts of θ_k → ascent → θ_{k+1}).
+    pub fixed_point_rounds: usize,
     /// ‖∇J‖ ≤ tolerance · SE(∇J) on the training years.
     pub converged: bool,
     /// Why the ascent stopped.
@@ -649,15 +691,15 @@ fn bfgs_update(m: &mut [f64], s: &[f64], y: &[f64]) {
     }
 }
 
-/// θ*(ω) from `start` on the training years `years`; then the check on `check` (fresh years).
-pub fn optimise(
+/// The quasi-Newton ascent on fixed training years: (θ, stencil at θ, iterations, why it
+/// stopped, J at the start).
+fn ascend(
     world: &World,
     w: &[f64; Q],
     start: Operator,
     years: &TrainingYears,
-    check: &TrainingYears,
     settings: &OptimiserSettings,
-) -> Result<(Operator, OptimiserReport)> {
+) -> (Operator, Stencil, usize, String, f64) {
     let mut op = start;
     let mut st = stencil(world, &op, w, years, settings, true);
     let initial_return = st.value;
@@ -720,6 +762,46 @@ pub fn optimise(
         op = cand;
         st = next;
     }
+    (op, st, iterations, stop, initial_return)
+}
+
+/// θ*(ω) from `start` on the training years `years`; then the check on `check` (fresh years).
+///
+/// The ascent runs in episodic mode, as the IRL pipeline sees the data: every year is an episode
+/// whose 1 January state is given (the G(PO)MDP estimator holds the start distribution fixed).
+/// The starts are those θ itself reaches, so θ* is a fixed point: starts of θ_k → ascent → θ_{k+1},
+/// until no component of θ moves by more than `fixed_point_tolerance` (m³/s).
+pub fn optimise(
+    world: &World,
+    w: &[f64; Q],
+    start: Operator,
+    years: &TrainingYears,
+    check: &TrainingYears,
+    settings: &OptimiserSettings,
+) -> Result<(Operator, OptimiserReport)> {
+    let mut op = start;
+    let mut iterations = 0;
+    let mut initial_return = f64::NAN;
+    let mut outer = 0;
+    let mut last = None;
+    while outer < settings.fixed_point_iterations.max(1) {
+        outer += 1;
+        let episodic = years.with_starts_of(world, &op);
+        let (next, st, it, stop, j0) = ascend(world, w, op.clone(), &episodic, settings);
+        if outer == 1 {
+            initial_return = j0;
+        }
+        iterations += it;
+        let change = (0..N_PARAMS).fold(0.0f64, |m, u| m.max((next.theta[u] - op.theta[u]).abs()));
+        op = next;
+        last = Some((st, stop, episodic));
+        if change <= settings.fixed_point_tolerance {
+            break;
+        }
+    }
+    let (st, stop, years) = last.expect("at least one round");
+    let years = &years;
+    let check = &check.with_starts_of(world, &op);
     // The Hessian at θ*: a strict maximum when it is negative definite.
     let at_optimum = stencil(world, &op, w, years, settings, true);
     let hessian_eigenvalues = crate::linalg::symmetric_eigenvalues(&at_optimum.hessian, N_PARAMS);
@@ -728,6 +810,7 @@ pub fn optimise(
     let check_gpomdp = gpomdp_gradient(world, &op, w, check, settings.gamma)?;
     let report = OptimiserReport {
         iterations,
+        fixed_point_rounds: outer,
         converged,
         stop,
         initial_return,

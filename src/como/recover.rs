@@ -21,7 +21,7 @@ use super::simulate::{simulate_history, SimulationSettings};
 use super::world::World;
 use crate::error::Result;
 use crate::fit::{cloned_jacobians, FitSettings};
-use crate::girl::{self, SimplexObjective};
+use crate::girl::{self, CovarianceKind, SimplexObjective};
 use crate::gradient::{gpomdp, Baseline};
 use crate::policy::LinearGaussian;
 
@@ -41,9 +41,12 @@ pub struct Recovery {
     pub rank: usize,
     pub null_space_dim: usize,
     pub condition: f64,
-    /// n·f(ω) at the truth and n·f(ω̂) at the estimate (Σ-GIRL objective, Ledoit–Wolf).
+    /// f(ω) at the truth and f(ω̂) at the estimate (the Σ-GIRL objective).
     pub cost_at_truth: f64,
     pub cost_at_estimate: f64,
+    /// The covariance estimate and its Ledoit–Wolf shrinkage intensity (pipeline).
+    pub covariance: CovarianceKind,
+    pub shrinkage: f64,
     /// BC: R² of the release.
     pub bc_r2: f64,
     /// Fraction of days on which the release function bound.
@@ -53,7 +56,7 @@ pub struct Recovery {
     /// the policy would give (no BC, no release function between action and features).
     pub oracle: Vec<f64>,
     pub oracle_l1: f64,
-    /// n·f at the truth and at the oracle's estimate.
+    /// f at the truth and at the oracle's estimate.
     pub oracle_cost_at_truth: f64,
     pub oracle_cost_at_estimate: f64,
 }
@@ -62,13 +65,15 @@ fn l1(a: &[f64], b: &[f64]) -> f64 {
     a.iter().zip(b).map(|(a, b)| (a - b).abs()).sum()
 }
 
-/// Simulates `years` years of `op` (seed streams of `seed`) and recovers ω with the pipeline.
+/// Simulates `years` years of `op` (seed streams of `seed`) and recovers ω with the pipeline
+/// under the covariance estimate `covariance` (the oracle uses the same).
 pub fn recover(
     world: &World,
     op: &Operator,
     truth: [f64; 3],
     years: usize,
     seed: u64,
+    covariance: CovarianceKind,
 ) -> Result<Recovery> {
     let schedule = Schedule {
         regimes: vec![Regime {
@@ -85,11 +90,13 @@ pub fn recover(
     };
     let (table, bound) = simulate_history(world, &schedule, std::slice::from_ref(op), &settings)?;
     let data = build_dataset(&table, "simulated years", PipelineSettings::default())?;
-    let fit = FitSettings::default();
+    let fit = FitSettings {
+        girl: girl::Settings::default().covariance(covariance),
+        ..FitSettings::default()
+    };
     let cj = cloned_jacobians(&data.dataset, &fit)?;
     let solution = girl::solve(&cj.jacobians, &fit.girl)?;
     let problem = girl::Problem::new(&cj.jacobians, fit.girl.covariance, "simulated years")?;
-    let n = cj.jacobians.n_episodes() as f64;
     let d = &solution.diagnostics;
     // The oracle: decisions as actions, the true policy, fresh years (one run).
     let years_o = TrainingYears::draw_streams(
@@ -110,16 +117,18 @@ pub fn recover(
         truth,
         l1: l1(&solution.weights, &truth),
         oracle_l1: l1(&oracle.weights, &truth),
-        oracle_cost_at_truth: n * oracle_problem.objective.value(&truth),
-        oracle_cost_at_estimate: n * oracle_problem.objective.value(&oracle.weights),
+        oracle_cost_at_truth: oracle_problem.objective.value(&truth),
+        oracle_cost_at_estimate: oracle_problem.objective.value(&oracle.weights),
         oracle: oracle.weights,
         bound_fraction: bound[0],
+        covariance,
+        shrinkage: d.shrinkage,
         singular_values: d.mean_jacobian_singular_values.clone(),
         rank: d.mean_jacobian_rank,
         null_space_dim: d.null_space_dim,
         condition: d.mean_jacobian_condition,
-        cost_at_truth: n * problem.objective.value(&truth),
-        cost_at_estimate: n * problem.objective.value(&solution.weights),
+        cost_at_truth: problem.objective.value(&truth),
+        cost_at_estimate: problem.objective.value(&solution.weights),
         recovered: solution.weights,
         bc_r2: cj.bc.r2.first().copied().unwrap_or(f64::NAN),
     })

@@ -64,6 +64,68 @@ pub struct RegimeTruth {
     pub bound_fraction: f64,
 }
 
+/// Mean, standard deviation (ddof 1), min and max of one column.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ColumnStats {
+    pub mean: f64,
+    pub std: f64,
+    pub min: f64,
+    pub max: f64,
+}
+
+impl ColumnStats {
+    /// The statistics of `x` (nonempty).
+    pub fn of(x: impl Iterator<Item = f64> + Clone) -> Self {
+        let n = x.clone().count() as f64;
+        let mean = x.clone().sum::<f64>() / n;
+        let var = x.clone().map(|v| (v - mean) * (v - mean)).sum::<f64>() / (n - 1.0).max(1.0);
+        ColumnStats {
+            mean,
+            std: var.sqrt(),
+            min: x.clone().fold(f64::INFINITY, f64::min),
+            max: x.fold(f64::NEG_INFINITY, f64::max),
+        }
+    }
+}
+
+/// The daily statistics of a history, to compare with the real 1946–2010 record.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Calibration {
+    pub level: ColumnStats,
+    pub release: ColumnStats,
+    pub inflow: ColumnStats,
+    pub demand: ColumnStats,
+    /// Mean level of each calendar month (January first).
+    pub monthly_level: Vec<f64>,
+    /// Fraction of all days on which the release function bound.
+    pub bound_fraction: f64,
+}
+
+impl Calibration {
+    /// The statistics of `table`; `bound_fraction` as given.
+    pub fn of(table: &DailyTable, bound_fraction: f64) -> Self {
+        let rows = table.rows();
+        let mut sum = [0.0; 12];
+        let mut count = [0.0; 12];
+        for r in rows {
+            sum[r.month as usize - 1] += r.level;
+            count[r.month as usize - 1] += 1.0;
+        }
+        Calibration {
+            level: ColumnStats::of(rows.iter().map(|r| r.level)),
+            release: ColumnStats::of(rows.iter().map(|r| r.release)),
+            inflow: ColumnStats::of(rows.iter().map(|r| r.inflow)),
+            demand: ColumnStats::of(rows.iter().map(|r| r.demand)),
+            monthly_level: sum
+                .iter()
+                .zip(&count)
+                .map(|(s, c)| if *c > 0.0 { s / c } else { f64::NAN })
+                .collect(),
+            bound_fraction,
+        }
+    }
+}
+
 /// `truth.json`: everything needed to reproduce and judge the history.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Truth {
@@ -73,6 +135,8 @@ pub struct Truth {
     pub schedule: Schedule,
     pub regimes: Vec<RegimeTruth>,
     pub feature_names: Vec<String>,
+    /// The history's daily statistics.
+    pub calibration: Calibration,
     pub settings: SimulationSettings,
     pub world: World,
 }
@@ -192,6 +256,21 @@ pub fn simulate(
     let optimised = optimise_regimes(&world, schedule, settings, progress)?;
     let operators: Vec<Operator> = optimised.iter().map(|(op, _)| op.clone()).collect();
     let (table, bound) = simulate_history(&world, schedule, &operators, settings)?;
+    let days: Vec<f64> = schedule
+        .regimes
+        .iter()
+        .enumerate()
+        .map(|(i, _)| {
+            table
+                .rows()
+                .iter()
+                .filter(|r| schedule.regime_of(r.year) == i)
+                .count() as f64
+        })
+        .collect();
+    let all_bound = bound.iter().zip(&days).map(|(b, d)| b * d).sum::<f64>()
+        / days.iter().sum::<f64>().max(1.0);
+    let calibration = Calibration::of(&table, all_bound);
     let last_year = settings.start_year + settings.years as i32 - 1;
     let regimes = schedule
         .regimes
@@ -221,6 +300,7 @@ pub fn simulate(
             .iter()
             .map(|s| s.to_string())
             .collect(),
+        calibration,
         settings: settings.clone(),
         world,
     };
