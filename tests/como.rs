@@ -775,3 +775,70 @@ fn fixture_regenerates_byte_for_byte_from_its_truth() {
     assert_eq!(mine.len(), lines);
     assert_eq!(mine, head);
 }
+
+#[test]
+fn operator_optimisation_converges_on_common_random_numbers() {
+    use regimewatch::como::optimise::{optimise, TrainingYears};
+    let world = World::default();
+    let settings = OptimiserSettings {
+        chains: 6,
+        years_per_chain: 5,
+        check_chains: 6,
+        ..OptimiserSettings::default()
+    };
+    let years = TrainingYears::draw(&world, &settings, 11);
+    let check = TrainingYears::draw_check(&world, &settings, 11);
+    let start = Operator {
+        theta: initial_theta(),
+        sigma: 15.0,
+    };
+    let w = [0.10, 0.81, 0.09];
+    let (op, rep) = optimise(&world, &w, start.clone(), &years, &check, &settings).unwrap();
+    assert!(rep.converged, "{}", rep.stop);
+    assert!(rep.gradient_norm <= 0.25 * rep.gradient_standard_error);
+    assert!(rep.expected_return > rep.initial_return + 5.0, "{rep:?}");
+    // On fresh years θ* is optimal within the sampling error, the start is not.
+    assert!(
+        rep.check_fd_norm < 3.0 * rep.check_fd_standard_error,
+        "{rep:?}"
+    );
+    let episodic = check.with_starts_of(&world, &start);
+    let st = regimewatch::como::optimise::stencil(&world, &start, &w, &episodic, &settings, false);
+    assert!(st.gradient_norm > 10.0 * st.gradient_standard_error);
+    assert_ne!(op.theta, start.theta);
+    assert_eq!(rep.jacobian.len(), 6 * 3);
+}
+
+/// The recoverability study of docs/como.md (slow: `cargo test --release --test como --
+/// --ignored --nocapture recoverability`).
+#[test]
+#[ignore]
+fn recoverability_study() {
+    use regimewatch::como::recover::recover;
+    use regimewatch::girl::CovarianceKind;
+    let (_, truth) = fixture();
+    for (k, r) in truth.regimes.iter().enumerate() {
+        let op = Operator {
+            theta: r.theta,
+            sigma: r.sigma,
+        };
+        let n0 = (r.end_year - r.start_year + 1) as usize;
+        for n in [n0, 50, 200, 1000] {
+            let x = recover(
+                &truth.world,
+                &op,
+                r.weights,
+                n,
+                77 + k as u64,
+                CovarianceKind::LedoitWolf,
+            )
+            .unwrap();
+            println!(
+                "{}–{} n {n:4}: ω̂ {:.2?} L1 {:.2} f {:.1}/{:.1} cond {:.0} rank {} null {} | oracle {:.2?} L1 {:.2} f {:.1}/{:.1}",
+                r.start_year, r.end_year, x.recovered, x.l1, x.cost_at_truth, x.cost_at_estimate,
+                x.condition, x.rank, x.null_space_dim, x.oracle, x.oracle_l1,
+                x.oracle_cost_at_truth, x.oracle_cost_at_estimate
+            );
+        }
+    }
+}
