@@ -1,10 +1,257 @@
-//! `regimewatch cluster` (being built).
+//! `regimewatch cluster`: MI-Σ-GIRL on many experts (argument parsing and wiring only).
+
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use anyhow::{bail, Context};
+
+use crate::cluster::{
+    self, BcOptions, ClusterSettings, EmSettings, Expert, GroupCache, Init, Likelihood,
+};
+use crate::data::{self, LoadOptions};
+use crate::girl::CovarianceKind;
+use crate::policy::ClassWeights;
+use crate::report::cluster::{self as report, ClusterReport, Source};
 
 /// Arguments of `regimewatch cluster`.
 #[derive(Debug, clap::Args)]
-pub struct ClusterArgs {}
+pub struct ClusterArgs {
+    /// An expert as NAME=PATH (repeat for each expert). PATH: demonstrations (a folder in the
+    /// .npy layout or a .csv), or with --jacobians a Jacobians .npy of shape (n, d, q) or a
+    /// folder holding jacobians.npy.
+    #[arg(long = "expert", value_name = "NAME=PATH", required = true)]
+    experts: Vec<String>,
+    /// Number of intentions k.
+    #[arg(long = "clusters", short = 'k')]
+    clusters: usize,
+    /// Also report the clustering loss for k = 1..=K (the paper's loss-vs-k curve).
+    #[arg(long = "max-clusters")]
+    max_clusters: Option<usize>,
+    /// The PATHs are precomputed per-episode Jacobians.
+    #[arg(long)]
+    jacobians: bool,
+    /// EM restarts.
+    #[arg(long, default_value_t = 100)]
+    restarts: usize,
+    /// Exact search over all partitions (started from EM's answer).
+    #[arg(long)]
+    exact: bool,
+    /// Hard assignments in EM (classification EM).
+    #[arg(long)]
+    hard: bool,
+    /// E-step likelihood: eq. 11 with priors α, or the authors' exp(−λ f).
+    #[arg(long, value_enum, default_value_t = Likelihood::Eq11)]
+    likelihood: Likelihood,
+    /// λ of `--likelihood authors` (the authors used 0.5 for highway).
+    #[arg(long, default_value_t = 0.5)]
+    lambda: f64,
+    /// Restart seeding.
+    #[arg(long, value_enum, default_value_t = Init::Mixed)]
+    init: Init,
+    /// Covariance estimate of each expert's Jacobians (`authors` to compare with published
+    /// figures).
+    #[arg(long, value_enum, default_value_t = CovarianceKind::LedoitWolf)]
+    covariance: CovarianceKind,
+    /// Seed of every random choice.
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// EM iteration cap per restart.
+    #[arg(long = "max-iter", default_value_t = 100)]
+    max_iter: usize,
+    /// EM stops when max |Δz| ≤ tol.
+    #[arg(long, default_value_t = 1e-7)]
+    tol: f64,
+    /// Fixed episode length (demonstrations without episode ids; e.g. 400 for highway, 20 for
+    /// Twitter).
+    #[arg(long = "episode-len")]
+    episode_len: Option<usize>,
+    /// Drop the rows after the last full episode (as the paper does for Twitter).
+    #[arg(long)]
+    truncate: bool,
+    /// Discount γ of the G(PO)MDP Jacobians and feature expectations.
+    #[arg(long, default_value_t = 0.99)]
+    gamma: f64,
+    /// Softmax BC class weights: none, balanced, or one weight per action (comma-separated).
+    #[arg(long = "class-weights", default_value = "none")]
+    class_weights: String,
+    /// Softmax BC L2 strength.
+    #[arg(long, default_value_t = 1e-3)]
+    l2: f64,
+    /// Drop policy parameters whose Jacobian mean and std are within this of 0 for every
+    /// feature.
+    #[arg(long = "filter-tol", default_value_t = 1e-8)]
+    filter_tol: f64,
+    /// Feature names for the report (comma-separated; default from the data, else phi0, …).
+    #[arg(long = "feature-names")]
+    feature_names: Option<String>,
+    /// Print one JSON object instead of the table.
+    #[arg(long)]
+    json: bool,
+}
+
+fn parse_expert(spec: &str) -> anyhow::Result<(String, PathBuf)> {
+    let Some((name, path)) = spec.split_once('=') else {
+        bail!("--expert `{spec}`: expected NAME=PATH");
+    };
+    let name = name.trim();
+    if name.is_empty() || path.is_empty() {
+        bail!("--expert `{spec}`: expected NAME=PATH with a non-empty name and path");
+    }
+    Ok((name.to_string(), PathBuf::from(path)))
+}
+
+fn parse_class_weights(s: &str) -> anyhow::Result<ClassWeights> {
+    match s {
+        "none" => Ok(ClassWeights::None),
+        "balanced" => Ok(ClassWeights::Balanced),
+        _ => {
+            let w = s
+                .split(',')
+                .map(|x| x.trim().parse::<f64>())
+                .collect::<Result<Vec<f64>, _>>()
+                .with_context(|| {
+                    format!("--class-weights `{s}`: expected none, balanced or numbers w0,w1,…")
+                })?;
+            if w.iter().any(|x| !(x.is_finite() && *x > 0.0)) {
+                bail!("--class-weights `{s}`: every weight must be a finite number > 0");
+            }
+            Ok(ClassWeights::Given(w))
+        }
+    }
+}
 
 /// Runs `regimewatch cluster`.
-pub fn run(_args: ClusterArgs) -> anyhow::Result<()> {
-    anyhow::bail!("`cluster` is not built yet")
+pub fn run(a: ClusterArgs) -> anyhow::Result<()> {
+    let started = Instant::now();
+    let mut specs = Vec::with_capacity(a.experts.len());
+    for s in &a.experts {
+        let (name, path) = parse_expert(s)?;
+        if specs.iter().any(|(n, _): &(String, PathBuf)| *n == name) {
+            bail!("--expert: the name `{name}` is given twice (names must be unique)");
+        }
+        specs.push((name, path));
+    }
+    let m = specs.len();
+    if a.clusters == 0 || a.clusters > m {
+        bail!(
+            "--clusters {}: expected 1 ≤ k ≤ {m} (the number of experts)",
+            a.clusters
+        );
+    }
+    if let Some(kk) = a.max_clusters {
+        if kk == 0 || kk > m {
+            bail!("--max-clusters {kk}: expected 1 ≤ K ≤ {m} (the number of experts)");
+        }
+    }
+    if a.restarts == 0 {
+        bail!("--restarts 0: expected at least 1");
+    }
+    if !(a.lambda > 0.0 && a.lambda.is_finite()) {
+        bail!("--lambda {}: expected a finite number > 0", a.lambda);
+    }
+    if !(a.tol >= 0.0) {
+        bail!("--tol {}: expected a number ≥ 0", a.tol);
+    }
+    let settings = ClusterSettings {
+        method: if a.exact {
+            cluster::Method::Exact
+        } else {
+            cluster::Method::Em
+        },
+        em: EmSettings {
+            restarts: a.restarts,
+            likelihood: a.likelihood,
+            lambda: a.lambda,
+            hard: a.hard,
+            init: a.init,
+            max_iter: a.max_iter,
+            tol: a.tol,
+            seed: a.seed,
+        },
+        ..ClusterSettings::default()
+    };
+    let mut bc = BcOptions {
+        filter_tol: a.filter_tol,
+        ..BcOptions::default()
+    };
+    bc.softmax.class_weights = parse_class_weights(&a.class_weights)?;
+    bc.softmax.l2 = a.l2;
+    let mut load = LoadOptions::with_gamma(a.gamma).truncate(a.truncate);
+    load.episode_len = a.episode_len;
+
+    let mut experts: Vec<Expert> = Vec::with_capacity(m);
+    let mut feature_names: Option<Vec<String>> = None;
+    for (name, path) in &specs {
+        let expert = if a.jacobians {
+            let file = if path.is_dir() {
+                path.join("jacobians.npy")
+            } else {
+                path.clone()
+            };
+            let jac = data::jacobians::load_jacobians(&file)?;
+            let (jac, _) = jac
+                .filter_zero_params(a.filter_tol)
+                .with_context(|| format!("expert `{name}` ({})", file.display()))?;
+            let mut e = Expert::from_jacobians(name, &jac, a.covariance, &settings.simplex)?;
+            // Feature expectations for the k-means baseline, when the folder also holds the
+            // demonstrations and their episode length is known.
+            if path.is_dir() && a.episode_len.is_some() && has_dataset(path) {
+                let d = data::load(path, &load)?;
+                feature_names.get_or_insert_with(|| d.feature_names.clone());
+                e.feature_expectations = Some(d.feature_expectations());
+            }
+            e
+        } else {
+            let d = data::load(path, &load)?;
+            feature_names.get_or_insert_with(|| d.feature_names.clone());
+            Expert::from_demonstrations(name, &d, &bc, a.covariance, &settings.simplex)
+                .with_context(|| format!("expert `{name}` ({})", path.display()))?
+        };
+        experts.push(expert);
+    }
+    let q = experts[0].n_features();
+    let feature_names = match &a.feature_names {
+        Some(s) => {
+            let v: Vec<String> = s.split(',').map(|x| x.trim().to_string()).collect();
+            if v.len() != q {
+                bail!("--feature-names: {} names for {q} features", v.len());
+            }
+            v
+        }
+        None => feature_names.unwrap_or_else(|| (0..q).map(|v| format!("phi{v}")).collect()),
+    };
+    let mut cache = GroupCache::new();
+    let clustering = cluster::cluster_with_cache(&experts, a.clusters, &settings, &mut cache)?;
+    let curve = match a.max_clusters {
+        Some(kk) => Some(cluster::loss_curve(&experts, kk, &settings, &mut cache)?),
+        None => None,
+    };
+    let baseline =
+        cluster::kmeans_baseline(&experts, a.clusters, a.seed, &settings.simplex, &mut cache)?;
+    let rep = ClusterReport {
+        clustering: &clustering,
+        experts: experts.iter().map(Into::into).collect(),
+        feature_names,
+        covariance: a.covariance,
+        source: if a.jacobians {
+            Source::Jacobians
+        } else {
+            Source::Demonstrations
+        },
+        curve,
+        baseline,
+    };
+    if a.json {
+        println!("{}", serde_json::to_string_pretty(&report::json(&rep))?);
+    } else {
+        print!("{}", report::text(&rep));
+        use std::io::Write as _;
+        std::io::stdout().flush()?;
+        eprintln!("({:.2} s)", started.elapsed().as_secs_f64());
+    }
+    Ok(())
+}
+
+fn has_dataset(dir: &Path) -> bool {
+    dir.join("states.npy").exists() && dir.join("actions.npy").exists()
 }

@@ -1,1 +1,365 @@
-//! (under construction)
+//! MI-Σ-GIRL: many experts, few intentions. Groups experts by the reward they optimise and
+//! recovers each group's weights (paper §3.2, Algorithm 1; Ramponi et al. 2020).
+//!
+//! - [`expert`]: an expert's Σ-GIRL objective f_i, from Jacobians or demonstrations;
+//! - [`loss`]: the weighted Σ-GIRL problem of the M-step and the loss of a partition,
+//!   Σ_j min_ω Σ_{i∈G_j} f_i(ω);
+//! - [`em`]: soft and hard EM with restarts and seeding;
+//! - [`exact`]: the global minimum over all partitions (branch and bound, memoised groups);
+//! - [`kmeans`]: the paper's baseline, k-means on feature expectations.
+//!
+//! [`cluster`] runs EM (and, with [`Method::Exact`], the exact search started from EM's
+//! answer) and returns a [`Clustering`]: the hard assignment, each cluster's Σ-GIRL weights
+//! re-solved on its members, the total loss and the diagnostics of how it was found.
+//! [`loss_curve`] does so for k = 1..K (the paper's Figure 9).
+
+pub mod em;
+pub mod exact;
+pub mod expert;
+pub mod kmeans;
+pub mod loss;
+
+use std::collections::HashSet;
+
+use serde::{Deserialize, Serialize};
+
+pub use em::{EmResult, EmRun, EmSettings, Init, Likelihood};
+pub use exact::{ExactResult, ExactSettings};
+pub use expert::{BcOptions, Expert, ExpertSummary};
+pub use loss::{GroupCache, GroupFit};
+
+use crate::error::{Error, Result};
+use crate::girl::SimplexSettings;
+
+/// EM alone, or the exact search (seeded with EM's answer as its first upper bound).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum Method {
+    #[default]
+    Em,
+    Exact,
+}
+
+/// Clustering settings.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, Default)]
+pub struct ClusterSettings {
+    pub method: Method,
+    pub em: EmSettings,
+    pub exact: ExactSettings,
+    /// Simplex search of the final per-cluster fits and of the exact search's groups.
+    pub simplex: SimplexSettings,
+}
+
+/// One intention and the experts assigned to it.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Cluster {
+    /// ω_j = argmin_ω Σ_{i∈G_j} f_i(ω) (for an empty cluster: EM's ω_j).
+    pub weights: Vec<f64>,
+    /// Member names, in input order.
+    pub members: Vec<String>,
+    /// Σ_{i∈G_j} f_i(ω_j).
+    pub loss: f64,
+    /// EM's prior α_j (after relabelling).
+    pub alpha: Option<f64>,
+}
+
+/// EM facts carried into the result (cluster indices relabelled like [`Clustering::labels`]).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct EmDiagnostics {
+    pub likelihood: Likelihood,
+    pub hard: bool,
+    pub lambda: f64,
+    pub init: Init,
+    /// Responsibilities z_ij, one row per expert.
+    pub responsibilities: Vec<Vec<f64>>,
+    /// EM's ω_j (last M-step, soft weights).
+    pub weights: Vec<Vec<f64>>,
+    /// ℓ of the best restart (None when some Σ̂_i is singular).
+    pub log_likelihood: Option<f64>,
+    /// Σ_i min_j f_i(ω_j^EM) of the best restart (the authors' reported loss).
+    pub hard_loss: f64,
+    /// The best restart's score and index.
+    pub score: f64,
+    pub best_restart: usize,
+    pub iterations: usize,
+    pub converged: bool,
+    pub converged_restarts: usize,
+    pub repeated_restarts: usize,
+    pub reseeds: usize,
+    pub mstep_solves: usize,
+    pub mstep_hits: usize,
+    /// Partition loss of EM's hard assignment (equal to `total_loss` for EM alone).
+    pub partition_loss: f64,
+}
+
+/// A clustering of the experts into k intentions.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Clustering {
+    pub k: usize,
+    pub method: Method,
+    /// Expert names, input order.
+    pub names: Vec<String>,
+    /// Cluster of each expert; clusters numbered by first member.
+    pub labels: Vec<usize>,
+    pub clusters: Vec<Cluster>,
+    /// Σ_j Σ_{i∈G_j} f_i(ω_j).
+    pub total_loss: f64,
+    /// f_i(ω_{r_i}) per expert.
+    pub expert_losses: Vec<f64>,
+    /// EM restarts run.
+    pub restarts: usize,
+    pub em: EmDiagnostics,
+    pub exact: Option<ExactResult>,
+    /// Distinct group fits solved (final fits and exact search).
+    pub group_solves: usize,
+}
+
+/// The k-means baseline and the Σ-GIRL loss of its partition.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct KMeansBaseline {
+    pub k: usize,
+    pub labels: Vec<usize>,
+    pub members: Vec<Vec<String>>,
+    pub centroids: Vec<Vec<f64>>,
+    pub inertia: f64,
+    /// Σ-GIRL weights of each k-means group.
+    pub weights: Vec<Vec<f64>>,
+    /// Σ_j min_ω Σ_{i∈G_j} f_i(ω) of the k-means partition.
+    pub total_loss: f64,
+}
+
+/// Checks what every clustering needs: at least one expert, unique names, one feature count,
+/// 1 ≤ k ≤ m.
+pub fn validate(experts: &[Expert], k: usize) -> Result<()> {
+    let m = experts.len();
+    if m == 0 {
+        return Err(Error::Invalid("no experts to cluster".into()));
+    }
+    let mut seen = HashSet::new();
+    for e in experts {
+        if !seen.insert(e.name.as_str()) {
+            return Err(Error::Invalid(format!(
+                "expert name `{}` given twice (names must be unique)",
+                e.name
+            )));
+        }
+    }
+    let q = experts[0].n_features();
+    if let Some(e) = experts.iter().find(|e| e.n_features() != q) {
+        return Err(Error::Invalid(format!(
+            "expert `{}` has {} reward features but `{}` has {q} (every expert needs the same features)",
+            e.name,
+            e.n_features(),
+            experts[0].name
+        )));
+    }
+    if k == 0 || k > m {
+        return Err(Error::Invalid(format!(
+            "{k} clusters for {m} experts (expected 1 ≤ k ≤ {m})"
+        )));
+    }
+    Ok(())
+}
+
+/// Clusters `experts` into k intentions.
+pub fn cluster(experts: &[Expert], k: usize, settings: &ClusterSettings) -> Result<Clustering> {
+    cluster_with_cache(experts, k, settings, &mut GroupCache::new())
+}
+
+/// [`cluster`] with a caller-owned group cache (shared across k by [`loss_curve`]).
+pub fn cluster_with_cache(
+    experts: &[Expert],
+    k: usize,
+    settings: &ClusterSettings,
+    cache: &mut GroupCache,
+) -> Result<Clustering> {
+    validate(experts, k)?;
+    let m = experts.len();
+    let solves_before = cache.solves;
+    let run = em::em(experts, k, &settings.em, &settings.simplex, cache);
+    let em_labels: Vec<usize> = (0..m)
+        .map(|i| {
+            let row = &run.best.z[i * k..(i + 1) * k];
+            (0..k).fold(0, |b, j| if row[j] > row[b] { j } else { b })
+        })
+        .collect();
+    let (em_partition_loss, _) =
+        loss::partition_loss(experts, &em_labels, k, &settings.simplex, cache);
+    let (labels, exact_result) = match settings.method {
+        Method::Em => (em_labels.clone(), None),
+        Method::Exact => {
+            let r = exact::exact(
+                experts,
+                k,
+                &settings.simplex,
+                &settings.exact,
+                cache,
+                Some(&em_labels),
+            )?;
+            (r.labels.clone(), Some(r))
+        }
+    };
+    // Relabel clusters by first member; EM clusters with no member go last, in EM order.
+    let mut order: Vec<usize> = Vec::with_capacity(k);
+    for &l in &labels {
+        if !order.contains(&l) {
+            order.push(l);
+        }
+    }
+    for j in 0..k {
+        if !order.contains(&j) {
+            order.push(j);
+        }
+    }
+    let new_of = |old: usize| order.iter().position(|&o| o == old).expect("every label");
+    let labels: Vec<usize> = labels.iter().map(|&l| new_of(l)).collect();
+    let (total_loss, fits) = loss::partition_loss(experts, &labels, k, &settings.simplex, cache);
+    // EM's cluster j maps to final index new_of(j) only when the final labels are EM's.
+    let em_perm: Vec<usize> = if settings.method == Method::Em {
+        order.clone()
+    } else {
+        (0..k).collect()
+    };
+    let names: Vec<String> = experts.iter().map(|e| e.name.clone()).collect();
+    let clusters: Vec<Cluster> = (0..k)
+        .map(|j| {
+            let members: Vec<String> = (0..m)
+                .filter(|&i| labels[i] == j)
+                .map(|i| names[i].clone())
+                .collect();
+            match &fits[j] {
+                Some(f) => Cluster {
+                    weights: f.weights.clone(),
+                    members,
+                    loss: f.loss,
+                    alpha: (settings.method == Method::Em).then(|| run.best.alpha[em_perm[j]]),
+                },
+                None => Cluster {
+                    weights: run.best.weights[em_perm[j]].clone(),
+                    members,
+                    loss: 0.0,
+                    alpha: (settings.method == Method::Em).then(|| run.best.alpha[em_perm[j]]),
+                },
+            }
+        })
+        .collect();
+    let expert_losses = (0..m)
+        .map(|i| experts[i].loss(&clusters[labels[i]].weights))
+        .collect();
+    let best = &run.best;
+    let em = EmDiagnostics {
+        likelihood: settings.em.likelihood,
+        hard: settings.em.hard,
+        lambda: settings.em.lambda,
+        init: settings.em.init,
+        responsibilities: (0..m)
+            .map(|i| em_perm.iter().map(|&j| best.z[i * k + j]).collect())
+            .collect(),
+        weights: em_perm.iter().map(|&j| best.weights[j].clone()).collect(),
+        log_likelihood: best.log_likelihood,
+        hard_loss: best.hard_loss,
+        score: best.score,
+        best_restart: run.best_restart,
+        iterations: best.iterations,
+        converged: best.converged,
+        converged_restarts: run.converged_restarts,
+        repeated_restarts: run.repeated_restarts,
+        reseeds: best.reseeds,
+        mstep_solves: run.mstep_solves,
+        mstep_hits: run.mstep_hits,
+        partition_loss: em_partition_loss,
+    };
+    Ok(Clustering {
+        k,
+        method: settings.method,
+        names,
+        labels,
+        clusters,
+        total_loss,
+        expert_losses,
+        restarts: settings.em.restarts.max(1),
+        em,
+        exact: exact_result,
+        group_solves: cache.solves - solves_before,
+    })
+}
+
+/// One point of the loss-vs-k curve.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct CurvePoint {
+    pub k: usize,
+    pub total_loss: f64,
+    pub log_likelihood: Option<f64>,
+    pub labels: Vec<usize>,
+}
+
+/// The clustering loss for k = 1..=max_k (capped at m), sharing one group cache.
+pub fn loss_curve(
+    experts: &[Expert],
+    max_k: usize,
+    settings: &ClusterSettings,
+    cache: &mut GroupCache,
+) -> Result<Vec<CurvePoint>> {
+    validate(experts, max_k)?;
+    (1..=max_k)
+        .map(|k| {
+            let c = cluster_with_cache(experts, k, settings, cache)?;
+            Ok(CurvePoint {
+                k,
+                total_loss: c.total_loss,
+                log_likelihood: c.em.log_likelihood,
+                labels: c.labels,
+            })
+        })
+        .collect()
+}
+
+/// k-means on the experts' feature expectations (10 seeded k-means++ starts), with the Σ-GIRL
+/// loss of the resulting partition. `None` when some expert has no feature expectations
+/// (experts given as Jacobians only).
+pub fn kmeans_baseline(
+    experts: &[Expert],
+    k: usize,
+    seed: u64,
+    simplex: &SimplexSettings,
+    cache: &mut GroupCache,
+) -> Result<Option<KMeansBaseline>> {
+    validate(experts, k)?;
+    let Some(points) = experts
+        .iter()
+        .map(|e| e.feature_expectations.clone())
+        .collect::<Option<Vec<_>>>()
+    else {
+        return Ok(None);
+    };
+    let km = kmeans::kmeans(&points, k, 10, seed, 300);
+    let labels = exact::canonical(&km.labels);
+    let mut order: Vec<usize> = Vec::new();
+    for &l in &km.labels {
+        if !order.contains(&l) {
+            order.push(l);
+        }
+    }
+    let centroids = order.iter().map(|&j| km.centroids[j].clone()).collect();
+    let (total_loss, fits) = loss::partition_loss(experts, &labels, k, simplex, cache);
+    let members = (0..k)
+        .map(|j| {
+            (0..experts.len())
+                .filter(|&i| labels[i] == j)
+                .map(|i| experts[i].name.clone())
+                .collect()
+        })
+        .collect();
+    Ok(Some(KMeansBaseline {
+        k,
+        labels,
+        members,
+        centroids,
+        inertia: km.inertia,
+        weights: fits
+            .into_iter()
+            .map(|f| f.map(|f| f.weights).unwrap_or_default())
+            .collect(),
+        total_loss,
+    }))
+}

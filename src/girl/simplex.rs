@@ -253,6 +253,36 @@ pub fn minimize<F: SimplexObjective + ?Sized>(
     }
 }
 
+/// The local refinement of [`minimize`] alone (no grid): active-set projected Newton from
+/// `start` (normalised onto the simplex), accepting only decreasing steps. For callers that
+/// already hold a good start, e.g. an EM M-step warm-started at the previous iterate.
+pub fn refine_from<F: SimplexObjective + ?Sized>(
+    f: &F,
+    start: &[f64],
+    settings: &SimplexSettings,
+) -> SimplexMinimum {
+    let q = f.dim();
+    let sum: f64 = start.iter().sum();
+    let w0: Vec<f64> = if start.len() == q && sum > 0.0 && start.iter().all(|x| *x >= 0.0) {
+        start.iter().map(|x| x / sum).collect()
+    } else {
+        vec![1.0 / q as f64; q]
+    };
+    let r = refine(f, &w0, settings);
+    let kkt_residual = kkt_residual(f, &r.weights);
+    SimplexMinimum {
+        weights: r.weights,
+        value: r.value,
+        grid: 0,
+        grid_points: 0,
+        starts: 1,
+        evaluations: r.evaluations + 1,
+        iterations: r.iterations,
+        kkt_residual,
+        converged: r.converged,
+    }
+}
+
 /// KKT violation at ω on the simplex, relative to max(|f|, 1e-300).
 pub fn kkt_residual<F: SimplexObjective + ?Sized>(f: &F, w: &[f64]) -> f64 {
     let q = f.dim();
@@ -294,6 +324,7 @@ fn refine<F: SimplexObjective + ?Sized>(f: &F, w0: &[f64], settings: &SimplexSet
     evaluations += 1;
     let mut free: Vec<bool> = w.iter().map(|&x| x > 0.0).collect();
     let mut converged = false;
+    let mut stalled = false;
     let mut iterations = 0;
     if !fv.is_finite() {
         return Refined {
@@ -314,7 +345,9 @@ fn refine<F: SimplexObjective + ?Sized>(f: &F, w0: &[f64], settings: &SimplexSet
             .sum::<f64>()
             .sqrt();
         let scale = fv.abs().max(1e-300);
-        if idx.len() == 1 || rnorm <= settings.tol * scale {
+        let mut released = false;
+        if idx.len() == 1 || rnorm <= settings.tol * scale || stalled {
+            stalled = false;
             // Stationary on this face: release the most violated zero coordinate, if any.
             let release = (0..q)
                 .filter(|&k| !free[k])
@@ -324,6 +357,7 @@ fn refine<F: SimplexObjective + ?Sized>(f: &F, w0: &[f64], settings: &SimplexSet
             match release {
                 Some((k, _)) => {
                     free[k] = true;
+                    released = true;
                     // Take a steepest-descent step into the released coordinate below.
                 }
                 None => {
@@ -340,7 +374,9 @@ fn refine<F: SimplexObjective + ?Sized>(f: &F, w0: &[f64], settings: &SimplexSet
         let gr: Vec<f64> = (0..r).map(|i| g[idx[i]] - g[last]).collect();
         let mut dir = vec![0.0; q];
         let mut newton_ok = false;
-        if r > 0 {
+        // Right after a release the Newton step may point out of the released coordinate (a
+        // zero-length step that re-blocks it); steepest descent moves into it.
+        if r > 0 && !released {
             let h = 1e-6;
             let mut hess = vec![0.0; r * r];
             let mut wp = w.clone();
@@ -457,7 +493,18 @@ fn refine<F: SimplexObjective + ?Sized>(f: &F, w0: &[f64], settings: &SimplexSet
             t *= 0.5;
         }
         if !accepted || converged {
-            // Line search failed: we are at a minimum to working precision.
+            // Line search failed: we are at a minimum of this face to working precision. A zero
+            // coordinate that still violates its KKT condition is released (next iteration);
+            // otherwise we are done.
+            let idx: Vec<usize> = (0..q).filter(|&k| free[k]).collect();
+            let lambda = idx.iter().map(|&k| g[k]).sum::<f64>() / idx.len() as f64;
+            let violated = (0..q)
+                .any(|k| !free[k] && g[k] - lambda < -settings.tol.sqrt() * fv.abs().max(1e-300));
+            if violated {
+                converged = false;
+                stalled = true;
+                continue;
+            }
             converged = true;
             break;
         }

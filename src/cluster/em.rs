@@ -1,0 +1,531 @@
+//! MI-Σ-GIRL by expectation–maximisation over experts (paper §3.2, Algorithm 1).
+//!
+//! With L_ij = f_i(ω_j) (expert i's Σ-GIRL loss under intention j) and log p(D_i|ω_j) =
+//! c_i − ½ L_ij (eq. 11; c_i = [`Expert::log_normaliser`] does not depend on j):
+//!
+//! ```text
+//! E-step (eq11):    log r_ij = log α_j − ½ L_ij,        z_ij = exp(log r_ij − LSE_h log r_ih)
+//! E-step (authors): log r_ij = −λ L_ij                   (no prior, λ = 0.5 for highway)
+//! hard variant:     z_ij = 1 for j = argmax_h log r_ih (lowest j on ties), 0 otherwise
+//! M-step:           ω_j = argmin_{ω∈Δ} Σ_i z_ij f_i(ω)   (eq. 12), α_j = (1/m) Σ_i z_ij
+//! ```
+//!
+//! The E-step is computed in log space (log-sum-exp), so responsibilities never underflow to a
+//! 0/0. c_i cancels in z; it enters only the reported log-likelihood
+//! ℓ = Σ_i LSE_j(log α_j + log p(D_i|ω_j)). Iterations stop when max_ij |z_ij − z'_ij| ≤ `tol`
+//! (ω is a function of z, so z repeating means a fixed point) or at `max_iter`.
+//!
+//! Each restart is scored by the criterion its E-step ascends: eq11 soft — ℓ; eq11 hard — the
+//! classification log-likelihood Σ_i max_j log r_ij; authors (soft or hard) — minus the hard
+//! loss Σ_i min_j L_ij, as the authors keep the restart of least loss. The best score wins
+//! (ties: the earlier restart).
+//!
+//! Initialisation, per restart (its own ChaCha8 stream `seed`, stream r):
+//! `kmeans++` — ω_1 the individual ω̂_i of a uniformly drawn expert, each further ω_j the ω̂_i of
+//! an expert drawn with probability ∝ D(i)², D(i) the L2 distance from ω̂_i to the nearest chosen
+//! ω; `random` — the ω̂_i of k distinct experts drawn uniformly; `random-assignment` — the
+//! authors' start, z_ij uniform on [0,1) normalised over j, then an M-step; `mixed` (default) —
+//! even restarts kmeans++, odd restarts random. Restarts whose start is a set of experts already
+//! run are deterministic repeats and are answered from the earlier run.
+//!
+//! Degenerate cases, handled deliberately: a cluster whose total responsibility Σ_i z_ij falls
+//! below 1e-12 (empty in the hard variant) is re-seeded at the ω̂_i of the expert worst explained
+//! by the current intentions (largest min_j L_ij) and counted in `reseeds`; terms with
+//! z_ij < 1e-12 · max_i z_ij are dropped from the M-step sum (their share of F_j is below
+//! double precision); M-steps are memoised on the exact bits of z_·j.
+
+use std::collections::HashMap;
+
+use rand::{RngExt, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use serde::{Deserialize, Serialize};
+
+use super::loss::{fit_group, GroupCache, WeightedSum};
+use super::Expert;
+use crate::girl::{self, SimplexObjective, SimplexSettings};
+
+/// Which E-step.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default, clap::ValueEnum)]
+#[serde(rename_all = "kebab-case")]
+pub enum Likelihood {
+    /// z_ij ∝ α_j p(D_i|ω_j) with the Σ-GIRL likelihood of eq. 11.
+    #[default]
+    Eq11,
+    /// The authors' code: z_ij ∝ exp(−λ f_i(ω_j)), no prior α.
+    Authors,
+}
+
+impl Likelihood {
+    /// The name used on the command line and in reports.
+    pub fn name(self) -> &'static str {
+        match self {
+            Likelihood::Eq11 => "eq11",
+            Likelihood::Authors => "authors",
+        }
+    }
+}
+
+/// How a restart starts.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default, clap::ValueEnum)]
+#[serde(rename_all = "kebab-case")]
+pub enum Init {
+    /// Even restarts k-means++, odd restarts random.
+    #[default]
+    Mixed,
+    /// k-means++-like seeding on the experts' individual ω̂_i.
+    #[value(name = "kmeans++")]
+    #[serde(rename = "kmeans++")]
+    KmeansPlusPlus,
+    /// The ω̂_i of k distinct experts drawn uniformly.
+    Random,
+    /// Uniform random soft assignment, then an M-step (the authors' start).
+    RandomAssignment,
+}
+
+/// EM settings; `EmSettings::default()` has the defaults below.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct EmSettings {
+    /// Number of restarts R ≥ 1.
+    pub restarts: usize,
+    pub likelihood: Likelihood,
+    /// λ of the authors' E-step.
+    pub lambda: f64,
+    /// Hard assignments (classification EM).
+    pub hard: bool,
+    pub init: Init,
+    /// Iteration cap per restart.
+    pub max_iter: usize,
+    /// Stop when max |Δz| ≤ tol.
+    pub tol: f64,
+    pub seed: u64,
+}
+
+impl Default for EmSettings {
+    /// 100 restarts, eq. 11, soft, mixed seeding, 100 iterations, tol 1e-7 (the authors'),
+    /// seed 0.
+    fn default() -> Self {
+        EmSettings {
+            restarts: 100,
+            likelihood: Likelihood::Eq11,
+            lambda: 0.5,
+            hard: false,
+            init: Init::Mixed,
+            max_iter: 100,
+            tol: 1e-7,
+            seed: 0,
+        }
+    }
+}
+
+/// One restart's outcome.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct EmRun {
+    /// Responsibilities z, m×k row-major (expert i, cluster j).
+    pub z: Vec<f64>,
+    /// ω_j of the last M-step.
+    pub weights: Vec<Vec<f64>>,
+    /// α_j.
+    pub alpha: Vec<f64>,
+    /// L_ij = f_i(ω_j), m×k row-major.
+    pub losses: Vec<f64>,
+    /// The restart's score (higher is better; see the module docs).
+    pub score: f64,
+    /// ℓ = Σ_i LSE_j(log α_j + log p(D_i|ω_j)) when every log-normaliser exists.
+    pub log_likelihood: Option<f64>,
+    /// Σ_i min_j L_ij.
+    pub hard_loss: f64,
+    pub iterations: usize,
+    pub converged: bool,
+    /// Clusters re-seeded after emptying.
+    pub reseeds: usize,
+    /// The experts whose ω̂_i started this restart (empty for random assignments).
+    pub start: Vec<usize>,
+}
+
+/// All restarts and the best.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct EmResult {
+    pub best: EmRun,
+    /// Index of the best restart.
+    pub best_restart: usize,
+    /// Score of every restart.
+    pub scores: Vec<f64>,
+    /// Restarts that converged within the iteration cap.
+    pub converged_restarts: usize,
+    /// Restarts answered from an identical earlier start.
+    pub repeated_restarts: usize,
+    /// M-step solves run and answered from the memo.
+    pub mstep_solves: usize,
+    pub mstep_hits: usize,
+}
+
+/// Runs EM for k intentions with restarts on `experts` (m ≥ k ≥ 1; checked by the caller).
+///
+/// `simplex` is the search of every global solve; hard M-steps are group fits answered by
+/// `cache`.
+pub fn em(
+    experts: &[Expert],
+    k: usize,
+    s: &EmSettings,
+    simplex: &SimplexSettings,
+    cache: &mut GroupCache,
+) -> EmResult {
+    let mut memo = MStep {
+        simplex,
+        cache,
+        solves: 0,
+        hits: 0,
+    };
+    let mut by_start: HashMap<Vec<usize>, usize> = HashMap::new();
+    let mut runs: Vec<EmRun> = Vec::with_capacity(s.restarts);
+    let mut repeated = 0;
+    for r in 0..s.restarts.max(1) {
+        let mut rng = ChaCha8Rng::seed_from_u64(s.seed);
+        rng.set_stream(r as u64);
+        let init = match s.init {
+            Init::Mixed if r % 2 == 0 => Init::KmeansPlusPlus,
+            Init::Mixed => Init::Random,
+            other => other,
+        };
+        let start = match init {
+            Init::KmeansPlusPlus => kmeanspp_start(experts, k, &mut rng),
+            Init::Random => random_start(experts.len(), k, &mut rng),
+            _ => Vec::new(),
+        };
+        if !start.is_empty() {
+            let mut key = start.clone();
+            key.sort_unstable();
+            if let Some(&prev) = by_start.get(&key) {
+                repeated += 1;
+                let mut run = runs[prev].clone();
+                run.start = start;
+                runs.push(run);
+                continue;
+            }
+            by_start.insert(key, r);
+        }
+        let run = if start.is_empty() {
+            let m = experts.len();
+            let mut z = vec![0.0; m * k];
+            for i in 0..m {
+                let row = &mut z[i * k..(i + 1) * k];
+                row.iter_mut().for_each(|x| *x = rng.random::<f64>());
+                let sum: f64 = row.iter().sum();
+                if sum > 0.0 {
+                    row.iter_mut().for_each(|x| *x /= sum);
+                } else {
+                    row.iter_mut().for_each(|x| *x = 1.0 / k as f64);
+                }
+            }
+            let (weights, alpha) = memo.step(experts, &z, k, s, None);
+            run_from(experts, weights, alpha, Vec::new(), s, &mut memo)
+        } else {
+            let weights = start
+                .iter()
+                .map(|&i| experts[i].individual_weights.clone())
+                .collect();
+            let alpha = vec![1.0 / k as f64; k];
+            run_from(experts, weights, alpha, start, s, &mut memo)
+        };
+        runs.push(run);
+    }
+    let mut best = 0;
+    for (r, run) in runs.iter().enumerate() {
+        if run.score > runs[best].score {
+            best = r;
+        }
+    }
+    EmResult {
+        scores: runs.iter().map(|r| r.score).collect(),
+        converged_restarts: runs.iter().filter(|r| r.converged).count(),
+        repeated_restarts: repeated,
+        mstep_solves: memo.solves,
+        mstep_hits: memo.hits,
+        best_restart: best,
+        best: runs.swap_remove(best),
+    }
+}
+
+/// EM iterations from intentions `weights` and priors `alpha`.
+fn run_from(
+    experts: &[Expert],
+    mut weights: Vec<Vec<f64>>,
+    mut alpha: Vec<f64>,
+    start: Vec<usize>,
+    s: &EmSettings,
+    memo: &mut MStep,
+) -> EmRun {
+    let (m, k) = (experts.len(), weights.len());
+    let mut prev: Option<Vec<f64>> = None;
+    let mut iterations = 0;
+    let mut converged = false;
+    let mut reseeds = 0;
+    let mut losses = loss_matrix(experts, &weights);
+    let mut z = e_step(&losses, &alpha, m, k, s);
+    loop {
+        if let Some(p) = &prev {
+            let dz = z
+                .iter()
+                .zip(p)
+                .map(|(a, b)| (a - b).abs())
+                .fold(0.0, f64::max);
+            if dz <= s.tol {
+                converged = true;
+                break;
+            }
+        }
+        if iterations >= s.max_iter {
+            break;
+        }
+        iterations += 1;
+        // Re-seed clusters that have emptied.
+        let mut reseeded = false;
+        for j in 0..k {
+            let mass: f64 = (0..m).map(|i| z[i * k + j]).sum();
+            if mass < 1e-12 {
+                let worst = (0..m)
+                    .max_by(|&a, &b| {
+                        row_min(&losses, a, k)
+                            .total_cmp(&row_min(&losses, b, k))
+                            .then(b.cmp(&a))
+                    })
+                    .unwrap_or(0);
+                weights[j] = experts[worst].individual_weights.clone();
+                alpha[j] = 1.0 / k as f64;
+                losses = loss_matrix(experts, &weights);
+                reseeds += 1;
+                reseeded = true;
+            }
+        }
+        if reseeded {
+            z = e_step(&losses, &alpha, m, k, s);
+        }
+        let (w, a) = memo.step(experts, &z, k, s, Some(&weights));
+        weights = w;
+        alpha = a;
+        prev = Some(z);
+        losses = loss_matrix(experts, &weights);
+        z = e_step(&losses, &alpha, m, k, s);
+    }
+    let log_r = log_r(&losses, &alpha, m, k, s);
+    let hard_loss: f64 = (0..m).map(|i| row_min(&losses, i, k)).sum();
+    let norms: Option<f64> = experts.iter().map(|e| e.log_normaliser).sum();
+    let eq11 = eq11_log_r(&losses, &alpha, m, k);
+    let mixture: f64 = (0..m).map(|i| lse(&eq11[i * k..(i + 1) * k])).sum();
+    let log_likelihood = norms.map(|c| c + mixture);
+    let score = match (s.likelihood, s.hard) {
+        (Likelihood::Eq11, false) => mixture,
+        (Likelihood::Eq11, true) => (0..m)
+            .map(|i| {
+                log_r[i * k..(i + 1) * k]
+                    .iter()
+                    .copied()
+                    .fold(f64::NEG_INFINITY, f64::max)
+            })
+            .sum(),
+        (Likelihood::Authors, _) => -hard_loss,
+    };
+    EmRun {
+        z,
+        weights,
+        alpha,
+        losses,
+        score: if score.is_nan() {
+            f64::NEG_INFINITY
+        } else {
+            score
+        },
+        log_likelihood,
+        hard_loss,
+        iterations,
+        converged,
+        reseeds,
+        start,
+    }
+}
+
+fn row_min(l: &[f64], i: usize, k: usize) -> f64 {
+    l[i * k..(i + 1) * k]
+        .iter()
+        .copied()
+        .fold(f64::INFINITY, f64::min)
+}
+
+/// L_ij = f_i(ω_j).
+fn loss_matrix(experts: &[Expert], weights: &[Vec<f64>]) -> Vec<f64> {
+    experts
+        .iter()
+        .flat_map(|e| weights.iter().map(move |w| e.loss(w)))
+        .collect()
+}
+
+/// log α_j − ½ L_ij.
+fn eq11_log_r(l: &[f64], alpha: &[f64], m: usize, k: usize) -> Vec<f64> {
+    let mut out = vec![0.0; m * k];
+    for i in 0..m {
+        for j in 0..k {
+            out[i * k + j] = alpha[j].ln() - 0.5 * l[i * k + j];
+        }
+    }
+    out
+}
+
+/// The unnormalised log responsibilities of the chosen E-step.
+fn log_r(l: &[f64], alpha: &[f64], m: usize, k: usize, s: &EmSettings) -> Vec<f64> {
+    match s.likelihood {
+        Likelihood::Eq11 => eq11_log_r(l, alpha, m, k),
+        Likelihood::Authors => l.iter().map(|x| -s.lambda * x).collect(),
+    }
+}
+
+/// log Σ exp(x), −∞ for an empty or all −∞ slice.
+pub fn lse(x: &[f64]) -> f64 {
+    let max = x.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+    if max == f64::NEG_INFINITY || max.is_nan() {
+        return max;
+    }
+    max + x.iter().map(|v| (v - max).exp()).sum::<f64>().ln()
+}
+
+/// z from the loss matrix (see the module docs). A row whose log-responsibilities are all −∞
+/// or NaN (an expert no intention explains) goes to the cluster of least loss.
+fn e_step(l: &[f64], alpha: &[f64], m: usize, k: usize, s: &EmSettings) -> Vec<f64> {
+    let lr = log_r(l, alpha, m, k, s);
+    let mut z = vec![0.0; m * k];
+    for i in 0..m {
+        let row = &lr[i * k..(i + 1) * k];
+        let out = &mut z[i * k..(i + 1) * k];
+        let norm = lse(row);
+        if s.hard || !norm.is_finite() {
+            let mut best = 0;
+            for j in 1..k {
+                if row[j] > row[best] || (row[best].is_nan() && !row[j].is_nan()) {
+                    best = j;
+                }
+            }
+            if !norm.is_finite() {
+                best = (0..k)
+                    .min_by(|&a, &b| l[i * k + a].total_cmp(&l[i * k + b]))
+                    .unwrap_or(0);
+            }
+            out[best] = 1.0;
+        } else {
+            for j in 0..k {
+                out[j] = (row[j] - norm).exp();
+            }
+        }
+    }
+    z
+}
+
+struct MStep<'a> {
+    simplex: &'a SimplexSettings,
+    cache: &'a mut GroupCache,
+    solves: usize,
+    hits: usize,
+}
+
+impl MStep<'_> {
+    /// ω_j = argmin Σ_i z_ij f_i(ω) for each j, α_j = mean_i z_ij.
+    ///
+    /// Hard: the group fit of the cluster's members (global, memoised by member set). Soft,
+    /// first step: a global solve. Soft, later steps (generalised EM): a local descent from the
+    /// previous ω_j, plus one from the best grid point of F_j when that point is below F_j at the
+    /// previous ω_j; the lower end point wins, so F_j never increases.
+    fn step(
+        &mut self,
+        experts: &[Expert],
+        z: &[f64],
+        k: usize,
+        s: &EmSettings,
+        previous: Option<&[Vec<f64>]>,
+    ) -> (Vec<Vec<f64>>, Vec<f64>) {
+        let m = experts.len();
+        let mut weights = Vec::with_capacity(k);
+        let mut alpha = Vec::with_capacity(k);
+        for j in 0..k {
+            let col: Vec<f64> = (0..m).map(|i| z[i * k + j]).collect();
+            alpha.push(col.iter().sum::<f64>() / m as f64);
+            let zmax = col.iter().copied().fold(0.0, f64::max);
+            let terms: Vec<(usize, f64)> = col
+                .iter()
+                .enumerate()
+                .filter(|&(_, &x)| x > 0.0 && x >= 1e-12 * zmax)
+                .map(|(i, &x)| (i, x))
+                .collect();
+            if terms.is_empty() {
+                // Empty (only before a re-seed can act): keep the previous intention.
+                weights.push(match previous {
+                    Some(p) => p[j].clone(),
+                    None => vec![1.0 / experts[0].n_features() as f64; experts[0].n_features()],
+                });
+                continue;
+            }
+            if s.hard {
+                let members: Vec<usize> = terms.iter().map(|&(i, _)| i).collect();
+                let before = self.cache.solves;
+                let fit = self.cache.fit(experts, &members, self.simplex);
+                weights.push(fit.weights.clone());
+                if self.cache.solves > before {
+                    self.solves += 1;
+                } else {
+                    self.hits += 1;
+                }
+                continue;
+            }
+            self.solves += 1;
+            let Some(prev) = previous.map(|p| &p[j]) else {
+                weights.push(fit_group(experts, &terms, self.simplex, &[]).weights);
+                continue;
+            };
+            let f = WeightedSum::new(experts, &terms);
+            let f_prev = f.value(prev);
+            let mut best = girl::simplex::refine_from(&f, prev, self.simplex);
+            if let Some((g, fg)) = f.grid_best() {
+                if fg < f_prev {
+                    let alt = girl::simplex::refine_from(&f, &g, self.simplex);
+                    if alt.value < best.value {
+                        best = alt;
+                    }
+                }
+            }
+            weights.push(best.weights);
+        }
+        (weights, alpha)
+    }
+}
+
+/// k distinct experts drawn uniformly.
+fn random_start(m: usize, k: usize, rng: &mut ChaCha8Rng) -> Vec<usize> {
+    let mut pool: Vec<usize> = (0..m).collect();
+    let mut out = Vec::with_capacity(k);
+    for _ in 0..k.min(m) {
+        let t = rng.random_range(0..pool.len());
+        out.push(pool.swap_remove(t));
+    }
+    out
+}
+
+/// k-means++ on the individual ω̂_i (D² sampling; distinct experts).
+fn kmeanspp_start(experts: &[Expert], k: usize, rng: &mut ChaCha8Rng) -> Vec<usize> {
+    let points: Vec<&[f64]> = experts
+        .iter()
+        .map(|e| e.individual_weights.as_slice())
+        .collect();
+    super::kmeans::plus_plus(&points, k, rng)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn lse_is_stable_for_large_and_infinite_entries() {
+        assert!((lse(&[1000.0, 1000.0]) - (1000.0 + 2f64.ln())).abs() < 1e-12);
+        assert_eq!(
+            lse(&[f64::NEG_INFINITY, f64::NEG_INFINITY]),
+            f64::NEG_INFINITY
+        );
+        assert!((lse(&[-1e4, 0.0]) - 0.0).abs() < 1e-12);
+    }
+}
