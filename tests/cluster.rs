@@ -1,0 +1,631 @@
+//! MI-Σ-GIRL: recovery of known intentions on synthetic experts, EM against the exact search,
+//! branch and bound against brute force, determinism, input errors, and the reference data
+//! (gridworld known groups; highway against the published clustering).
+
+use rand::{RngExt, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+
+use regimewatch::cluster::{
+    self, exact, ClusterSettings, EmSettings, ExactSettings, Expert, GroupCache, Likelihood, Method,
+};
+use regimewatch::data::{jacobians::load_jacobians, reference_dir};
+use regimewatch::girl::{CovarianceKind, SimplexSettings};
+use regimewatch::gradient::Jacobians;
+
+/// Per-episode Jacobians Ĵ_e = M + E_e with M = R (I − ωωᵀ/‖ω‖²) (so Mω = 0: ω is the intention)
+/// for a random R (each expert its own policy), and Gaussian noise E_e of scale `noise`.
+fn synthetic_jacobians(omega: &[f64], n: usize, d: usize, noise: f64, seed: u64) -> Jacobians {
+    let q = omega.len();
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let mut gauss = || {
+        // Box–Muller.
+        let u: f64 = rng.random::<f64>().max(1e-300);
+        let v: f64 = rng.random::<f64>();
+        (-2.0 * u.ln()).sqrt() * (2.0 * std::f64::consts::PI * v).cos()
+    };
+    let r: Vec<f64> = (0..d * q).map(|_| gauss()).collect();
+    let nn: f64 = omega.iter().map(|x| x * x).sum();
+    let mut mean = vec![0.0; d * q];
+    for u in 0..d {
+        for v in 0..q {
+            let mut s = 0.0;
+            for l in 0..q {
+                let p = if l == v { 1.0 } else { 0.0 } - omega[l] * omega[v] / nn;
+                s += r[u * q + l] * p;
+            }
+            mean[u * q + v] = s;
+        }
+    }
+    let mut data = Vec::with_capacity(n * d * q);
+    for _ in 0..n {
+        for x in &mean {
+            data.push(x + noise * gauss());
+        }
+    }
+    Jacobians::new("synthetic", n, d, q, data).unwrap()
+}
+
+const INTENTIONS: [[f64; 3]; 3] = [[0.7, 0.2, 0.1], [0.1, 0.3, 0.6], [0.25, 0.65, 0.1]];
+
+fn synthetic_experts(per: usize, kinds: usize, noise: f64, seed: u64) -> (Vec<Expert>, Vec<usize>) {
+    let mut experts = Vec::new();
+    let mut truth = Vec::new();
+    for e in 0..per * kinds {
+        let j = e % kinds;
+        let jac = synthetic_jacobians(&INTENTIONS[j], 40, 6, noise, seed * 1000 + e as u64);
+        let name = format!("e{e}");
+        experts.push(
+            Expert::from_jacobians(
+                &name,
+                &jac,
+                CovarianceKind::LedoitWolf,
+                &SimplexSettings::default(),
+            )
+            .unwrap(),
+        );
+        truth.push(j);
+    }
+    (experts, truth)
+}
+
+/// Whether two labelings are the same partition.
+fn same_partition(a: &[usize], b: &[usize]) -> bool {
+    exact::canonical(a) == exact::canonical(b)
+}
+
+fn l1(a: &[f64], b: &[f64]) -> f64 {
+    a.iter().zip(b).map(|(x, y)| (x - y).abs()).sum()
+}
+
+#[test]
+fn em_recovers_three_known_intentions_and_their_weights() {
+    let (experts, truth) = synthetic_experts(3, 3, 0.05, 1);
+    for (likelihood, hard) in [
+        (Likelihood::Eq11, false),
+        (Likelihood::Eq11, true),
+        (Likelihood::Authors, false),
+        (Likelihood::Authors, true),
+    ] {
+        let settings = ClusterSettings {
+            em: EmSettings {
+                restarts: 20,
+                likelihood,
+                hard,
+                ..EmSettings::default()
+            },
+            ..ClusterSettings::default()
+        };
+        let c = cluster::cluster(&experts, 3, &settings).unwrap();
+        assert!(
+            same_partition(&c.labels, &truth),
+            "{likelihood:?} hard={hard}: {:?} vs {truth:?}",
+            c.labels
+        );
+        for (i, &l) in c.labels.iter().enumerate() {
+            let err = l1(&c.clusters[l].weights, &INTENTIONS[truth[i]]);
+            assert!(
+                err < 0.05,
+                "{likelihood:?} hard={hard}: cluster {l} weights {:?} vs {:?} (L1 {err})",
+                c.clusters[l].weights,
+                INTENTIONS[truth[i]]
+            );
+        }
+    }
+}
+
+#[test]
+fn em_recovers_two_intentions_with_unequal_group_sizes() {
+    // Five experts of intention 0, two of intention 1.
+    let mut experts = Vec::new();
+    let mut truth = Vec::new();
+    for e in 0..7 {
+        let j = usize::from(e >= 5);
+        let jac = synthetic_jacobians(&INTENTIONS[j], 30, 5, 0.05, 77 + e as u64);
+        experts.push(
+            Expert::from_jacobians(
+                &format!("x{e}"),
+                &jac,
+                CovarianceKind::LedoitWolf,
+                &SimplexSettings::default(),
+            )
+            .unwrap(),
+        );
+        truth.push(j);
+    }
+    let c = cluster::cluster(&experts, 2, &ClusterSettings::default()).unwrap();
+    assert!(same_partition(&c.labels, &truth), "{:?}", c.labels);
+    for (i, &l) in c.labels.iter().enumerate() {
+        assert!(l1(&c.clusters[l].weights, &INTENTIONS[truth[i]]) < 0.05);
+    }
+}
+
+/// Brute force over every labeling in 0..k^m, keeping those that use all k groups.
+fn brute_force(experts: &[Expert], k: usize, cache: &mut GroupCache) -> f64 {
+    let m = experts.len();
+    let simplex = SimplexSettings::default();
+    let mut best = f64::INFINITY;
+    let total = k.pow(m as u32);
+    for code in 0..total {
+        let mut labels = vec![0; m];
+        let mut c = code;
+        for l in labels.iter_mut() {
+            *l = c % k;
+            c /= k;
+        }
+        if (0..k).any(|j| !labels.contains(&j)) {
+            continue;
+        }
+        let (loss, _) = cluster::loss::partition_loss(experts, &labels, k, &simplex, cache);
+        best = best.min(loss);
+    }
+    best
+}
+
+#[test]
+fn exact_search_with_and_without_pruning_equals_brute_force() {
+    // Noisy, overlapping intentions so that the partition landscape is not trivial.
+    let (experts, _) = synthetic_experts(2, 3, 0.6, 5);
+    let simplex = SimplexSettings::default();
+    for k in 1..=4 {
+        let mut cache = GroupCache::new();
+        let brute = brute_force(&experts, k, &mut cache);
+        let pruned = exact::exact(
+            &experts,
+            k,
+            &simplex,
+            &ExactSettings::default(),
+            &mut cache,
+            None,
+        )
+        .unwrap();
+        let full = exact::exact(
+            &experts,
+            k,
+            &simplex,
+            &ExactSettings {
+                prune: false,
+                ..ExactSettings::default()
+            },
+            &mut cache,
+            None,
+        )
+        .unwrap();
+        assert_eq!(full.partitions_evaluated as u128, exact::stirling2(6, k));
+        assert!((pruned.total_loss - brute).abs() <= 1e-9 * brute.abs().max(1.0));
+        assert!((full.total_loss - brute).abs() <= 1e-9 * brute.abs().max(1.0));
+        assert!(
+            same_partition(&pruned.labels, &full.labels) || pruned.total_loss == full.total_loss
+        );
+    }
+}
+
+#[test]
+fn em_with_restarts_reaches_the_exact_minimum_on_small_instances() {
+    for seed in 0..4 {
+        let (experts, _) = synthetic_experts(2, 3, 0.4, 10 + seed);
+        for k in 2..=3 {
+            let mut cache = GroupCache::new();
+            let ex = exact::exact(
+                &experts,
+                k,
+                &SimplexSettings::default(),
+                &ExactSettings::default(),
+                &mut cache,
+                None,
+            )
+            .unwrap();
+            for hard in [false, true] {
+                let settings = ClusterSettings {
+                    em: EmSettings {
+                        restarts: 30,
+                        likelihood: Likelihood::Authors,
+                        hard,
+                        seed,
+                        ..EmSettings::default()
+                    },
+                    ..ClusterSettings::default()
+                };
+                let c = cluster::cluster_with_cache(&experts, k, &settings, &mut cache).unwrap();
+                assert!(
+                    c.total_loss <= ex.total_loss * (1.0 + 1e-9),
+                    "seed {seed} k {k} hard {hard}: EM {} > exact {}",
+                    c.total_loss,
+                    ex.total_loss
+                );
+                // And the exact search can never be beaten.
+                assert!(ex.total_loss <= c.total_loss * (1.0 + 1e-9));
+            }
+        }
+    }
+}
+
+#[test]
+fn exact_method_is_never_worse_than_em_and_reports_its_search() {
+    let (experts, _) = synthetic_experts(2, 3, 0.5, 99);
+    let settings = ClusterSettings {
+        method: Method::Exact,
+        em: EmSettings {
+            restarts: 5,
+            ..EmSettings::default()
+        },
+        ..ClusterSettings::default()
+    };
+    let c = cluster::cluster(&experts, 3, &settings).unwrap();
+    let x = c.exact.as_ref().unwrap();
+    assert_eq!(x.partitions, 90);
+    assert!(c.total_loss <= c.em.partition_loss * (1.0 + 1e-12));
+    assert!((c.total_loss - x.total_loss).abs() <= 1e-9 * c.total_loss);
+}
+
+#[test]
+fn same_seed_gives_bit_identical_results() {
+    let (experts, _) = synthetic_experts(2, 3, 0.3, 3);
+    let settings = ClusterSettings {
+        em: EmSettings {
+            restarts: 10,
+            init: cluster::Init::RandomAssignment,
+            seed: 42,
+            ..EmSettings::default()
+        },
+        ..ClusterSettings::default()
+    };
+    let a = cluster::cluster(&experts, 3, &settings).unwrap();
+    let b = cluster::cluster(&experts, 3, &settings).unwrap();
+    assert_eq!(
+        serde_json::to_string(&a).unwrap(),
+        serde_json::to_string(&b).unwrap()
+    );
+}
+
+#[test]
+fn loss_curve_is_nonincreasing_in_k() {
+    let (experts, _) = synthetic_experts(2, 3, 0.3, 8);
+    let settings = ClusterSettings {
+        method: Method::Exact,
+        em: EmSettings {
+            restarts: 5,
+            hard: true,
+            ..EmSettings::default()
+        },
+        ..ClusterSettings::default()
+    };
+    let curve = cluster::loss_curve(&experts, 6, &settings, &mut GroupCache::new()).unwrap();
+    assert_eq!(curve.len(), 6);
+    for w in curve.windows(2) {
+        assert!(
+            w[1].total_loss <= w[0].total_loss * (1.0 + 1e-9),
+            "{curve:?}"
+        );
+    }
+    // k = m: every expert alone, the sum of the individual losses.
+    let own: f64 = experts.iter().map(|e| e.individual_loss).sum();
+    assert!((curve[5].total_loss - own).abs() <= 1e-9 * own);
+}
+
+#[test]
+fn invalid_inputs_are_clear_errors() {
+    let (mut experts, _) = synthetic_experts(1, 3, 0.1, 4);
+    let s = ClusterSettings::default();
+    let e = cluster::cluster(&experts, 4, &s).unwrap_err().to_string();
+    assert!(e.contains("4 clusters for 3 experts"), "{e}");
+    let e = cluster::cluster(&experts, 0, &s).unwrap_err().to_string();
+    assert!(e.contains("0 clusters"), "{e}");
+    let e = cluster::cluster(&[], 1, &s).unwrap_err().to_string();
+    assert!(e.contains("no experts"), "{e}");
+    let two = synthetic_jacobians(&[0.5, 0.5], 20, 4, 0.1, 1);
+    experts.push(
+        Expert::from_jacobians(
+            "two",
+            &two,
+            CovarianceKind::LedoitWolf,
+            &SimplexSettings::default(),
+        )
+        .unwrap(),
+    );
+    let e = cluster::cluster(&experts, 2, &s).unwrap_err().to_string();
+    assert!(e.contains("`two` has 2 reward features"), "{e}");
+    experts.pop();
+    experts[1].name = "e0".into();
+    let e = cluster::cluster(&experts, 2, &s).unwrap_err().to_string();
+    assert!(e.contains("`e0` given twice"), "{e}");
+}
+
+fn run_cli(args: &[&str]) -> (bool, String, String) {
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_regimewatch"))
+        .arg("cluster")
+        .args(args)
+        .output()
+        .unwrap();
+    (
+        out.status.success(),
+        String::from_utf8_lossy(&out.stdout).into_owned(),
+        String::from_utf8_lossy(&out.stderr).into_owned(),
+    )
+}
+
+#[test]
+fn command_rejects_bad_arguments_with_messages() {
+    let dir = std::env::temp_dir().join(format!("rw-cluster-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let mut paths = Vec::new();
+    for (i, w) in INTENTIONS.iter().enumerate() {
+        let jac = synthetic_jacobians(w, 20, 4, 0.05, 50 + i as u64);
+        let p = dir.join(format!("j{i}.npy"));
+        regimewatch::data::npy::write_f64(&p, &[20, 4, 3], jac.as_slice()).unwrap();
+        paths.push(p.display().to_string());
+    }
+    let a = format!("a={}", paths[0]);
+    let b = format!("b={}", paths[1]);
+    let c = format!("c={}", paths[2]);
+    let (ok, _, err) = run_cli(&["--jacobians", "-k", "2", "--expert", &a, "--expert", &a]);
+    assert!(!ok && err.contains("`a` is given twice"), "{err}");
+    let (ok, _, err) = run_cli(&["--jacobians", "-k", "3", "--expert", &a, "--expert", &b]);
+    assert!(!ok && err.contains("expected 1 ≤ k ≤ 2"), "{err}");
+    let missing = format!("m={}", dir.join("nope.npy").display());
+    let (ok, _, err) = run_cli(&["--jacobians", "-k", "1", "--expert", &missing]);
+    assert!(!ok && err.contains("nope.npy"), "{err}");
+    let (ok, _, err) = run_cli(&["--jacobians", "-k", "1", "--expert", "noequals"]);
+    assert!(!ok && err.contains("expected NAME=PATH"), "{err}");
+    // A good run prints the JSON object with the documented fields.
+    let (ok, out, err) = run_cli(&[
+        "--jacobians",
+        "-k",
+        "3",
+        "--restarts",
+        "5",
+        "--exact",
+        "--json",
+        "--expert",
+        &a,
+        "--expert",
+        &b,
+        "--expert",
+        &c,
+    ]);
+    assert!(ok, "{err}");
+    let v: serde_json::Value = serde_json::from_str(&out).unwrap();
+    assert_eq!(v["k"], 3);
+    assert_eq!(v["restarts"], 5);
+    assert_eq!(v["assignment"].as_object().unwrap().len(), 3);
+    assert_eq!(v["clusters"].as_array().unwrap().len(), 3);
+    assert!(v["total_loss"].as_f64().unwrap() >= 0.0);
+    for cl in v["clusters"].as_array().unwrap() {
+        assert_eq!(cl["members"].as_array().unwrap().len(), 1);
+        assert_eq!(cl["weights"].as_array().unwrap().len(), 3);
+    }
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+fn gridworld_expert(root: &std::path::Path, intention: &str, index: usize, n: usize) -> Expert {
+    let jac =
+        load_jacobians(&root.join(format!("gridworld/{intention}/dataset_{index}.npy"))).unwrap();
+    let (d, q) = (jac.n_params(), jac.n_features());
+    let jac = Jacobians::new(intention, n, d, q, jac.as_slice()[..n * d * q].to_vec()).unwrap();
+    let (jac, _) = jac.filter_zero_params(1e-8).unwrap();
+    Expert::from_jacobians(
+        intention,
+        &jac,
+        CovarianceKind::LedoitWolf,
+        &SimplexSettings::default(),
+    )
+    .unwrap()
+}
+
+/// The authors' score of a soft 2×3 assignment of (center, up, border):
+/// max(Σ P⊙P_true, Σ P⊙P_true[::−1]) with P_true = [[1,0,0],[0,1,1]]; 3 = perfect.
+fn gridworld_score(z: &[Vec<f64>]) -> f64 {
+    let truth = [[1.0, 0.0, 0.0], [0.0, 1.0, 1.0]];
+    let score = |flip: bool| -> f64 {
+        (0..2)
+            .map(|j| {
+                let t = if flip { truth[1 - j] } else { truth[j] };
+                (0..3).map(|i| z[i][j] * t[i]).sum::<f64>()
+            })
+            .sum()
+    };
+    score(false).max(score(true))
+}
+
+#[test]
+fn gridworld_known_intention_groups_are_recovered() {
+    let Some(root) = reference_dir() else {
+        eprintln!("skipping: no reference data (set REGIMEWATCH_REFERENCE)");
+        return;
+    };
+    // The authors' column means and their number of runs scoring ≈ 3 (reference README).
+    let published_means = [2.7656, 2.7327, 2.6188, 2.8618, 2.7336];
+    let published_perfect = [15, 14, 13, 16, 15];
+    for (col, n) in [5usize, 10, 20, 30, 100].into_iter().enumerate() {
+        let mut total = [0.0; 2];
+        let mut perfect = [0; 2];
+        for index in 0..20 {
+            let experts: Vec<Expert> = ["center", "up", "border"]
+                .iter()
+                .map(|w| gridworld_expert(&root, w, index, n))
+                .collect();
+            // Ours (eq. 11 E-step) and the authors' E-step with their λ = 1.
+            for (v, likelihood) in [Likelihood::Eq11, Likelihood::Authors]
+                .into_iter()
+                .enumerate()
+            {
+                let settings = ClusterSettings {
+                    em: EmSettings {
+                        restarts: 10,
+                        likelihood,
+                        lambda: 1.0,
+                        ..EmSettings::default()
+                    },
+                    ..ClusterSettings::default()
+                };
+                let c = cluster::cluster(&experts, 2, &settings).unwrap();
+                total[v] += gridworld_score(&c.em.responsibilities);
+                if same_partition(&c.labels, &[0, 1, 1]) {
+                    perfect[v] += 1;
+                }
+            }
+        }
+        eprintln!(
+            "gridworld n={n}: mean score eq11 {:.4}, authors' E-step {:.4} (published {:.4}); \
+             partition right {}/20 and {}/20 (published ≈3 in {}/20)",
+            total[0] / 20.0,
+            total[1] / 20.0,
+            published_means[col],
+            perfect[0],
+            perfect[1],
+            published_perfect[col]
+        );
+        // At least as often right as the authors' runs, less one.
+        assert!(
+            perfect[0] + 1 >= published_perfect[col],
+            "n={n}: only {}/20 recovered",
+            perfect[0]
+        );
+    }
+}
+
+fn highway_experts(root: &std::path::Path, cov: CovarianceKind) -> Vec<Expert> {
+    [
+        "Alice", "Bob", "Carol", "Chuck", "Craig", "Dan", "Erin", "Eve", "Grace", "Judy",
+    ]
+    .iter()
+    .map(|a| {
+        let jac = load_jacobians(&root.join(format!("highway/{a}/jacobians.npy"))).unwrap();
+        let (jac, _) = jac.filter_zero_params(1e-8).unwrap();
+        Expert::from_jacobians(a, &jac, cov, &SimplexSettings::default()).unwrap()
+    })
+    .collect()
+}
+
+#[test]
+fn highway_exact_search_matches_the_published_clusters_with_a_lower_loss() {
+    let Some(root) = reference_dir() else {
+        eprintln!("skipping: no reference data (set REGIMEWATCH_REFERENCE)");
+        return;
+    };
+    let text = std::fs::read_to_string(root.join("highway/published_results.json")).unwrap();
+    let json: serde_json::Value = serde_json::from_str(&text).unwrap();
+    let published = &json["mi_sigma_girl_k4"];
+    let published_loss = published["total_loss"].as_f64().unwrap();
+    let experts = highway_experts(&root, CovarianceKind::Authors);
+    let settings = ClusterSettings {
+        method: Method::Exact,
+        em: EmSettings {
+            restarts: 100,
+            hard: true,
+            likelihood: Likelihood::Authors,
+            ..EmSettings::default()
+        },
+        ..ClusterSettings::default()
+    };
+    let c = cluster::cluster(&experts, 4, &settings).unwrap();
+    eprintln!(
+        "highway exact k=4: loss {} (published {published_loss}); {:?}",
+        c.total_loss,
+        c.clusters
+            .iter()
+            .map(|cl| (&cl.members, &cl.weights))
+            .collect::<Vec<_>>()
+    );
+    assert!(
+        c.total_loss <= published_loss,
+        "{} > {published_loss}",
+        c.total_loss
+    );
+    for pc in published["clusters"].as_array().unwrap() {
+        let mut want: Vec<String> = pc["agents"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|a| a.as_str().unwrap().to_string())
+            .collect();
+        want.sort();
+        let found = c
+            .clusters
+            .iter()
+            .find(|cl| {
+                let mut m = cl.members.clone();
+                m.sort();
+                m == want
+            })
+            .unwrap_or_else(|| panic!("published cluster {want:?} not found"));
+        let w: Vec<f64> = pc["weights"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|x| x.as_f64().unwrap())
+            .collect();
+        assert!(
+            l1(&found.weights, &w) < 0.01,
+            "{want:?}: {:?} vs {w:?}",
+            found.weights
+        );
+    }
+    // Soft EM with the eq. 11 E-step lands on the same partition.
+    let soft = ClusterSettings {
+        em: EmSettings {
+            restarts: 10,
+            ..EmSettings::default()
+        },
+        ..ClusterSettings::default()
+    };
+    let s = cluster::cluster(&experts, 4, &soft).unwrap();
+    assert!(
+        same_partition(&s.labels, &c.labels),
+        "{:?} vs {:?}",
+        s.labels,
+        c.labels
+    );
+}
+
+#[test]
+fn highway_kmeans_baseline_matches_the_published_table() {
+    let Some(root) = reference_dir() else {
+        eprintln!("skipping: no reference data (set REGIMEWATCH_REFERENCE)");
+        return;
+    };
+    let text = std::fs::read_to_string(root.join("highway/published_results.json")).unwrap();
+    let json: serde_json::Value = serde_json::from_str(&text).unwrap();
+    let names = [
+        "Alice", "Bob", "Carol", "Chuck", "Craig", "Dan", "Erin", "Eve", "Grace", "Judy",
+    ];
+    let points: Vec<Vec<f64>> = names
+        .iter()
+        .map(|n| {
+            json["feature_expectations"]["values"][n]
+                .as_array()
+                .unwrap()
+                .iter()
+                .map(|x| x.as_f64().unwrap())
+                .collect()
+        })
+        .collect();
+    let km = cluster::kmeans::kmeans(&points, 4, 10, 0, 300);
+    let mut got: Vec<Vec<&str>> = (0..4)
+        .map(|j| {
+            let mut g: Vec<&str> = (0..10)
+                .filter(|&i| km.labels[i] == j)
+                .map(|i| names[i])
+                .collect();
+            g.sort();
+            g
+        })
+        .collect();
+    got.sort();
+    let mut want: Vec<Vec<&str>> = json["fe_kmeans_k4"]["clusters"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|g| {
+            let mut v: Vec<&str> = g
+                .as_array()
+                .unwrap()
+                .iter()
+                .map(|x| x.as_str().unwrap())
+                .collect();
+            v.sort();
+            v
+        })
+        .collect();
+    want.sort();
+    assert_eq!(got, want);
+}
