@@ -29,7 +29,8 @@
 //! run are deterministic repeats and are answered from the earlier run.
 //!
 //! Degenerate cases, handled deliberately: a cluster whose total responsibility Σ_i z_ij falls
-//! below 1e-12 (empty in the hard variant) is re-seeded at the ω̂_i of the expert worst explained
+//! below [`MIN_MASS`] = 0.05 experts while no expert has it as its most likely cluster (in the
+//! hard variant: an empty cluster) is re-seeded at the ω̂_i of the expert worst explained
 //! by the current intentions (largest min_j L_ij) and counted in `reseeds`; terms with
 //! z_ij < 1e-12 · max_i z_ij are dropped from the M-step sum (their share of F_j is below
 //! double precision); M-steps are memoised on the exact bits of z_·j.
@@ -43,6 +44,12 @@ use serde::{Deserialize, Serialize};
 use super::loss::{fit_group, GroupCache, WeightedSum};
 use super::Expert;
 use crate::girl::{self, SimplexObjective, SimplexSettings};
+
+/// A cluster that is no expert's most likely one and whose total responsibility Σ_i z_ij is
+/// below this (in experts) is re-seeded: under eq. 11 a losing component's prior α_j decays
+/// only geometrically (≈ ×0.9 per iteration on highway), so without this a restart spends its
+/// iterations letting a dead cluster fade.
+pub const MIN_MASS: f64 = 0.05;
 
 /// Which E-step.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default, clap::ValueEnum)]
@@ -282,7 +289,11 @@ fn run_from(
         let mut reseeded = false;
         for j in 0..k {
             let mass: f64 = (0..m).map(|i| z[i * k + j]).sum();
-            if mass < 1e-12 {
+            let leads = (0..m).any(|i| {
+                let row = &z[i * k..(i + 1) * k];
+                (0..k).all(|h| row[h] < row[j] || (row[h] == row[j] && h >= j))
+            });
+            if mass < MIN_MASS && !leads {
                 let worst = (0..m)
                     .max_by(|&a, &b| {
                         row_min(&losses, a, k)
