@@ -1,4 +1,5 @@
 //! Reports: human text and JSON renderings of results. Every command prints through here.
 
+pub mod cluster;
 pub mod fit;
 pub mod segment;
