@@ -17,6 +17,7 @@
 //! | clustering | [`cluster`] | MI-Σ-GIRL: experts grouped by intention |
 //! | simulator | [`como`] | the Lake Como pipeline and simulator |
 //! | transport | [`transport`] | iceoryx2 zero-copy streaming of steps and episodes |
+//! | replay | [`replay`] | a Lake Como history streamed year by year (the main job) |
 //! | reports | [`report`] | text, JSON and SVG renderings of results |
 //! | CLI | [`cli`] | argument parsing and wiring only |
 
@@ -32,6 +33,7 @@ pub mod gradient;
 pub mod linalg;
 pub mod lqg;
 pub mod policy;
+pub mod replay;
 pub mod report;
 pub mod rng;
 pub mod search;

@@ -1,10 +1,143 @@
-//! `regimewatch replay` (being built).
+//! `regimewatch replay`: a Lake Como history streamed year by year through the incremental
+//! NS-Σ-GIRL engine (the main job). Without `--data` it replays the fixture embedded in the
+//! binary.
+
+use std::io::IsTerminal as _;
+use std::path::PathBuf;
+
+use anyhow::Context;
+
+use crate::como::features::FEATURE_NAMES;
+use crate::como::{DailyTable, FeatureScaling, PipelineSettings};
+use crate::girl::CovarianceKind;
+use crate::replay::{self, ReplaySettings};
+use crate::report;
+use crate::search::{PenaltyMode, SegmentSettings};
+
+/// Feature scaling, as the command line names it.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum ScalingArg {
+    /// The features as defined by the paper's eqs. 16–18.
+    Raw,
+    /// Each feature min-max scaled to [−1, 0] over the data (the authors' notebook).
+    Minmax,
+}
+
+impl From<ScalingArg> for FeatureScaling {
+    fn from(s: ScalingArg) -> Self {
+        match s {
+            ScalingArg::Raw => FeatureScaling::Raw,
+            ScalingArg::Minmax => FeatureScaling::MinMax,
+        }
+    }
+}
 
 /// Arguments of `regimewatch replay`.
 #[derive(Debug, clap::Args)]
-pub struct ReplayArgs {}
+pub struct ReplayArgs {
+    /// A daily table (year,month,day,level,release,inflow,demand) to replay instead of the
+    /// embedded 1946–2010 fixture.
+    #[arg(long, value_name = "FILE.csv")]
+    data: Option<PathBuf>,
+    /// Largest number of regimes K: segmentations for k = 1..K.
+    #[arg(long, default_value_t = 10)]
+    max_regimes: usize,
+    /// Minimum regime length in years.
+    #[arg(long, default_value_t = 2)]
+    min_len: usize,
+    /// Penalty β per regime of the watched search, or `auto` (knee of the loss curve).
+    #[arg(long, default_value = "auto")]
+    penalty: String,
+    /// Discount factor γ.
+    #[arg(long, default_value_t = crate::como::pipeline::DEFAULT_GAMMA)]
+    gamma: f64,
+    /// Covariance estimate of the per-year Jacobians.
+    #[arg(long, value_enum, default_value_t = CovarianceKind::LedoitWolf)]
+    covariance: CovarianceKind,
+    /// Reward feature scaling.
+    #[arg(long, value_enum, default_value_t = ScalingArg::Raw)]
+    feature_scaling: ScalingArg,
+    /// Directory for the figures (SVG).
+    #[arg(long, value_name = "DIR", default_value = "out")]
+    out: PathBuf,
+    /// Do not write figures.
+    #[arg(long)]
+    no_figures: bool,
+    /// Print one JSON object (the `segment --json` object plus `start_year` and `events`)
+    /// instead of the running text.
+    #[arg(long)]
+    json: bool,
+}
 
 /// Runs `regimewatch replay`.
-pub fn run(_args: ReplayArgs) -> anyhow::Result<()> {
-    anyhow::bail!("`replay` is not built yet")
+pub fn run(args: ReplayArgs) -> anyhow::Result<()> {
+    let settings = ReplaySettings {
+        pipeline: PipelineSettings {
+            gamma: args.gamma,
+            feature_scaling: args.feature_scaling.into(),
+        },
+        covariance: args.covariance,
+        segment: SegmentSettings {
+            max_regimes: args.max_regimes,
+            min_len: args.min_len,
+            penalty: args.penalty.parse::<PenaltyMode>()?,
+        },
+        threads: 0,
+    };
+    settings.segment.validate()?;
+    let (table, what) = match &args.data {
+        Some(path) => (DailyTable::read_csv(path)?, path.display().to_string()),
+        None => (replay::fixture_table()?, replay::FIXTURE_NAME.to_string()),
+    };
+    let years = table.years().len();
+    let bar = if args.json || !std::io::stderr().is_terminal() {
+        indicatif::ProgressBar::hidden()
+    } else {
+        indicatif::ProgressBar::new(years as u64)
+    };
+    bar.set_style(
+        indicatif::ProgressStyle::with_template("{msg} [{bar:30}] {pos}/{len} years, {elapsed}")
+            .expect("valid template"),
+    );
+    bar.set_message("replaying");
+    if !args.json {
+        println!(
+            "Replaying {what}: {years} years, one at a time (regimes of ≥ {} years, K = {}, \
+             weights: deficit · flood · drought)",
+            args.min_len, args.max_regimes
+        );
+    }
+    let names: Vec<String> = FEATURE_NAMES.iter().map(|s| s.to_string()).collect();
+    let year_labels = table.years();
+    let result = replay::replay_with(&table, &what, &settings, |status, event| {
+        if !args.json {
+            bar.suspend(|| {
+                println!("{}", report::replay::status_line(status, &names));
+                if let Some(e) = event {
+                    print!("{}", report::replay::event_lines(e, &year_labels, &names));
+                }
+            });
+        }
+        bar.inc(1);
+    })
+    .with_context(|| format!("replaying {what}"))?;
+    bar.finish_and_clear();
+    let figures = if args.no_figures {
+        Vec::new()
+    } else {
+        report::figures::write_all(&result, &args.out)
+            .with_context(|| format!("writing figures to {}", args.out.display()))?
+    };
+    if args.json {
+        println!(
+            "{}",
+            serde_json::to_string_pretty(&report::replay::to_json(&result))?
+        );
+    } else {
+        print!("{}", report::replay::summary(&result));
+        for f in &figures {
+            println!("figure: {}", f.display());
+        }
+    }
+    Ok(())
 }

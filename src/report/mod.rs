@@ -1,4 +1,6 @@
 //! Reports: human text and JSON renderings of results. Every command prints through here.
 
+pub mod figures;
 pub mod fit;
+pub mod replay;
 pub mod segment;
