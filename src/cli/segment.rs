@@ -1,11 +1,25 @@
 //! `regimewatch segment`: NS-Σ-GIRL change points and per-regime weights over a history.
+//!
+//! Two cost sources: a precomputed matrix (`--costs FILE.npy`), or the Σ-GIRL interval cost on
+//! demonstrations (`--data PATH`, any loader; a Lake Como daily table — recognised by its header
+//! `year,month,day,level,release,inflow,demand`, or forced with `--como` — goes through the
+//! paper's pipeline, one episode per year).
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 use anyhow::Context;
 
+use super::args::{DataArgs, IrlArgs};
+use super::replay::ScalingArg;
+use crate::como::pipeline::DEFAULT_GAMMA;
+use crate::como::table::COLUMNS;
+use crate::como::{build_dataset, DailyTable, PipelineSettings};
 use crate::cost::matrix::MatrixCost;
+use crate::cost::sigma_girl::{SigmaGirlCost, SigmaGirlCostSettings};
 use crate::cost::{IntervalCost, RegimeSolution};
+use crate::data::Dataset;
+use crate::fit::PolicyKind;
+use crate::girl::Method;
 use crate::report;
 use crate::search::{run_segment, PenaltyMode, SegmentSettings};
 
@@ -13,8 +27,18 @@ use crate::search::{run_segment, PenaltyMode, SegmentSettings};
 #[derive(Debug, clap::Args)]
 pub struct SegmentArgs {
     /// Precomputed interval costs: a (T, T) `.npy` matrix, entry [u][v] = C(u, v), u ≤ v.
-    #[arg(long, value_name = "FILE.npy")]
-    costs: PathBuf,
+    #[arg(long, value_name = "FILE.npy", conflicts_with = "data")]
+    costs: Option<PathBuf>,
+    #[command(flatten)]
+    data: DataArgs,
+    #[command(flatten)]
+    irl: IrlArgs,
+    /// `--data` is a Lake Como daily table (detected from its header when not given).
+    #[arg(long)]
+    como: bool,
+    /// Lake Como table: reward feature scaling.
+    #[arg(long, value_enum, default_value_t = ScalingArg::Raw)]
+    feature_scaling: ScalingArg,
     /// Largest number of regimes K: segmentations for k = 1..K.
     #[arg(long, default_value_t = 10)]
     max_regimes: usize,
@@ -36,15 +60,95 @@ pub fn run(args: SegmentArgs) -> anyhow::Result<()> {
         min_len: args.min_len,
         penalty: args.penalty.parse::<PenaltyMode>()?,
     };
-    let cost = MatrixCost::from_npy(&args.costs)?;
-    segment_and_print(&cost, &settings, args.json)
-        .with_context(|| format!("segmenting {}", args.costs.display()))
+    match (&args.costs, &args.data.data) {
+        (Some(path), _) => {
+            let cost = MatrixCost::from_npy(path)?;
+            segment_and_print(&cost, &settings, &[], args.json)
+                .with_context(|| format!("segmenting {}", path.display()))
+        }
+        (None, Some(path)) => {
+            let data = if args.como || is_como_table(path) {
+                load_como(&args, path)?
+            } else {
+                args.data.load()?
+            };
+            let cost = sigma_girl_cost(&args.irl, data.clone())?;
+            segment_and_print(&cost, &settings, &data.labels, args.json)
+                .with_context(|| format!("segmenting {}", path.display()))
+        }
+        (None, None) => anyhow::bail!(
+            "nothing to segment: pass --data PATH (demonstrations) or --costs FILE.npy"
+        ),
+    }
+}
+
+/// True when `path` is a file whose first line names every column of the Como daily table.
+fn is_como_table(path: &Path) -> bool {
+    use std::io::BufRead as _;
+    let Ok(file) = std::fs::File::open(path) else {
+        return false;
+    };
+    let mut first = String::new();
+    if std::io::BufReader::new(file).read_line(&mut first).is_err() {
+        return false;
+    }
+    let names: Vec<&str> = first.trim().split(',').map(str::trim).collect();
+    COLUMNS.iter().all(|c| names.contains(c))
+}
+
+fn load_como(args: &SegmentArgs, path: &Path) -> anyhow::Result<Dataset> {
+    let d = &args.data;
+    let foreign = [
+        ("--episode-len", d.episode_len.is_some()),
+        ("--truncate", d.truncate),
+        ("--discrete", d.discrete),
+        ("--episode-col", d.episode_col.is_some()),
+        ("--state-cols", d.state_cols.is_some()),
+        ("--action-cols", d.action_cols.is_some()),
+        ("--feature-cols", d.feature_cols.is_some()),
+        ("--feature-names", d.feature_names.is_some()),
+    ];
+    if let Some((flag, _)) = foreign.iter().find(|(_, given)| *given) {
+        anyhow::bail!(
+            "{flag} does not apply to a Lake Como daily table ({}): its episodes are the calendar \
+             years and its columns are fixed",
+            path.display()
+        );
+    }
+    let table = DailyTable::read_csv(path)?;
+    let settings = PipelineSettings {
+        gamma: d.gamma.unwrap_or(DEFAULT_GAMMA),
+        feature_scaling: args.feature_scaling.into(),
+    };
+    Ok(build_dataset(&table, &path.display().to_string(), settings)?.dataset)
+}
+
+/// The Σ-GIRL interval cost on a dataset, configured by the IRL flags.
+fn sigma_girl_cost(irl: &IrlArgs, data: Dataset) -> anyhow::Result<SigmaGirlCost> {
+    anyhow::ensure!(
+        matches!(irl.policy, PolicyKind::Auto | PolicyKind::Gaussian),
+        "--policy softmax: the Σ-GIRL interval cost clones the linear-Gaussian policy \
+         (continuous actions); use --policy gaussian or auto"
+    );
+    anyhow::ensure!(
+        irl.method == Method::SigmaGirl,
+        "--method girl: the NS-Σ-GIRL interval cost is Σ-GIRL's; use --method sigma-girl"
+    );
+    let fit = irl.settings()?;
+    let mut settings = SigmaGirlCostSettings::new(data.gamma);
+    settings.covariance = irl.covariance;
+    settings.baseline = fit.baseline;
+    settings.bc = fit.gaussian;
+    let n = data.episodes.len();
+    SigmaGirlCost::with_episodes(settings, data.episodes)
+        .with_context(|| format!("building the Σ-GIRL interval cost on {n} episodes"))
 }
 
 /// The shared tail of every cost source: search, then print.
 fn segment_and_print<C: IntervalCost>(
     cost: &C,
     settings: &SegmentSettings,
+    labels: &[String],
     json: bool,
 ) -> anyhow::Result<()>
 where
@@ -57,7 +161,7 @@ where
             serde_json::to_string_pretty(&report::segment::to_json(&result))?
         );
     } else {
-        print!("{}", report::segment::to_table(&result, &[]));
+        print!("{}", report::segment::to_table(&result, labels));
     }
     Ok(())
 }
