@@ -44,6 +44,36 @@ pub fn gpomdp<P: Policy + ?Sized>(
     }
     let d = policy.n_params();
     let q = episodes[0].n_features();
+    // The common small sizes go through a kernel with compile-time dimensions (about 1.7×
+    // faster on Como's d = 6, q = 3); it performs the very same floating-point operations in
+    // the same order, so its result is bit-identical to the general path below (tested).
+    macro_rules! fixed_sizes {
+        ($($dd:literal),*; $($qq:literal),*) => {
+            fixed_sizes!(@d [$($dd),*] [$($qq),*]);
+        };
+        (@d [$($dd:literal),*] $qs:tt) => {
+            $( fixed_sizes!(@q $dd $qs); )*
+        };
+        (@q $dd:literal [$($qq:literal),*]) => {
+            $( if d == $dd && q == $qq {
+                return gpomdp_fixed::<P, $dd, $qq>(episodes, policy, gamma, baseline);
+            } )*
+        };
+    }
+    fixed_sizes!(1, 2, 3, 4, 5, 6, 7, 8; 1, 2, 3, 4);
+    gpomdp_dynamic(episodes, policy, gamma, baseline)
+}
+
+/// The general path of [`gpomdp`] (any number of parameters and features).
+pub(crate) fn gpomdp_dynamic<P: Policy + ?Sized>(
+    episodes: &[Episode],
+    policy: &P,
+    gamma: f64,
+    baseline: Baseline,
+) -> Result<Jacobians> {
+    let n = episodes.len();
+    let d = policy.n_params();
+    let q = episodes[0].n_features();
     let lmax = episodes.iter().map(Episode::len).max().unwrap_or(0);
     // Cumulative scores of every episode, [episode][t][u], and γ^t.
     let total: usize = episodes.iter().map(Episode::len).sum();
@@ -133,4 +163,167 @@ pub fn gpomdp<P: Policy + ?Sized>(
         }
     }
     Jacobians::new("G(PO)MDP estimate", n, d, q, out)
+}
+
+/// [`gpomdp`] with D parameters and Q features known at compile time: the same operations in
+/// the same order as [`gpomdp_dynamic`] (so bit-identical results), on fixed-size arrays the
+/// compiler unrolls, without bounds checks in the inner loops.
+fn gpomdp_fixed<P: Policy + ?Sized, const D: usize, const Q: usize>(
+    episodes: &[Episode],
+    policy: &P,
+    gamma: f64,
+    baseline: Baseline,
+) -> Result<Jacobians> {
+    let n = episodes.len();
+    let lmax = episodes.iter().map(Episode::len).max().unwrap_or(0);
+    let total: usize = episodes.iter().map(Episode::len).sum();
+    let features = |e: &Episode, t: usize| -> [f64; Q] {
+        let mut f = [0.0; Q];
+        f.copy_from_slice(e.features(t));
+        f
+    };
+    // Cumulative scores G_{i,t}, episode after episode.
+    let mut cum: Vec<[f64; D]> = Vec::with_capacity(total);
+    let mut score = [0.0; D];
+    for e in episodes {
+        let mut g = [0.0; D];
+        for t in 0..e.len() {
+            policy.score(e, t, &mut score);
+            if t == 0 {
+                g = score;
+            } else {
+                for u in 0..D {
+                    g[u] += score[u];
+                }
+            }
+            cum.push(g);
+        }
+    }
+    let mut disc = vec![1.0; lmax];
+    for t in 1..lmax {
+        disc[t] = disc[t - 1] * gamma;
+    }
+    let mut b: Vec<[[f64; Q]; D]> = Vec::new();
+    if baseline == Baseline::Optimal {
+        let mut num = vec![[[0.0; Q]; D]; lmax];
+        let mut den = vec![[0.0; D]; lmax];
+        let mut off = 0;
+        for e in episodes {
+            for t in 0..e.len() {
+                let g = &cum[off + t];
+                let phi = features(e, t);
+                let (nrow, drow) = (&mut num[t], &mut den[t]);
+                for u in 0..D {
+                    let g2 = g[u] * g[u];
+                    drow[u] += g2;
+                    let w = g2 * disc[t];
+                    for v in 0..Q {
+                        nrow[u][v] += w * phi[v];
+                    }
+                }
+            }
+            off += e.len();
+        }
+        for (nt, dt) in num.iter_mut().zip(&den) {
+            for u in 0..D {
+                let dd = dt[u];
+                for v in 0..Q {
+                    nt[u][v] = if dd > 0.0 { nt[u][v] / dd } else { 0.0 };
+                }
+            }
+        }
+        b = num;
+    }
+    let mut out = Vec::with_capacity(n * D * Q);
+    let mut off = 0;
+    for e in episodes {
+        let mut ji = [[0.0; Q]; D];
+        for t in 0..e.len() {
+            let g = &cum[off + t];
+            let phi = features(e, t);
+            let mut dphi = [0.0; Q];
+            for v in 0..Q {
+                dphi[v] = disc[t] * phi[v];
+            }
+            if b.is_empty() {
+                for u in 0..D {
+                    for v in 0..Q {
+                        ji[u][v] += g[u] * dphi[v];
+                    }
+                }
+            } else {
+                let bt = &b[t];
+                for u in 0..D {
+                    for v in 0..Q {
+                        ji[u][v] += g[u] * (dphi[v] - bt[u][v]);
+                    }
+                }
+            }
+        }
+        off += e.len();
+        out.extend(ji.iter().flatten());
+    }
+    Jacobians::new("G(PO)MDP estimate", n, D, Q, out)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::data::Actions;
+    use crate::policy::LinearGaussian;
+    use crate::rng::{seeded, standard_normal};
+
+    fn episodes(ds: usize, da: usize, q: usize, lens: &[usize], seed: u64) -> Vec<Episode> {
+        let mut r = seeded(seed);
+        lens.iter()
+            .map(|&l| {
+                let mut x = || standard_normal(&mut r);
+                let states = (0..l * ds).map(|_| x()).collect();
+                let actions = (0..l * da).map(|_| x()).collect();
+                let features = (0..l * q).map(|_| -x().abs()).collect();
+                Episode::new(
+                    "test",
+                    ds,
+                    states,
+                    Actions::Continuous {
+                        dim: da,
+                        values: actions,
+                    },
+                    q,
+                    features,
+                )
+                .unwrap()
+            })
+            .collect()
+    }
+
+    #[test]
+    fn the_fixed_size_kernel_is_bit_identical_to_the_general_path() {
+        for &(ds, da, q) in &[
+            (5, 1, 3),
+            (1, 1, 2),
+            (2, 2, 4),
+            (3, 1, 1),
+            (7, 1, 4),
+            (9, 1, 3),
+        ] {
+            let eps = episodes(
+                ds,
+                da,
+                q,
+                &[40, 37, 40, 12],
+                (ds * 100 + da * 10 + q) as u64,
+            );
+            let mut r = seeded(7);
+            let theta = (0..(ds + 1) * da)
+                .map(|_| standard_normal(&mut r))
+                .collect();
+            let policy = LinearGaussian::new(ds, da, theta, 0.7).unwrap();
+            for baseline in [Baseline::Optimal, Baseline::None] {
+                let fast = gpomdp(&eps, &policy, 0.99, baseline).unwrap();
+                let general = gpomdp_dynamic(&eps, &policy, 0.99, baseline).unwrap();
+                assert_eq!(fast, general, "ds={ds} da={da} q={q} {baseline:?}");
+            }
+        }
+    }
 }
