@@ -302,7 +302,7 @@ fn the_replay_command_prints_one_json_object_with_the_segment_fields_start_year_
 fn the_text_report_names_years_regimes_and_weights_in_percent() {
     let r = fixture_replay();
     let names: Vec<String> = r.feature_names.clone();
-    let line = report::replay::status_line(&r.statuses[10], &names);
+    let line = report::replay::status_line(&r.statuses[10], &names, 2);
     assert!(line.starts_with("1956  regime "), "{line}");
     assert!(
         line.contains("deficit")

@@ -112,7 +112,10 @@ pub fn run(args: ReplayArgs) -> anyhow::Result<()> {
     let result = replay::replay_with(&table, &what, &settings, |status, event| {
         if !args.json {
             bar.suspend(|| {
-                println!("{}", report::replay::status_line(status, &names));
+                println!(
+                    "{}",
+                    report::replay::status_line(status, &names, args.min_len)
+                );
                 if let Some(e) = event {
                     print!("{}", report::replay::event_lines(e, &year_labels, &names));
                 }

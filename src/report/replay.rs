@@ -45,11 +45,11 @@ fn years_text(years: &[i32], first: usize, last: usize) -> String {
     )
 }
 
-/// The status line of one year.
-pub fn status_line(status: &YearStatus, names: &[String]) -> String {
+/// The status line of one year; `min_len` is the minimum regime length in years.
+pub fn status_line(status: &YearStatus, names: &[String], min_len: usize) -> String {
     match &status.regime {
         None => format!(
-            "{}  waiting for more years (a regime needs at least the minimum regime length)",
+            "{}  waiting for more years (a regime needs at least {min_len})",
             status.year
         ),
         Some(r) => {
