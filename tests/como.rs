@@ -8,7 +8,7 @@ use regimewatch::como::demand::annual_demand;
 use regimewatch::como::features::{deficit, drought, flood, states};
 use regimewatch::como::hydrology::{Lake, SECONDS_PER_DAY};
 use regimewatch::como::operator::Operator;
-use regimewatch::como::optimise::{initial_theta, PgSettings};
+use regimewatch::como::optimise::{initial_theta, OptimiserSettings};
 use regimewatch::como::random::{Random, Stream};
 use regimewatch::como::schedule::Schedule;
 use regimewatch::como::simulate::{simulate, simulate_history, SimulationSettings};
@@ -413,18 +413,37 @@ fn pipeline_rejects_a_bad_discount_and_zero_demand() {
 #[test]
 fn release_function_respects_the_lake() {
     let lake = Lake::default();
-    // 254 Mm³ of active storage on a 145.9 km² lake.
-    assert!((lake.active_storage() / 1e6 - 254.0).abs() < 0.5);
-    assert!((lake.free_outflow(lake.level_low) - 250.0).abs() < 1e-9);
+    // A 145.9 km² lake regulated over [−0.25, 1.24] m: 217 Mm³ (see docs/como.md on why not
+    // the paper's 254 Mm³ over [−0.50, 1.24]).
+    assert!((lake.active_storage() / 1e6 - 217.4).abs() < 0.5);
+    assert!((lake.free_outflow(-0.5) - 250.0).abs() < 1e-9);
     assert!((lake.free_outflow(2.64) - 918.0).abs() < 1e-6);
     // Inside the range the decision is the release.
     assert_eq!(lake.release(0.5, 180.0), 180.0);
     // Environmental flow is the floor, the outlet the ceiling.
     assert_eq!(lake.release(0.5, -20.0), lake.min_flow);
     assert_eq!(lake.release(0.5, 5000.0), lake.free_outflow(0.5));
-    // Below the range only the environmental flow; above it the gates are open.
-    assert_eq!(lake.release(-0.6, 200.0), lake.min_flow);
-    assert_eq!(lake.release(1.5, 100.0), lake.free_outflow(1.5));
+    // Below the dead level only the environmental flow; above h̄ + δ the gates are fully open.
+    assert_eq!(lake.release(lake.level_dead - 0.05, 200.0), lake.min_flow);
+    let open = lake.level_high + lake.spill_ramp + 0.1;
+    assert_eq!(lake.release(open, 100.0), lake.free_outflow(open));
+    // The ramps are continuous and gentle enough for a stable daily level: a perturbation δh of
+    // the level is multiplied by 1 − (86400/A)·dr/dh each day, so |dr/dh| < 2A/86400.
+    let limit = 2.0 * lake.surface / SECONDS_PER_DAY;
+    for i in 0..3000 {
+        let h = -1.0 + 0.001 * i as f64;
+        for r in [Lake::min_release, Lake::max_release] {
+            let slope = (r(&lake, h + 1e-4) - r(&lake, h)) / 1e-4;
+            let ramp_slope = if (lake.level_dead..=lake.level_high + lake.spill_ramp).contains(&h)
+                && !(lake.level_low..=lake.level_high).contains(&h)
+            {
+                slope
+            } else {
+                0.0
+            };
+            assert!(ramp_slope.abs() < limit, "slope {slope} at h = {h}");
+        }
+    }
     // r_max grows with the level.
     let mut prev = 0.0;
     for i in 0..400 {
@@ -440,11 +459,12 @@ fn small_settings(seed: u64) -> SimulationSettings {
         start_year: 1946,
         years: 12,
         sigma: 15.0,
-        pg: PgSettings {
+        optimiser: OptimiserSettings {
             chains: 2,
             years_per_chain: 3,
             max_iterations: 5,
-            ..PgSettings::default()
+            check_chains: 2,
+            ..OptimiserSettings::default()
         },
     }
 }
@@ -487,7 +507,7 @@ fn simulation_is_deterministic_per_seed() {
     assert!(t
         .regimes
         .iter()
-        .all(|r| r.optimisation.last.standard_error > 0.0));
+        .all(|r| r.optimisation.check_gpomdp.standard_error > 0.0));
     let json = serde_json::to_string(t).unwrap();
     assert!(json.contains("\"gradient\"") && json.contains("\"theta\""));
 }
@@ -632,4 +652,193 @@ fn schedules_validate() {
         .contains("after the history's last year"));
     assert_eq!(s.regime_of(1988), 2);
     assert_eq!(s.regime_of(1989), 3);
+}
+
+// ---- The shipped fixture (fixtures/como: `simulate como --seed 1946 --out fixtures/como`) ----
+
+fn fixture() -> (DailyTable, regimewatch::como::simulate::Truth) {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("fixtures/como");
+    let table = DailyTable::read_csv(dir.join("daily.csv")).unwrap();
+    let truth =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("truth.json")).unwrap()).unwrap();
+    (table, truth)
+}
+
+fn within(x: f64, real: f64, tol: f64, what: &str) {
+    assert!(
+        (x / real - 1.0).abs() <= tol,
+        "{what}: simulated {x}, real {real} (more than {}% off)",
+        100.0 * tol
+    );
+}
+
+#[test]
+fn fixture_matches_the_real_statistics() {
+    let (table, truth) = fixture();
+    assert_eq!(table.len(), 65 * 365);
+    assert!(table.is_365_day());
+    assert_eq!(table.rows()[0].year, 1946);
+    assert_eq!(table.rows()[table.len() - 1].year, 2010);
+    let col = |f: fn(&DailyRecord) -> f64| -> Vec<f64> { table.rows().iter().map(f).collect() };
+    // Real 1946–2010 (issue 4, the authors' notebook).
+    let (m, s) = mean_std(&col(|r| r.inflow));
+    within(m, 156.7, 0.15, "inflow mean");
+    within(s, 128.0, 0.15, "inflow std");
+    let (m, s) = mean_std(&col(|r| r.release));
+    within(m, 156.8, 0.15, "release mean");
+    within(s, 101.3, 0.15, "release std");
+    let (m, _) = mean_std(&col(|r| r.level));
+    within(m, 0.47, 0.15, "level mean");
+    // The level's std (0.71 m vs 0.53) is NOT within 15 %: see docs/como.md, "Calibration".
+    let (m, s) = mean_std(&col(|r| r.demand));
+    within(m, 140.1, 0.15, "demand mean");
+    within(s, 57.2, 0.15, "demand std");
+    // truth.json carries the same statistics.
+    let c = &truth.calibration;
+    assert!((c.release.mean - mean_std(&col(|r| r.release)).0).abs() < 1e-3);
+    assert!(c.bound_fraction > 0.0 && c.bound_fraction < 1.0);
+}
+
+#[test]
+fn fixture_level_follows_the_annual_cycle() {
+    let (table, _) = fixture();
+    let mut sum = [0.0; 12];
+    let mut n = [0.0; 12];
+    for r in table.rows() {
+        sum[r.month as usize - 1] += r.level;
+        n[r.month as usize - 1] += 1.0;
+    }
+    let m: Vec<f64> = sum.iter().zip(&n).map(|(s, n)| s / n).collect();
+    let lo = (0..12).min_by(|&a, &b| m[a].total_cmp(&m[b])).unwrap();
+    let hi = (0..12).max_by(|&a, &b| m[a].total_cmp(&m[b])).unwrap();
+    assert!(
+        (1..=3).contains(&lo),
+        "level minimum in month {}: {m:?}",
+        lo + 1
+    );
+    assert!(
+        (4..=6).contains(&hi),
+        "level maximum in month {}: {m:?}",
+        hi + 1
+    );
+    // Real: about 0.4 m on 1 January, 0.0 in mid-March, 1.05 in late June, 0.45 from September.
+    assert!((m[0] - 0.4).abs() < 0.15, "January {m:?}");
+    assert!(m[2].abs() < 0.15, "March {m:?}");
+    assert!((m[5] - 1.05).abs() < 0.15, "June {m:?}");
+    assert!((m[8] - 0.45).abs() < 0.15, "September {m:?}");
+}
+
+#[test]
+fn fixture_closes_the_mass_balance_to_rounding() {
+    let (table, _) = fixture();
+    let lake = Lake::default();
+    // 0.1 mm levels and 0.001 m³/s flows: 2 × 0.05 mm over the lake plus 2 × 0.0005 m³/s.
+    let bound = 2.0 * 0.5e-4 * lake.surface / SECONDS_PER_DAY + 1e-3 + 1e-9;
+    for w in table.rows().windows(2) {
+        let ds = lake.storage(w[1].level) - lake.storage(w[0].level);
+        let flow = SECONDS_PER_DAY * (w[0].inflow - w[0].release);
+        assert!(
+            (ds - flow).abs() / SECONDS_PER_DAY <= bound,
+            "{}-{}-{}: off by {} m³/s",
+            w[0].year,
+            w[0].month,
+            w[0].day,
+            (ds - flow).abs() / SECONDS_PER_DAY
+        );
+    }
+}
+
+#[test]
+fn fixture_regenerates_byte_for_byte_from_its_truth() {
+    // The history under the shipped θ* (no optimisation): its first 3 years must be the shipped
+    // file's first 3 years, character for character.
+    let (_, truth) = fixture();
+    let settings = SimulationSettings {
+        years: 3,
+        ..truth.settings.clone()
+    };
+    let ops: Vec<Operator> = truth
+        .regimes
+        .iter()
+        .map(|r| Operator {
+            theta: r.theta,
+            sigma: r.sigma,
+        })
+        .collect();
+    let (table, _) = simulate_history(&truth.world, &truth.schedule, &ops, &settings).unwrap();
+    let text = table.to_csv_string(CsvPrecision::default());
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("fixtures/como");
+    let shipped = std::fs::read_to_string(dir.join("daily.csv")).unwrap();
+    let lines = 1 + 3 * DAYS;
+    let head: Vec<&str> = shipped.lines().take(lines).collect();
+    let mine: Vec<&str> = text.lines().collect();
+    assert_eq!(mine.len(), lines);
+    assert_eq!(mine, head);
+}
+
+#[test]
+fn operator_optimisation_converges_on_common_random_numbers() {
+    use regimewatch::como::optimise::{optimise, TrainingYears};
+    let world = World::default();
+    let settings = OptimiserSettings {
+        chains: 6,
+        years_per_chain: 5,
+        check_chains: 6,
+        ..OptimiserSettings::default()
+    };
+    let years = TrainingYears::draw(&world, &settings, 11);
+    let check = TrainingYears::draw_check(&world, &settings, 11);
+    let start = Operator {
+        theta: initial_theta(),
+        sigma: 15.0,
+    };
+    let w = [0.10, 0.81, 0.09];
+    let (op, rep) = optimise(&world, &w, start.clone(), &years, &check, &settings).unwrap();
+    assert!(rep.converged, "{}", rep.stop);
+    assert!(rep.gradient_norm <= 0.25 * rep.gradient_standard_error);
+    assert!(rep.expected_return > rep.initial_return + 5.0, "{rep:?}");
+    // On fresh years θ* is optimal within the sampling error, the start is not.
+    assert!(
+        rep.check_fd_norm < 3.0 * rep.check_fd_standard_error,
+        "{rep:?}"
+    );
+    let episodic = check.with_starts_of(&world, &start);
+    let st = regimewatch::como::optimise::stencil(&world, &start, &w, &episodic, &settings, false);
+    assert!(st.gradient_norm > 10.0 * st.gradient_standard_error);
+    assert_ne!(op.theta, start.theta);
+    assert_eq!(rep.jacobian.len(), 6 * 3);
+}
+
+/// The recoverability study of docs/como.md (slow: `cargo test --release --test como --
+/// --ignored --nocapture recoverability`).
+#[test]
+#[ignore]
+fn recoverability_study() {
+    use regimewatch::como::recover::recover;
+    use regimewatch::girl::CovarianceKind;
+    let (_, truth) = fixture();
+    for (k, r) in truth.regimes.iter().enumerate() {
+        let op = Operator {
+            theta: r.theta,
+            sigma: r.sigma,
+        };
+        let n0 = (r.end_year - r.start_year + 1) as usize;
+        for n in [n0, 50, 200, 1000] {
+            let x = recover(
+                &truth.world,
+                &op,
+                r.weights,
+                n,
+                77 + k as u64,
+                CovarianceKind::LedoitWolf,
+            )
+            .unwrap();
+            println!(
+                "{}–{} n {n:4}: ω̂ {:.2?} L1 {:.2} f {:.1}/{:.1} cond {:.0} rank {} null {} | oracle {:.2?} L1 {:.2} f {:.1}/{:.1}",
+                r.start_year, r.end_year, x.recovered, x.l1, x.cost_at_truth, x.cost_at_estimate,
+                x.condition, x.rank, x.null_space_dim, x.oracle, x.oracle_l1,
+                x.oracle_cost_at_truth, x.oracle_cost_at_estimate
+            );
+        }
+    }
 }
