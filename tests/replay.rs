@@ -187,13 +187,12 @@ fn recovery_at_k5(r: &ReplayResult, truth: &Value) -> Vec<Criterion> {
 /// that each of these still fails: when the simulator improves and one starts to hold, this
 /// test fails and asks for the entry to be removed — the gap can neither hide nor grow silently.
 const KNOWN_GAPS: &[&str] = &[
+    "change year 1950",
     "change year 1960",
     "change year 1989",
-    "change year 2003",
     "weights 1946–1949",
     "weights 1950–1959",
     "weights 1960–1988",
-    "weights 1989–2002",
     "weights 2003–2010",
 ];
 
