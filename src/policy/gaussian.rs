@@ -377,14 +377,7 @@ impl Policy for LinearGaussian {
         let mut out = Vec::with_capacity(self.n_params());
         for i in 0..=self.state_dim {
             for j in 0..self.action_dim {
-                let input = if i == self.state_dim {
-                    "bias".to_string()
-                } else {
-                    state_names
-                        .get(i)
-                        .cloned()
-                        .unwrap_or_else(|| format!("s{i}"))
-                };
+                let input = super::input_name(i, self.state_dim, state_names);
                 out.push(format!("theta[{input}, a{j}]"));
             }
         }

@@ -29,6 +29,18 @@ pub trait Policy {
     fn param_names(&self, state_names: &[String]) -> Vec<String>;
 }
 
+/// The name of input i of x = [s; 1]: the state column's name, or `bias` for the last input.
+pub(crate) fn input_name(i: usize, state_dim: usize, state_names: &[String]) -> String {
+    if i == state_dim {
+        "bias".to_string()
+    } else {
+        state_names
+            .get(i)
+            .cloned()
+            .unwrap_or_else(|| format!("s{i}"))
+    }
+}
+
 /// How well the cloned policy explains the demonstrations — the paper's check for a bad
 /// state or policy design.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]

@@ -361,14 +361,7 @@ impl Policy for LinearSoftmax {
         let mut out = Vec::with_capacity(self.n_params());
         for b in 0..self.n_actions {
             for i in 0..=self.state_dim {
-                let input = if i == self.state_dim {
-                    "bias".to_string()
-                } else {
-                    state_names
-                        .get(i)
-                        .cloned()
-                        .unwrap_or_else(|| format!("s{i}"))
-                };
+                let input = super::input_name(i, self.state_dim, state_names);
                 out.push(format!("theta[a{b}, {input}]"));
             }
         }
