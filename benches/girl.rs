@@ -92,6 +92,19 @@ fn bench(c: &mut Criterion) {
         });
     }
     g.finish();
+
+    // One incremental push at T = 1000 synthetic episodes (LQG, 20 steps, d = 2, q = 2): the
+    // new column C(u, 999) for every u, i.e. 999 interval costs, on all cores.
+    let lqg = regimewatch::lqg::Lqg::scalar();
+    let k = lqg.optimal_gain(&[0.6, 0.4]).unwrap();
+    let data = lqg.simulate(&k, 1000, 3);
+    let cost = SigmaGirlCost::with_episodes(SigmaGirlCostSettings::new(data.gamma), data.episodes).unwrap();
+    let mut g = c.benchmark_group("sigma_girl_push");
+    g.sample_size(10);
+    g.bench_function("T=1000 (999 intervals, LQG 20-step episodes)", |b| {
+        b.iter(|| cost.fit_column(999, 2).unwrap())
+    });
+    g.finish();
 }
 
 criterion_group! {
