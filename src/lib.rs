@@ -17,6 +17,7 @@
 //! | clustering | [`cluster`] | MI-Σ-GIRL: experts grouped by intention |
 //! | simulator | [`como`] | the Lake Como pipeline and simulator |
 //! | transport | [`transport`] | iceoryx2 zero-copy streaming of steps and episodes |
+//! | monitor | [`engine_sink`] | the NS-Σ-GIRL engine as the monitor's episode sink |
 //! | reports | [`report`] | text, JSON and SVG renderings of results |
 //! | CLI | [`cli`] | argument parsing and wiring only |
 
@@ -25,6 +26,7 @@ pub mod cluster;
 pub mod como;
 pub mod cost;
 pub mod data;
+pub mod engine_sink;
 pub mod error;
 pub mod fit;
 pub mod girl;

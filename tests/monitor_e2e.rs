@@ -141,6 +141,14 @@ struct Monitor {
 }
 
 impl Monitor {
+    /// A monitor with the counting sink (transport checks).
+    fn start_count(services: &[&str], extra: &[&str]) -> Self {
+        let mut args = vec!["--sink", "count"];
+        args.extend_from_slice(extra);
+        Self::start(services, &args)
+    }
+
+    /// A monitor with the default sink (the NS-Σ-GIRL engine).
     fn start(services: &[&str], extra: &[&str]) -> Self {
         let mut cmd = Command::new(BIN);
         cmd.args(["monitor", "--json"]);
@@ -325,7 +333,7 @@ fn every_episode_arrives_intact_per_step_and_per_episode() {
     let (data, d) = write_dataset(&dir.0, "d", &d);
     for per_episode in [false, true] {
         let s = unique("intact");
-        let mut m = Monitor::start(&[&s], &["--until-end"]);
+        let mut m = Monitor::start_count(&[&s], &["--until-end"]);
         m.wait_for("the monitor waiting", |v| v["event"] == "waiting");
         let args: &[&str] = if per_episode { &["--per-episode"] } else { &[] };
         let out = feed(&data, &s, args);
@@ -366,7 +374,7 @@ fn a_sigkilled_monitor_resumes_from_its_snapshot_without_losing_or_repeating_an_
     let (data, d) = write_dataset(&dir.0, "d", &d);
     let s = unique("restart");
 
-    let mut m1 = Monitor::start(&[&s], &["--state-dir", state_s]);
+    let mut m1 = Monitor::start_count(&[&s], &["--state-dir", state_s]);
     m1.wait_for("waiting", |v| v["event"] == "waiting");
     let mut f1 = spawn_feed(&data, &s, &["--rate", "300"]);
     m1.wait_for("3 episodes", |v| {
@@ -374,7 +382,7 @@ fn a_sigkilled_monitor_resumes_from_its_snapshot_without_losing_or_repeating_an_
     });
     m1.kill9();
 
-    let mut m2 = Monitor::start(&[&s], &["--state-dir", state_s, "--until-end"]);
+    let mut m2 = Monitor::start_count(&[&s], &["--state-dir", state_s, "--until-end"]);
     // the first producer notices that its subscriber is gone and stops (or had finished)
     let f1_status = wait_child(&mut f1, "first feed");
     let f1_out = f1.wait_with_output().unwrap();
@@ -413,7 +421,7 @@ fn a_producer_dying_mid_episode_is_reported_and_the_episode_resent_whole() {
     let d = dataset(3, 5, 2);
     let (data, d) = write_dataset(&dir.0, "d", &d);
     let s = unique("crash");
-    let mut m = Monitor::start(&[&s], &["--until-end"]);
+    let mut m = Monitor::start_count(&[&s], &["--until-end"]);
     m.wait_for("waiting", |v| v["event"] == "waiting");
     // episodes are 20, 21, 22 … steps: step 50 is inside episode 2 (seq 41..63)
     let out = feed(&data, &s, &["--crash-after-steps", "50"]);
@@ -444,7 +452,7 @@ fn a_sequence_gap_is_reported_and_processing_resumes_at_the_next_whole_episode()
     let d = dataset(4, 5, 2);
     let (data, d) = write_dataset(&dir.0, "d", &d);
     let s = unique("gap");
-    let mut m = Monitor::start(&[&s], &["--until-end"]);
+    let mut m = Monitor::start_count(&[&s], &["--until-end"]);
     m.wait_for("waiting", |v| v["event"] == "waiting");
     let out = feed(&data, &s, &["--from-seq", "50"]);
     assert!(out.status.success(), "{}", text(&out.stderr));
@@ -488,7 +496,7 @@ fn mismatched_dimensions_are_refused_with_a_clear_error_on_both_sides() {
     let s = unique("dims");
 
     // producer side: the stream exists (held by the monitor) with ds = 2; a ds = 3 feed is refused
-    let mut m = Monitor::start(&[&s], &["--state-dir", state_s]);
+    let mut m = Monitor::start_count(&[&s], &["--state-dir", state_s]);
     m.wait_for("waiting", |v| v["event"] == "waiting");
     assert!(feed(&data_a, &s, &[]).status.success());
     m.wait_for("all of a", |v| v["event"] == "stream_end");
@@ -515,7 +523,7 @@ fn mismatched_dimensions_are_refused_with_a_clear_error_on_both_sides() {
     assert_eq!(snap.len(), 1);
     let before = std::fs::read(&snap[0]).unwrap();
     let mut f = spawn_feed(&data_b, &s, &["--wait-timeout", "3"]);
-    let m2 = Monitor::start(&[&s], &["--state-dir", state_s, "--until-end"]);
+    let m2 = Monitor::start_count(&[&s], &["--state-dir", state_s, "--until-end"]);
     let (status, records, err) = m2.finish();
     assert!(!status.success());
     assert!(
@@ -547,7 +555,7 @@ fn one_monitor_watches_eight_streams_at_once() {
         })
         .collect();
     let names: Vec<&str> = sets.iter().map(|(s, _, _)| s.as_str()).collect();
-    let mut m = Monitor::start(&names, &["--until-end"]);
+    let mut m = Monitor::start_count(&names, &["--until-end"]);
     for n in &names {
         m.wait_for("waiting", |v| v["event"] == "waiting" && v["stream"] == *n);
     }

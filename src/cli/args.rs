@@ -23,9 +23,9 @@ pub struct DataArgs {
     /// Drop the steps left over after the last whole episode (as the paper does for Twitter).
     #[arg(long)]
     pub truncate: bool,
-    /// Discount factor γ.
-    #[arg(long, default_value_t = 0.99)]
-    pub gamma: f64,
+    /// Discount factor γ [default: 0.99; 0.9999 for a Lake Como daily table].
+    #[arg(long)]
+    pub gamma: Option<f64>,
     /// Treat actions as discrete indices (integer `.npy` actions are discrete anyway).
     #[arg(long, conflicts_with = "continuous")]
     pub discrete: bool,
@@ -49,6 +49,9 @@ pub struct DataArgs {
     pub feature_names: Option<String>,
 }
 
+/// γ when `--gamma` is not given (for a Lake Como table: [`crate::como::pipeline::DEFAULT_GAMMA`]).
+pub const DEFAULT_GAMMA: f64 = 0.99;
+
 fn columns(spec: &str) -> Columns {
     match spec.strip_suffix('*') {
         Some(prefix) => Columns::prefix(prefix),
@@ -59,7 +62,8 @@ fn columns(spec: &str) -> Columns {
 impl DataArgs {
     /// The loader options these arguments describe.
     pub fn options(&self) -> LoadOptions {
-        let mut o = LoadOptions::with_gamma(self.gamma).truncate(self.truncate);
+        let mut o =
+            LoadOptions::with_gamma(self.gamma.unwrap_or(DEFAULT_GAMMA)).truncate(self.truncate);
         o.episode_len = self.episode_len;
         o.actions = if self.discrete {
             ActionKind::Discrete

@@ -3,6 +3,9 @@
 use std::path::PathBuf;
 use std::sync::Arc;
 
+use crate::engine_sink::{NsSinkFactory, NsSinkSettings};
+use crate::girl::CovarianceKind;
+use crate::search::{EngineSettings, PenaltyMode, SegmentSettings, Watch};
 use crate::transport::monitor::{self, MonitorSettings};
 use crate::transport::record::{Format, Output};
 use crate::transport::{CountingSinkFactory, Shutdown, SinkFactory};
@@ -10,8 +13,61 @@ use crate::transport::{CountingSinkFactory, Shutdown, SinkFactory};
 /// Which sink decides each episode.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
 pub enum SinkKind {
+    /// The incremental NS-Σ-GIRL engine: change points, per-regime weights, regime shifts.
+    #[value(name = "ns-girl")]
+    NsGirl,
     /// Count episodes and check their order and contents (transport checks; not the IRL engine).
     Count,
+}
+
+/// The NS-Σ-GIRL engine's settings on the command line (shared with `bench latency`).
+#[derive(Clone, Debug, clap::Args)]
+pub struct EngineArgs {
+    /// Largest number of regimes K: segmentations for k = 1..K.
+    #[arg(long, default_value_t = 10)]
+    pub max_regimes: usize,
+    /// Minimum regime length in episodes.
+    #[arg(long, default_value_t = 2)]
+    pub min_len: usize,
+    /// Penalty β per regime of the penalized search, or `auto` (knee of the loss curve).
+    #[arg(long, default_value = "auto")]
+    pub penalty: String,
+    /// Covariance estimate of the per-episode Jacobians.
+    #[arg(long, value_enum, default_value_t = CovarianceKind::LedoitWolf)]
+    pub covariance: CovarianceKind,
+    /// Which segmentation raises regime_shift events: `penalized` or `k=N` (exactly N regimes).
+    #[arg(long, default_value = "penalized")]
+    pub watch: String,
+}
+
+impl EngineArgs {
+    /// The sink settings these arguments describe.
+    pub fn settings(&self) -> anyhow::Result<NsSinkSettings> {
+        let watch = match self.watch.as_str() {
+            "penalized" => Watch::Penalized,
+            w => match w.strip_prefix("k=").map(str::parse::<usize>) {
+                Some(Ok(k)) => Watch::Regimes(k),
+                _ => anyhow::bail!("--watch {w}: expected `penalized` or `k=N` (e.g. k=4)"),
+            },
+        };
+        Ok(NsSinkSettings {
+            engine: EngineSettings {
+                segment: SegmentSettings {
+                    max_regimes: self.max_regimes,
+                    min_len: self.min_len,
+                    penalty: self.penalty.parse::<PenaltyMode>()?,
+                },
+                watch,
+            },
+            covariance: self.covariance,
+            threads: 0,
+        })
+    }
+
+    /// The sink these arguments describe.
+    pub fn factory(&self) -> anyhow::Result<NsSinkFactory> {
+        Ok(NsSinkFactory::new(self.settings()?)?)
+    }
 }
 
 /// Arguments of `regimewatch monitor`.
@@ -30,8 +86,10 @@ pub struct MonitorArgs {
     #[arg(long)]
     until_end: bool,
     /// What decides each episode.
-    #[arg(long, value_enum, default_value_t = SinkKind::Count)]
+    #[arg(long, value_enum, default_value_t = SinkKind::NsGirl)]
     sink: SinkKind,
+    #[command(flatten)]
+    engine: EngineArgs,
     /// Do not republish records on NAME/events.
     #[arg(long)]
     no_events: bool,
@@ -41,6 +99,7 @@ pub struct MonitorArgs {
 pub fn run(args: MonitorArgs) -> anyhow::Result<()> {
     let shutdown = Shutdown::on_signals()?;
     let factory: Arc<dyn SinkFactory> = match args.sink {
+        SinkKind::NsGirl => Arc::new(args.engine.factory()?),
         SinkKind::Count => Arc::new(CountingSinkFactory),
     };
     let settings = MonitorSettings {

@@ -43,5 +43,6 @@ pub use publisher::FlowControl;
 pub use reassembly::{CompletedEpisode, StreamCounters, StreamReport};
 pub use signal::Shutdown;
 pub use sink::{
-    CountingSink, CountingSinkFactory, EpisodeMeta, EpisodeSink, SinkEvent, SinkFactory, StreamInfo,
+    CountingSink, CountingSinkFactory, EpisodeMeta, EpisodeSink, SinkEvent, SinkFactory,
+    SinkStatus, StreamInfo,
 };

@@ -51,6 +51,8 @@ pub struct Measurements {
     pub publish_to_ingest_ns: Histogram<u64>,
     /// Per episode: source timestamp of its last sample → the sink's decision done, ns.
     pub episode_decision_ns: Histogram<u64>,
+    /// Per episode: time spent inside the sink's `on_episode` alone (the math, no queueing), ns.
+    pub sink_ns: Histogram<u64>,
     /// Wall-clock ns of the first and last sample ingested.
     pub first_ingest_ns: u64,
     pub last_ingest_ns: u64,
@@ -201,7 +203,7 @@ pub fn run(
     }
     drop(tx);
     let (first, last, ingest_hist) = ingest?;
-    let (outcomes, decision_hist) = solver
+    let (outcomes, decision_hist, sink_hist) = solver
         .join()
         .map_err(|_| Error::Transport("the solver thread panicked".into()))??;
     Ok(MonitorOutcome {
@@ -209,6 +211,7 @@ pub fn run(
         measurements: settings.measure.then_some(Measurements {
             publish_to_ingest_ns: ingest_hist,
             episode_decision_ns: decision_hist,
+            sink_ns: sink_hist,
             first_ingest_ns: first,
             last_ingest_ns: last,
         }),
@@ -405,7 +408,8 @@ struct SolverStream {
     failure: Option<String>,
 }
 
-type SolverResult = Result<(Vec<StreamOutcome>, Histogram<u64>)>;
+/// The streams' outcomes, the decision and the sink-time histograms.
+type SolverResult = Result<(Vec<StreamOutcome>, Histogram<u64>, Histogram<u64>)>;
 
 /// The solver thread: decides each episode, snapshots, prints and republishes.
 fn solve(
@@ -423,6 +427,7 @@ fn solve(
     let mut streams: Vec<Option<SolverStream>> = (0..n).map(|_| None).collect();
     let mut outcomes: Vec<Option<StreamOutcome>> = vec![None; n];
     let mut hist = histogram();
+    let mut sink_hist = histogram();
     let emit = |output: &mut Output, events: &Option<EventPublisher>, r: &Record| {
         output.emit(r);
         if let Some(p) = events {
@@ -513,7 +518,10 @@ fn solve(
                     first_seq,
                 };
                 let steps = episode.len();
-                let events = match s.sink.on_episode(&meta, episode) {
+                let started = Instant::now();
+                let decided = s.sink.on_episode(&meta, episode);
+                let _ = sink_hist.record((started.elapsed().as_nanos() as u64).max(1));
+                let events = match decided {
                     Ok(events) => events,
                     Err(e) => {
                         let r = Record::sink_failed(&s.info.service, &meta, &e.to_string());
@@ -554,7 +562,8 @@ fn solve(
                     decision_ns,
                     rx.len(),
                     &counters,
-                );
+                )
+                .with_status(s.sink.status().as_ref());
                 emit(&mut output, &s.events, &r);
             }
             Work::Closing {
@@ -563,16 +572,17 @@ fn solve(
                 failure,
             } => {
                 let name = &settings.services[idx];
-                let (resume_seq, summary, failure, events) = match &streams[idx] {
+                let (resume_seq, summary, line, failure, events) = match &streams[idx] {
                     Some(s) => (
                         s.next_seq,
                         s.sink.summary(),
+                        s.sink.summary_line(),
                         failure.or_else(|| s.failure.clone()),
                         s.events.as_ref(),
                     ),
-                    None => (0, serde_json::Value::Null, failure, None),
+                    None => (0, serde_json::Value::Null, "none".into(), failure, None),
                 };
-                let r = Record::summary(name, &counters, resume_seq, &summary);
+                let r = Record::summary(name, &counters, resume_seq, &summary, &line);
                 output.emit(&r);
                 if let Some(p) = events {
                     let _ = p.publish(r.to_json().to_string().as_bytes());
@@ -592,7 +602,7 @@ fn solve(
         // publisher: give readers of NAME/events a moment before the publishers go.
         thread::sleep(EVENTS_LINGER);
     }
-    Ok((outcomes.into_iter().flatten().collect(), hist))
+    Ok((outcomes.into_iter().flatten().collect(), hist, sink_hist))
 }
 
 /// How long the monitor keeps its events publishers after the last record.

@@ -8,7 +8,7 @@ use serde_json::{json, Map, Value};
 
 use super::decl::StreamDecl;
 use super::reassembly::{StreamCounters, StreamReport};
-use super::sink::{EpisodeMeta, SinkEvent};
+use super::sink::{EpisodeMeta, SinkEvent, SinkStatus};
 
 /// One fact about a stream.
 #[derive(Clone, Debug, PartialEq)]
@@ -137,30 +137,38 @@ impl Record {
         queued: usize,
         counters: &StreamCounters,
     ) -> Self {
-        Self::new(
-            stream,
-            "episode",
-            format!(
-                "episode {} ({}): seq {}..{next_seq}, {steps} steps, decided in {:.3} ms; queue {queued}; totals: {} episodes, {} gaps, {} duplicate steps, {} incomplete",
-                ep.index,
-                ep.label,
-                ep.first_seq,
-                decision_ns as f64 / 1e6,
-                counters.episodes,
-                counters.gaps,
-                counters.duplicate_steps,
-                counters.incomplete_episodes
-            ),
-            object(json!({
-                "episode": ep.index,
-                "label": ep.label,
-                "first_seq": ep.first_seq,
-                "next_seq": next_seq,
-                "steps": steps,
-                "decision_ns": decision_ns,
-                "queued": queued,
-            })),
-        )
+        let human = format!(
+            "episode {} ({}): seq {}..{next_seq}, {steps} steps, decided in {:.3} ms; queue {queued}; totals: {} episodes, {} gaps, {} duplicate steps, {} incomplete",
+            ep.index,
+            ep.label,
+            ep.first_seq,
+            decision_ns as f64 / 1e6,
+            counters.episodes,
+            counters.gaps,
+            counters.duplicate_steps,
+            counters.incomplete_episodes
+        );
+        let detail = object(json!({
+            "episode": ep.index,
+            "label": ep.label,
+            "first_seq": ep.first_seq,
+            "next_seq": next_seq,
+            "steps": steps,
+            "decision_ns": decision_ns,
+            "queued": queued,
+        }));
+        Self::new(stream, "episode", human, detail)
+    }
+
+    /// The status line with the sink's status: its message appended to the human line, its
+    /// facts as the `status` field.
+    pub fn with_status(mut self, status: Option<&SinkStatus>) -> Self {
+        if let Some(s) = status {
+            self.human.push_str("; ");
+            self.human.push_str(&s.message);
+            self.detail.insert("status".into(), s.detail.clone());
+        }
+        self
     }
 
     /// Something the reassembler noticed.
@@ -226,13 +234,20 @@ impl Record {
     }
 
     /// The final summary of a stream.
-    pub fn summary(stream: &str, counters: &StreamCounters, resume_seq: u64, sink: &Value) -> Self {
+    /// `sink` is the sink's summary (JSON), `sink_line` the same as one human phrase.
+    pub fn summary(
+        stream: &str,
+        counters: &StreamCounters,
+        resume_seq: u64,
+        sink: &Value,
+        sink_line: &str,
+    ) -> Self {
         let c = counters;
         Self::new(
             stream,
             "summary",
             format!(
-                "summary: {} episodes processed, {} samples ({} steps), {} gaps ({} missing steps), {} duplicate steps, {} incomplete, {} invalid, {} malformed, {} held back; resume at seq {resume_seq}; sink: {sink}",
+                "summary: {} episodes processed, {} samples ({} steps), {} gaps ({} missing steps), {} duplicate steps, {} incomplete, {} invalid, {} malformed, {} held back; resume at seq {resume_seq}; sink: {sink_line}",
                 c.episodes, c.samples, c.steps, c.gaps, c.missing_steps, c.duplicate_steps, c.incomplete_episodes, c.invalid_episodes, c.malformed_samples, c.held_back_steps
             ),
             object(json!({ "counters": c, "resume_seq": resume_seq, "sink": sink })),

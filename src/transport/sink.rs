@@ -47,16 +47,33 @@ pub struct SinkEvent {
     pub detail: serde_json::Value,
 }
 
+/// Where a sink stands after an episode, shown in the episode's status line.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct SinkStatus {
+    /// One short human phrase (appended to the status line).
+    pub message: String,
+    /// The facts, a JSON object (the `status` field of the JSON line).
+    pub detail: serde_json::Value,
+}
+
 /// Receives the completed episodes of one stream, in order.
 pub trait EpisodeSink: Send {
     /// Takes the next episode and returns what it concluded (possibly nothing).
     fn on_episode(&mut self, meta: &EpisodeMeta, episode: Episode) -> Result<Vec<SinkEvent>>;
+    /// Where the sink stands after its last episode (default: nothing to say).
+    fn status(&self) -> Option<SinkStatus> {
+        None
+    }
     /// The state to restore after a restart (written atomically after every episode).
     fn snapshot(&self) -> Result<serde_json::Value>;
     /// Restores a state made by [`EpisodeSink::snapshot`].
     fn restore(&mut self, state: serde_json::Value) -> Result<()>;
     /// The final result, printed in the monitor's summary (e.g. the segmentation).
     fn summary(&self) -> serde_json::Value;
+    /// The final result as one human phrase (default: the summary's JSON).
+    fn summary_line(&self) -> String {
+        self.summary().to_string()
+    }
 }
 
 /// Makes the sink of each stream.
