@@ -15,8 +15,8 @@
 //! 3. the status (shown in the episode's status line): the regime the watched segmentation puts
 //!    the new episode in, the label it started at, its weights ω and the β in force.
 //!
-//! The sink's state is the engine's versioned snapshot ([`Engine::snapshot`]) plus the sink's
-//! settings and γ; a restore refuses a snapshot made with other settings (a different K,
+//! The sink's state is the engine's versioned snapshot ([`Engine::snapshot`], as its JSON text)
+//! plus the sink's settings and γ; a restore refuses a snapshot made with other settings (a different K,
 //! minimum length, penalty, watch, covariance or γ would silently give another answer).
 //!
 //! Positions: the engine numbers the episodes it was given 0, 1, …; change points and regime
@@ -126,12 +126,14 @@ impl SinkFactory for NsSinkFactory {
     }
 }
 
-/// The snapshot of an [`NsSink`]: its settings, γ and the engine's versioned snapshot.
+/// The snapshot of an [`NsSink`]: its settings, γ and the engine's versioned snapshot, kept as
+/// its JSON text (a string): the engine holds every episode (≈ 4.4 MB at 65 Como years), and
+/// re-parsing that into a JSON tree after every episode would cost more than the decision.
 #[derive(Serialize, Deserialize)]
 struct SinkState {
     settings: NsSinkSettings,
     gamma: f64,
-    engine: Value,
+    engine: String,
 }
 
 /// The NS-Σ-GIRL engine of one stream.
@@ -322,12 +324,10 @@ impl EpisodeSink for NsSink {
     }
 
     fn snapshot(&self) -> Result<Value> {
-        let engine: Value = serde_json::from_str(&self.engine.snapshot()?)
-            .map_err(|e| Error::Invalid(format!("engine snapshot is not JSON: {e}")))?;
         serde_json::to_value(SinkState {
             settings: self.settings.clone(),
             gamma: self.gamma,
-            engine,
+            engine: self.engine.snapshot()?,
         })
         .map_err(|e| Error::Invalid(format!("NS-Σ-GIRL sink state: {e}")))
     }
@@ -347,7 +347,7 @@ impl EpisodeSink for NsSink {
                 self.gamma
             )));
         }
-        let engine = Engine::restore(Path::new(&name), &state.engine.to_string())?;
+        let engine = Engine::restore(Path::new(&name), &state.engine)?;
         self.last = if engine.episodes() > 0 {
             Some(engine.result()?)
         } else {
@@ -404,4 +404,189 @@ fn describe(s: &NsSinkSettings) -> String {
         s.engine.watch,
         s.covariance.name()
     )
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::lqg::Lqg;
+    use crate::search::{run_segment, PenaltyMode};
+    use crate::transport::StreamDecl;
+
+    /// 12 LQG episodes optimal for ω = (0.9, 0.1), then 12 for ω = (0.1, 0.9).
+    fn history() -> (Vec<Episode>, f64) {
+        let lqg = Lqg::scalar();
+        let mut episodes = Vec::new();
+        let mut gamma = 0.0;
+        for (i, w) in [[0.9, 0.1], [0.1, 0.9]].iter().enumerate() {
+            let k = lqg.optimal_gain(w).unwrap();
+            let d = lqg.simulate(&k, 12, 7 + i as u64);
+            gamma = d.gamma;
+            episodes.extend(d.episodes);
+        }
+        (episodes, gamma)
+    }
+
+    fn meta(i: usize) -> EpisodeMeta {
+        EpisodeMeta {
+            index: i as u64,
+            label: format!("{}", 2000 + i),
+            first_seq: 0,
+        }
+    }
+
+    fn fixed() -> NsSinkSettings {
+        let mut s = NsSinkSettings::default();
+        s.engine.segment.penalty = PenaltyMode::Fixed(1.0);
+        s.threads = 1;
+        s
+    }
+
+    #[test]
+    fn events_trace_the_watched_change_points_and_the_sink_ends_with_the_batch_result() {
+        let (episodes, gamma) = history();
+        let settings = fixed();
+        let mut sink = NsSink::new("s", settings.clone(), gamma).unwrap();
+        let mut shifts = Vec::new();
+        for (i, e) in episodes.iter().enumerate() {
+            for ev in sink.on_episode(&meta(i), e.clone()).unwrap() {
+                assert_eq!(ev.kind, "regime_shift");
+                shifts.push(ev);
+            }
+            let status = sink.status().unwrap();
+            if i == 0 {
+                assert!(status.message.contains("no segmentation yet"), "{status:?}");
+            } else {
+                assert_eq!(status.detail["episodes"], i + 1);
+            }
+        }
+        let batch = run_segment(
+            &SigmaGirlCost::with_episodes(settings.cost_settings(gamma), episodes).unwrap(),
+            &settings.engine.segment,
+        )
+        .unwrap();
+        let summary = sink.summary();
+        assert_eq!(
+            summary["segmentation"],
+            crate::report::segment::to_json(&batch)
+        );
+        // the events trace the watched change points up to the final ones
+        let cps = batch.penalized.unwrap().segmentation.unwrap().change_points;
+        assert!(!cps.is_empty(), "the history has a shift: {cps:?}");
+        let last = shifts.last().expect("a regime shift");
+        assert_eq!(last.detail["new_change_points"], json!(cps));
+        let labels: Vec<String> = cps.iter().map(|c| format!("{}", 2000 + c)).collect();
+        assert!(
+            last.message.contains(&format!("→ [{}]", labels.join(", "))),
+            "{}",
+            last.message
+        );
+        for pair in shifts.windows(2) {
+            assert_eq!(
+                pair[0].detail["new_change_points"],
+                pair[1].detail["old_change_points"]
+            );
+        }
+        let status = sink.status().unwrap();
+        let since = labels.last().unwrap();
+        assert_eq!(&status.detail["since_label"], since.as_str());
+        let k = cps.len() + 1;
+        assert!(
+            status
+                .message
+                .starts_with(&format!("regime {k} of {k} since {since}")),
+            "{}",
+            status.message
+        );
+        assert!(
+            sink.summary_line()
+                .contains(&format!("2000–{} ω = (", 2000 + cps[0] - 1)),
+            "{}",
+            sink.summary_line()
+        );
+    }
+
+    #[test]
+    fn restore_then_continue_equals_an_uninterrupted_run() {
+        let (episodes, gamma) = history();
+        let mut whole = NsSink::new("s", fixed(), gamma).unwrap();
+        let mut first = NsSink::new("s", fixed(), gamma).unwrap();
+        let mut events_whole = Vec::new();
+        let mut events_split = Vec::new();
+        for (i, e) in episodes.iter().enumerate() {
+            events_whole.extend(whole.on_episode(&meta(i), e.clone()).unwrap());
+            if i < 15 {
+                events_split.extend(first.on_episode(&meta(i), e.clone()).unwrap());
+            }
+        }
+        // through the JSON text, as the state file holds it
+        let text = serde_json::to_string(&first.snapshot().unwrap()).unwrap();
+        let mut second = NsSink::new("s", fixed(), gamma).unwrap();
+        second
+            .restore(serde_json::from_str(&text).unwrap())
+            .unwrap();
+        assert_eq!(second.status(), first.status());
+        for (i, e) in episodes.iter().enumerate().skip(15) {
+            events_split.extend(second.on_episode(&meta(i), e.clone()).unwrap());
+        }
+        assert_eq!(events_split, events_whole);
+        assert_eq!(second.summary(), whole.summary());
+        assert_eq!(
+            second.engine().snapshot().unwrap(),
+            whole.engine().snapshot().unwrap()
+        );
+    }
+
+    #[test]
+    fn a_snapshot_made_with_other_settings_or_gamma_is_refused() {
+        let (episodes, gamma) = history();
+        let mut sink = NsSink::new("s", fixed(), gamma).unwrap();
+        for (i, e) in episodes.iter().take(4).enumerate() {
+            sink.on_episode(&meta(i), e.clone()).unwrap();
+        }
+        let state = sink.snapshot().unwrap();
+        let mut other = fixed();
+        other.engine.segment.max_regimes = 5;
+        let mut s2 = NsSink::new("s", other, gamma).unwrap();
+        let err = s2.restore(state.clone()).unwrap_err().to_string();
+        assert!(
+            err.contains("other settings") && err.contains("K = 10") && err.contains("K = 5"),
+            "{err}"
+        );
+        let mut s3 = NsSink::new("s", fixed(), 0.5).unwrap();
+        assert!(s3.restore(state.clone()).is_err());
+        // threads change no value: accepted
+        let mut threads = fixed();
+        threads.threads = 2;
+        let mut s4 = NsSink::new("s", threads, gamma).unwrap();
+        s4.restore(state).unwrap();
+        assert_eq!(s4.engine().episodes(), 4);
+    }
+
+    #[test]
+    fn a_stream_of_discrete_actions_is_refused_with_a_clear_error() {
+        let f = NsSinkFactory::new(NsSinkSettings::default()).unwrap();
+        let info = |actions| StreamInfo {
+            service: "grid".into(),
+            decl: StreamDecl {
+                state_dim: 2,
+                actions,
+                n_features: 2,
+                gamma: 0.9,
+            },
+        };
+        let err = f
+            .create(&info(ActionSpace::Discrete { n_actions: 4 }))
+            .err()
+            .unwrap()
+            .to_string();
+        assert!(
+            err.contains("'grid'") && err.contains("continuous actions"),
+            "{err}"
+        );
+        assert!(f.create(&info(ActionSpace::Continuous { dim: 1 })).is_ok());
+        let mut bad = NsSinkSettings::default();
+        bad.engine.segment.min_len = 0;
+        assert!(NsSinkFactory::new(bad).is_err());
+    }
 }

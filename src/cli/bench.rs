@@ -1,11 +1,17 @@
 //! `regimewatch bench latency`: producer and monitor as two processes over iceoryx2, latencies
 //! recorded with hdrhistogram.
 //!
-//! This process runs the monitor (ingest thread + solver thread with the counting sink) and
-//! re-executes the current binary as the producer (`bench producer`, hidden). Every sample is
-//! stamped when it is sent; ingest records (a) publish → ingest per sample, the solver records
-//! (b) the end-of-episode sample's stamp → the sink's decision done, per episode.
+//! This process runs the monitor (ingest thread + solver thread) and re-executes the current
+//! binary as the producer (`bench producer`, hidden). Every sample is stamped when it is sent;
+//! ingest records (a) publish → ingest per sample, the solver records (b) the end-of-episode
+//! sample's stamp → the sink's decision done, per episode, and (c) the time inside the sink
+//! alone (the math, without queueing).
+//!
+//! Two workloads: the transport's (`--sink count`, the default: a synthetic history of
+//! `--samples` steps, nothing learnt from it) and the product's (`--sink ns-girl --como FILE`:
+//! a Lake Como daily table through the pipeline, decided by the NS-Σ-GIRL engine).
 
+use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 use std::sync::Arc;
 use std::time::Duration;
@@ -13,12 +19,14 @@ use std::time::Duration;
 use anyhow::Context;
 use serde::Serialize;
 
+use super::monitor::{EngineArgs, SinkKind};
+use crate::como::{build_dataset, DailyTable, PipelineSettings};
 use crate::data::{Actions, Dataset, Episode};
 use crate::transport::feeder::{feed, FeedOutcome, FeedSettings};
 use crate::transport::latency::Percentiles;
 use crate::transport::monitor::{self, MonitorSettings};
 use crate::transport::record::Output;
-use crate::transport::{CountingSinkFactory, FlowControl, Shutdown};
+use crate::transport::{CountingSinkFactory, FlowControl, Shutdown, SinkFactory};
 
 /// Arguments of `regimewatch bench`.
 #[derive(Debug, clap::Args)]
@@ -54,12 +62,21 @@ struct Workload {
     /// Flow control of the producer.
     #[arg(long, value_enum, default_value_t = FlowControl::Block)]
     flow: FlowControl,
+    /// Publish this Lake Como daily table (one episode per year) instead of the synthetic
+    /// history (`--samples` and `--episode-len` are then ignored).
+    #[arg(long, value_name = "FILE.csv")]
+    como: Option<PathBuf>,
 }
 
 #[derive(Debug, clap::Args)]
 struct LatencyArgs {
     #[command(flatten)]
     work: Workload,
+    /// What decides each episode: `count` (transport only) or `ns-girl` (needs --como).
+    #[arg(long, value_enum, default_value_t = SinkKind::Count)]
+    sink: SinkKind,
+    #[command(flatten)]
+    engine: EngineArgs,
     /// One JSON object instead of text.
     #[arg(long)]
     json: bool,
@@ -123,9 +140,19 @@ fn synthetic(samples: u64, len: usize) -> anyhow::Result<Dataset> {
     )?)
 }
 
+/// A Lake Como table through the paper's pipeline (γ = 0.9999, raw features).
+fn como(path: &Path) -> anyhow::Result<Dataset> {
+    let table = DailyTable::read_csv(path)?;
+    let what = path.display().to_string();
+    Ok(build_dataset(&table, &what, PipelineSettings::default())?.dataset)
+}
+
 fn producer(a: ProducerArgs) -> anyhow::Result<()> {
     let shutdown = Shutdown::on_signals()?;
-    let dataset = synthetic(a.work.samples, a.work.episode_len)?;
+    let dataset = match &a.work.como {
+        Some(path) => como(path)?,
+        None => synthetic(a.work.samples, a.work.episode_len)?,
+    };
     let settings = FeedSettings {
         service: a.service,
         per_episode: a.work.per_episode,
@@ -146,6 +173,8 @@ fn producer(a: ProducerArgs) -> anyhow::Result<()> {
 struct LatencyReport {
     publish_to_ingest_ns: Percentiles,
     episode_decision_ns: Percentiles,
+    /// Time inside the sink per episode (the math alone).
+    sink_ns: Percentiles,
     samples: u64,
     lost: u64,
     throughput_per_s: f64,
@@ -154,7 +183,9 @@ struct LatencyReport {
     producer_rate_per_s: f64,
     per_episode: bool,
     flow: FlowControl,
-    sink: &'static str,
+    sink: String,
+    /// The Lake Como table published, if any.
+    como: Option<String>,
 }
 
 fn latency(a: LatencyArgs) -> anyhow::Result<()> {
@@ -164,6 +195,21 @@ fn latency(a: LatencyArgs) -> anyhow::Result<()> {
         "--rate {}: expected ≥ 0 samples/s",
         w.rate
     );
+    let factory: Arc<dyn SinkFactory> = match a.sink {
+        SinkKind::Count => Arc::new(CountingSinkFactory),
+        SinkKind::NsGirl => {
+            anyhow::ensure!(
+                w.como.is_some(),
+                "--sink ns-girl needs --como FILE (a Lake Como daily table, e.g. from \
+                 `regimewatch simulate como --out DIR`): the synthetic history has nothing to learn"
+            );
+            Arc::new(a.engine.factory()?)
+        }
+    };
+    if let Some(path) = &w.como {
+        // fail here, with the file named, rather than in the producer
+        como(path)?;
+    }
     let shutdown = Shutdown::on_signals()?;
     let service = format!(
         "regimewatch/bench/{}-{}",
@@ -189,6 +235,9 @@ fn latency(a: LatencyArgs) -> anyhow::Result<()> {
     if w.per_episode {
         cmd.arg("--per-episode");
     }
+    if let Some(path) = &w.como {
+        cmd.arg("--como").arg(path);
+    }
     let child = cmd.spawn().context("cannot start the producer process")?;
     // the producer runs on its own; if it fails, stop the monitor instead of waiting forever
     let watchdog = {
@@ -208,12 +257,7 @@ fn latency(a: LatencyArgs) -> anyhow::Result<()> {
         publish_events: true,
         measure: true,
     };
-    let outcome = monitor::run(
-        &settings,
-        Arc::new(CountingSinkFactory),
-        Output::discard(),
-        shutdown.clone(),
-    )?;
+    let outcome = monitor::run(&settings, factory, Output::discard(), shutdown.clone())?;
     let out = watchdog
         .join()
         .map_err(|_| anyhow::anyhow!("the producer watchdog panicked"))?
@@ -227,11 +271,13 @@ fn latency(a: LatencyArgs) -> anyhow::Result<()> {
     let s = &outcome.streams[0];
     let received = s.counters.steps - s.counters.duplicate_steps;
     let span_s = (m.last_ingest_ns.saturating_sub(m.first_ingest_ns)) as f64 / 1e9;
+    let samples = produced.total_steps;
     let report = LatencyReport {
         publish_to_ingest_ns: Percentiles::of(&m.publish_to_ingest_ns),
         episode_decision_ns: Percentiles::of(&m.episode_decision_ns),
-        samples: w.samples,
-        lost: w.samples.saturating_sub(received),
+        sink_ns: Percentiles::of(&m.sink_ns),
+        samples,
+        lost: samples.saturating_sub(received),
         throughput_per_s: if span_s > 0.0 {
             received as f64 / span_s
         } else {
@@ -242,7 +288,8 @@ fn latency(a: LatencyArgs) -> anyhow::Result<()> {
         producer_rate_per_s: produced.rate_per_s,
         per_episode: w.per_episode,
         flow: w.flow,
-        sink: "count",
+        sink: factory_name(a.sink).into(),
+        como: w.como.as_ref().map(|p| p.display().to_string()),
     };
     if a.json {
         println!("{}", serde_json::to_string(&report)?);
@@ -252,11 +299,21 @@ fn latency(a: LatencyArgs) -> anyhow::Result<()> {
         } else {
             "as fast as possible".into()
         };
+        let history = match &report.como {
+            Some(path) => format!("{path}: {samples} steps, {} episodes", report.episodes),
+            None => format!("{samples} steps in episodes of {}", w.episode_len),
+        };
+        let sink = match a.sink {
+            SinkKind::Count => "sink count (transport only, not the IRL engine)".to_string(),
+            SinkKind::NsGirl => format!("sink ns-girl ({})", a.engine.describe()),
+        };
         println!(
-            "bench latency: {} steps in episodes of {} ({}), {rate}, flow {:?}, sink count (transport only, not the IRL engine)",
-            w.samples,
-            w.episode_len,
-            if w.per_episode { "one sample per episode" } else { "one sample per step" },
+            "bench latency: {history} ({}), {rate}, flow {:?}, {sink}",
+            if w.per_episode {
+                "one sample per episode"
+            } else {
+                "one sample per step"
+            },
             w.flow
         );
         println!(
@@ -267,13 +324,24 @@ fn latency(a: LatencyArgs) -> anyhow::Result<()> {
             "  end of episode → decision: {}",
             report.episode_decision_ns.human_us()
         );
+        println!("  inside the sink:           {}", report.sink_ns.human_us());
         println!(
             "  throughput {:.0} steps/s at ingest (producer {:.0} samples/s); {} episodes; lost {}",
             report.throughput_per_s, report.producer_rate_per_s, report.episodes, report.lost
         );
     }
+    if let Some(f) = &s.failure {
+        anyhow::bail!("the stream failed: {f}");
+    }
     if w.flow == FlowControl::Block && report.lost > 0 {
         anyhow::bail!("{} samples lost in blocking mode", report.lost);
     }
     Ok(())
+}
+
+fn factory_name(kind: SinkKind) -> &'static str {
+    match kind {
+        SinkKind::Count => "count",
+        SinkKind::NsGirl => crate::engine_sink::SINK_NAME,
+    }
 }

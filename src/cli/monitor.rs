@@ -64,6 +64,18 @@ impl EngineArgs {
         })
     }
 
+    /// One line naming the settings, for reports.
+    pub fn describe(&self) -> String {
+        format!(
+            "K = {}, min_len {}, penalty {}, covariance {}, watch {}",
+            self.max_regimes,
+            self.min_len,
+            self.penalty,
+            self.covariance.name(),
+            self.watch
+        )
+    }
+
     /// The sink these arguments describe.
     pub fn factory(&self) -> anyhow::Result<NsSinkFactory> {
         Ok(NsSinkFactory::new(self.settings()?)?)
