@@ -1,5 +1,9 @@
 //! `feed` and `monitor` as processes (the built binary) over iceoryx2: every episode arrives
 //! intact, crashes and restarts lose nothing and process nothing twice, faults are reported.
+//! The transport tests use the counting sink; the product tests (`como_*`) feed Lake Como
+//! daily tables to the NS-Σ-GIRL sink and compare the monitor's final segmentation with the
+//! batch search on the same table (`run_segment` on the Σ-GIRL cost, which `replay` and
+//! `segment --data` also run).
 //!
 //! Every test uses its own service names (pid + counter), bounds every wait, kills what it
 //! started, and removes dead processes' shared memory at the end.
@@ -11,14 +15,21 @@ use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::mpsc;
 use std::time::{Duration, Instant};
 
+use regimewatch::como::{build_dataset, DailyTable, PipelineSettings};
+use regimewatch::cost::sigma_girl::{SigmaGirlCost, SigmaGirlCostSettings};
 use regimewatch::data::npy::{write_f64, write_i64};
 use regimewatch::data::{load, Actions, Dataset, Episode, LoadOptions};
+use regimewatch::report::segment::to_json;
+use regimewatch::search::{run_segment, SegmentSettings};
 use regimewatch::transport::node::cleanup_dead_nodes;
 use regimewatch::transport::sink::episode_digest;
 use serde_json::Value;
 
 const BIN: &str = env!("CARGO_BIN_EXE_regimewatch");
 const TIMEOUT: Duration = Duration::from_secs(30);
+/// Bound on waits that include NS-Σ-GIRL decisions (a 65-year history on a loaded 2-core
+/// machine takes seconds; the bound only keeps a hung test from hanging forever).
+const LONG: Duration = Duration::from_secs(300);
 static COUNTER: AtomicUsize = AtomicUsize::new(0);
 
 fn unique(what: &str) -> String {
@@ -138,6 +149,7 @@ struct Monitor {
     child: Child,
     lines: mpsc::Receiver<Value>,
     seen: Vec<Value>,
+    timeout: Duration,
 }
 
 impl Monitor {
@@ -176,7 +188,15 @@ impl Monitor {
             child,
             lines,
             seen: Vec::new(),
+            timeout: TIMEOUT,
         }
+    }
+
+    /// A monitor with the NS-Σ-GIRL sink and the longer bound on waits.
+    fn start_ns(services: &[&str], extra: &[&str]) -> Self {
+        let mut m = Self::start(services, extra);
+        m.timeout = LONG;
+        m
     }
 
     /// Waits (bounded) for a record satisfying `pred`; returns it.
@@ -184,7 +204,7 @@ impl Monitor {
         if let Some(v) = self.seen.iter().find(|v| pred(v)) {
             return v.clone();
         }
-        let deadline = Instant::now() + TIMEOUT;
+        let deadline = Instant::now() + self.timeout;
         loop {
             let left = deadline.saturating_duration_since(Instant::now());
             match self.lines.recv_timeout(left) {
@@ -207,7 +227,7 @@ impl Monitor {
 
     /// Waits (bounded) for the monitor to exit; returns its status and the records it printed.
     fn finish(mut self) -> (std::process::ExitStatus, Vec<Value>, String) {
-        let status = wait_child(&mut self.child, "monitor");
+        let status = wait_child_for(&mut self.child, "monitor", self.timeout);
         while let Ok(v) = self.lines.recv_timeout(Duration::from_secs(5)) {
             self.seen.push(v);
         }
@@ -241,7 +261,11 @@ impl Drop for Monitor {
 }
 
 fn wait_child(child: &mut Child, what: &str) -> std::process::ExitStatus {
-    let deadline = Instant::now() + TIMEOUT;
+    wait_child_for(child, what, TIMEOUT)
+}
+
+fn wait_child_for(child: &mut Child, what: &str, timeout: Duration) -> std::process::ExitStatus {
+    let deadline = Instant::now() + timeout;
     loop {
         if let Some(s) = child.try_wait().unwrap() {
             return s;
@@ -249,7 +273,7 @@ fn wait_child(child: &mut Child, what: &str) -> std::process::ExitStatus {
         if Instant::now() > deadline {
             let _ = child.kill();
             let _ = child.wait();
-            panic!("{what} did not exit within {TIMEOUT:?}");
+            panic!("{what} did not exit within {timeout:?}");
         }
         std::thread::sleep(Duration::from_millis(10));
     }
@@ -569,4 +593,341 @@ fn one_monitor_watches_eight_streams_at_once() {
         assert_eq!(seen(summary(&records, s)), expected(d, 0..4), "stream {s}");
     }
     cleanup();
+}
+
+// ---------------------------------------------------------------------------------------------
+// The product: Lake Como tables fed to the NS-Σ-GIRL sink.
+
+/// Starts `regimewatch simulate como` for a history of `years` years from `seed` and returns
+/// the process and the daily table it writes. Short histories get two regimes (the second from
+/// the middle), 65 years the paper's five. The policy-gradient training is cut short: these
+/// tests need realistic tables, not recovered weights.
+fn spawn_simulate(dir: &Path, seed: u64, years: usize) -> (Child, PathBuf) {
+    let out = dir.join(format!("como-{seed}-{years}"));
+    let mut cmd = Command::new(BIN);
+    cmd.args(["simulate", "como", "--seed", &seed.to_string()])
+        .args(["--years", &years.to_string()])
+        .args(["--max-iterations", "30", "--chains", "2", "--out"])
+        .arg(&out)
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped());
+    if years < 65 {
+        let mid = 1946 + years / 2;
+        cmd.args(["--regime", "1946:0.2,0.7,0.1"])
+            .args(["--regime", &format!("{mid}:0.7,0.1,0.2")]);
+    }
+    (cmd.spawn().unwrap(), out.join("daily.csv"))
+}
+
+fn simulate_como(dir: &Path, seed: u64, years: usize) -> PathBuf {
+    let (mut child, table) = spawn_simulate(dir, seed, years);
+    let status = wait_child_for(&mut child, "simulate como", LONG);
+    let out = child.wait_with_output().unwrap();
+    assert!(status.success(), "simulate: {}", text(&out.stderr));
+    table
+}
+
+/// The 65-year Como history: the committed fixture when the checkout has it, else a simulated
+/// 1946–2010 table.
+fn como_history(dir: &Path) -> PathBuf {
+    let fixture = Path::new(env!("CARGO_MANIFEST_DIR")).join("fixtures/como/daily.csv");
+    if fixture.exists() {
+        fixture
+    } else {
+        eprintln!(
+            "fixtures/como/daily.csv is not in this checkout: simulating a 65-year table instead"
+        );
+        simulate_como(dir, 1946, 65)
+    }
+}
+
+/// The table as `feed` publishes it: the paper's pipeline, one episode per year.
+fn como_dataset(table: &Path) -> Dataset {
+    let t = DailyTable::read_csv(table).unwrap();
+    build_dataset(
+        &t,
+        &table.display().to_string(),
+        PipelineSettings::default(),
+    )
+    .unwrap()
+    .dataset
+}
+
+/// The batch answer on these episodes: `run_segment` on the Σ-GIRL cost with the monitor's
+/// defaults (K = 10, min_len 2, automatic β, Ledoit–Wolf), as the `segment --json` object.
+fn batch(episodes: &[Episode], gamma: f64) -> Value {
+    let cost =
+        SigmaGirlCost::with_episodes(SigmaGirlCostSettings::new(gamma), episodes.to_vec()).unwrap();
+    to_json(&run_segment(&cost, &SegmentSettings::default()).unwrap())
+}
+
+/// The stream's NS-Σ-GIRL summary has exactly these labels (each episode once, in order) and
+/// the batch segmentation of these episodes.
+fn assert_ns_result(records: &[Value], stream: &str, d: &Dataset, range: std::ops::Range<usize>) {
+    let sink = &summary(records, stream)["sink"];
+    assert_eq!(sink["sink"], "ns-girl");
+    let labels: Vec<&str> = d.labels[range.clone()].iter().map(|s| s.as_str()).collect();
+    assert_eq!(
+        sink["labels"],
+        serde_json::json!(labels),
+        "episodes lost or processed twice on {stream}"
+    );
+    assert_eq!(
+        sink["segmentation"],
+        batch(&d.episodes[range], d.gamma),
+        "{stream}: the monitor's final segmentation differs from the batch search"
+    );
+}
+
+fn feed_ns(data: &Path, service: &str, extra: &[&str]) -> Output {
+    let mut args = vec!["--ack-timeout", "300"];
+    args.extend_from_slice(extra);
+    let mut child = spawn_feed(data, service, &args);
+    wait_child_for(&mut child, "feed", LONG);
+    child.wait_with_output().unwrap()
+}
+
+#[test]
+fn como_the_monitor_decides_a_65_year_history_exactly_as_the_batch_search() {
+    let dir = Scratch::new("como65");
+    let table = como_history(&dir.0);
+    let d = como_dataset(&table);
+    assert_eq!(d.len(), 65);
+    let s = unique("como65");
+    let mut m = Monitor::start_ns(&[&s], &["--until-end"]);
+    m.wait_for("waiting", |v| v["event"] == "waiting");
+    let out = feed_ns(&table, &s, &[]);
+    assert!(out.status.success(), "feed: {}", text(&out.stderr));
+    assert!(
+        text(&out.stdout).contains("acknowledged"),
+        "{}",
+        text(&out.stdout)
+    );
+    let (status, records, err) = m.finish();
+    assert!(status.success(), "monitor: {err}");
+    let open = records
+        .iter()
+        .find(|v| v["event"] == "stream_open")
+        .unwrap();
+    assert_eq!(open["sink"], "ns-girl");
+    assert_eq!(open["decl"]["gamma"], 0.9999);
+    assert_ns_result(&records, &s, &d, 0..65);
+
+    // every status line says where the new year stands
+    let episodes: Vec<&Value> = records.iter().filter(|v| v["event"] == "episode").collect();
+    assert_eq!(episodes.len(), 65);
+    assert_eq!(episodes[0]["status"]["regimes"], Value::Null);
+    for e in &episodes[1..] {
+        let st = &e["status"];
+        assert!(st["regimes"].as_u64().unwrap() >= 1, "{e}");
+        let w: Vec<f64> = serde_json::from_value(st["weights"].clone()).unwrap();
+        assert_eq!(w.len(), 3);
+        assert!(
+            (w.iter().sum::<f64>() - 1.0).abs() < 1e-6,
+            "ω on the simplex: {w:?}"
+        );
+    }
+    // the regime shifts trace the watched change points to the final ones
+    let shifts: Vec<&Value> = records
+        .iter()
+        .filter(|v| v["event"] == "regime_shift")
+        .collect();
+    let sink = &summary(&records, &s)["sink"];
+    assert_eq!(sink["regime_shifts"], shifts.len());
+    assert!(!shifts.is_empty());
+    for pair in shifts.windows(2) {
+        assert_eq!(pair[0]["new_change_points"], pair[1]["old_change_points"]);
+    }
+    let last = shifts.last().unwrap();
+    assert_eq!(
+        last["new_change_points"],
+        sink["segmentation"]["penalized"]["change_points"]
+    );
+    let labels: Vec<&str> = last["new_change_labels"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|l| l.as_str().unwrap())
+        .collect();
+    assert!(
+        last["message"]
+            .as_str()
+            .unwrap()
+            .contains(&format!("→ [{}]", labels.join(", "))),
+        "{last}"
+    );
+    assert_eq!(
+        last["label"],
+        d.labels[last["episode"].as_u64().unwrap() as usize]
+    );
+    cleanup();
+}
+
+#[test]
+fn como_a_sigkilled_monitor_resumes_and_ends_with_the_batch_segmentation() {
+    let dir = Scratch::new("como-kill");
+    let table = simulate_como(&dir.0, 11, 12);
+    let d = como_dataset(&table);
+    let state = dir.0.join("state");
+    let state_s = state.to_str().unwrap();
+    let s = unique("como-kill");
+
+    let mut m1 = Monitor::start_ns(&[&s], &["--state-dir", state_s]);
+    m1.wait_for("waiting", |v| v["event"] == "waiting");
+    // 365 steps a year at 2000 steps/s: a year every 0.18 s
+    let mut f1 = spawn_feed(&table, &s, &["--rate", "2000"]);
+    m1.wait_for("5 years decided", |v| {
+        v["event"] == "episode" && v["episode"] == 4
+    });
+    m1.kill9();
+
+    let mut m2 = Monitor::start_ns(&[&s], &["--state-dir", state_s, "--until-end"]);
+    let f1_status = wait_child(&mut f1, "first feed");
+    let f1_out = f1.wait_with_output().unwrap();
+    assert!(
+        !f1_status.success() && text(&f1_out.stderr).contains("disappeared")
+            || text(&f1_out.stdout).contains("finished"),
+        "first feed: {} / {}",
+        text(&f1_out.stdout),
+        text(&f1_out.stderr)
+    );
+    let out = feed_ns(&table, &s, &["--from-seq", "0"]);
+    assert!(out.status.success(), "second feed: {}", text(&out.stderr));
+    let open = m2.wait_for("resumed", |v| v["event"] == "stream_open");
+    let processed = open["episodes_processed"].as_u64().unwrap();
+    assert!((5..12).contains(&processed), "killed mid-history: {open}");
+    assert_eq!(
+        open["resume_seq"].as_u64().unwrap(),
+        365 * open["episodes_processed"].as_u64().unwrap()
+    );
+    let (status, records, err) = m2.finish();
+    assert!(status.success(), "monitor 2: {err}");
+    assert!(count(&records, "duplicates") >= 1);
+    assert_ns_result(&records, &s, &d, 0..12);
+    cleanup();
+}
+
+#[test]
+fn como_a_producer_dying_mid_year_leaves_the_engine_intact() {
+    let dir = Scratch::new("como-crash");
+    let table = simulate_como(&dir.0, 12, 12);
+    let d = como_dataset(&table);
+    let s = unique("como-crash");
+    let mut m = Monitor::start_ns(&[&s], &["--until-end"]);
+    m.wait_for("waiting", |v| v["event"] == "waiting");
+    // year 3 is seq 1095..1460
+    let out = feed(&table, &s, &["--crash-after-steps", "1200"]);
+    assert!(!out.status.success(), "the crash hook did not crash");
+    let inc = m.wait_for("the cut year reported", |v| {
+        v["event"] == "incomplete_episode"
+    });
+    assert_eq!(
+        (inc["episode"].as_u64(), inc["label"].as_str()),
+        (Some(3), Some("1949"))
+    );
+    assert_eq!(inc["steps_received"], 1200 - 1095);
+    let out = feed_ns(&table, &s, &["--from-seq", "1095"]);
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    let (status, records, err) = m.finish();
+    assert!(status.success(), "{err}");
+    assert_eq!(count(&records, "sink_error"), 0);
+    assert_ns_result(&records, &s, &d, 0..12);
+    cleanup();
+}
+
+#[test]
+fn como_a_sequence_gap_skips_the_cut_year_and_the_engine_sees_whole_years_only() {
+    let dir = Scratch::new("como-gap");
+    let table = simulate_como(&dir.0, 13, 12);
+    let d = como_dataset(&table);
+    let s = unique("como-gap");
+    let mut m = Monitor::start_ns(&[&s], &["--until-end"]);
+    m.wait_for("waiting", |v| v["event"] == "waiting");
+    let out = feed_ns(&table, &s, &["--from-seq", "400"]);
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    let (status, records, err) = m.finish();
+    assert!(status.success(), "{err}");
+    let gap = records.iter().find(|v| v["event"] == "gap").unwrap();
+    assert_eq!(
+        (gap["expected_seq"].as_u64(), gap["got_seq"].as_u64()),
+        (Some(0), Some(400))
+    );
+    let inc = records
+        .iter()
+        .find(|v| v["event"] == "incomplete_episode")
+        .unwrap();
+    assert_eq!(inc["label"], "1947");
+    // years 1948..1957 only, decided exactly as the batch search on them
+    assert_ns_result(&records, &s, &d, 2..12);
+    cleanup();
+}
+
+#[test]
+fn como_one_monitor_decides_eight_reservoirs_each_with_its_own_result() {
+    let dir = Scratch::new("como8");
+    let sims: Vec<(Child, PathBuf)> = (1..=8)
+        .map(|seed| spawn_simulate(&dir.0, seed, 12))
+        .collect();
+    let tables: Vec<PathBuf> = sims
+        .into_iter()
+        .map(|(mut c, t)| {
+            let status = wait_child_for(&mut c, "simulate como", LONG);
+            assert!(status.success());
+            t
+        })
+        .collect();
+    let sets: Vec<(String, PathBuf, Dataset)> = tables
+        .into_iter()
+        .map(|t| (unique("como8"), t.clone(), como_dataset(&t)))
+        .collect();
+    // distinct seeds give distinct histories
+    let digests: std::collections::BTreeSet<u64> = sets
+        .iter()
+        .map(|(_, _, d)| episode_digest(&d.episodes[0]))
+        .collect();
+    assert_eq!(digests.len(), 8);
+    let names: Vec<&str> = sets.iter().map(|(s, _, _)| s.as_str()).collect();
+    let mut m = Monitor::start_ns(&names, &["--until-end"]);
+    for n in &names {
+        m.wait_for("waiting", |v| v["event"] == "waiting" && v["stream"] == *n);
+    }
+    let mut feeds: Vec<Child> = sets
+        .iter()
+        .map(|(s, p, _)| spawn_feed(p, s, &["--ack-timeout", "300"]))
+        .collect();
+    for f in &mut feeds {
+        assert!(wait_child_for(f, "feed", LONG).success());
+    }
+    let (status, records, err) = m.finish();
+    assert!(status.success(), "{err}");
+    for (s, _, d) in &sets {
+        assert_ns_result(&records, s, d, 0..12);
+    }
+    cleanup();
+}
+
+#[test]
+fn como_feed_names_the_file_and_the_option_that_does_not_apply() {
+    let dir = Scratch::new("como-args");
+    let table = dir.0.join("daily.csv");
+    std::fs::write(
+        &table,
+        "year,month,day,level,release,inflow,demand\n1946,1,1,0.4,131.2,97.5,oops\n",
+    )
+    .unwrap();
+    let s = unique("como-args");
+    let out = feed(&table, &s, &["--subscribers", "0"]);
+    assert!(!out.status.success());
+    let err = text(&out.stderr);
+    assert!(
+        err.contains("daily.csv") && err.contains("demand"),
+        "a malformed table names the file and the column: {err}"
+    );
+    let out = feed(&table, &s, &["--subscribers", "0", "--episode-len", "30"]);
+    let err = text(&out.stderr);
+    assert!(
+        !out.status.success()
+            && err.contains("--episode-len does not apply to a Lake Como daily table"),
+        "{err}"
+    );
 }
