@@ -273,7 +273,12 @@ fn wait_child_for(child: &mut Child, what: &str, timeout: Duration) -> std::proc
         if Instant::now() > deadline {
             let _ = child.kill();
             let _ = child.wait();
-            panic!("{what} did not exit within {timeout:?}");
+            let mut err = String::new();
+            if let Some(mut e) = child.stderr.take() {
+                use std::io::Read;
+                let _ = e.read_to_string(&mut err);
+            }
+            panic!("{what} did not exit within {timeout:?}; its stderr: {err}");
         }
         std::thread::sleep(Duration::from_millis(10));
     }
