@@ -2,8 +2,8 @@
 //! intact, crashes and restarts lose nothing and process nothing twice, faults are reported.
 //! The transport tests use the counting sink; the product tests (`como_*`) feed Lake Como
 //! daily tables to the NS-Σ-GIRL sink and compare the monitor's final segmentation with the
-//! batch search on the same table (`run_segment` on the Σ-GIRL cost, which `replay` and
-//! `segment --data` also run).
+//! batch search on the same table (`run_segment` on the Σ-GIRL cost) and, on the 65-year
+//! history, with `regimewatch replay` of the table (segmentation and every event).
 //!
 //! Every test uses its own service names (pid + counter), bounds every wait, kills what it
 //! started, and removes dead processes' shared memory at the end.
@@ -765,6 +765,28 @@ fn como_the_monitor_decides_a_65_year_history_exactly_as_the_batch_search() {
         last["label"],
         d.labels[last["episode"].as_u64().unwrap() as usize]
     );
+
+    // `regimewatch replay` of the same table: the same segmentation and the same events
+    let out = Command::new(BIN)
+        .args(["replay", "--json", "--no-figures", "--data"])
+        .arg(&table)
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "replay: {}", text(&out.stderr));
+    let replay: Value = serde_json::from_slice(&out.stdout).unwrap();
+    for (key, value) in sink["segmentation"].as_object().unwrap() {
+        assert_eq!(
+            &replay[key], value,
+            "replay's {key} differs from the monitor's"
+        );
+    }
+    let replay_events = replay["events"].as_array().unwrap();
+    assert_eq!(replay_events.len(), shifts.len());
+    for (r, m) in replay_events.iter().zip(&shifts) {
+        for key in ["new_change_points", "old_change_points", "regimes", "label"] {
+            assert_eq!(r[key], m[key], "replay event {r} vs monitor's {m}");
+        }
+    }
     cleanup();
 }
 
