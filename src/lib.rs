@@ -18,6 +18,7 @@
 //! | simulator | [`como`] | the Lake Como pipeline and simulator |
 //! | transport | [`transport`] | iceoryx2 zero-copy streaming of steps and episodes |
 //! | replay | [`replay`] | a Lake Como history streamed year by year (the main job) |
+//! | monitor | [`engine_sink`] | the NS-Σ-GIRL engine as the monitor's episode sink |
 //! | reports | [`report`] | text, JSON and SVG renderings of results |
 //! | CLI | [`cli`] | argument parsing and wiring only |
 
@@ -26,6 +27,7 @@ pub mod cluster;
 pub mod como;
 pub mod cost;
 pub mod data;
+pub mod engine_sink;
 pub mod error;
 pub mod fit;
 pub mod girl;
