@@ -98,7 +98,8 @@ fn bench(c: &mut Criterion) {
     let lqg = regimewatch::lqg::Lqg::scalar();
     let k = lqg.optimal_gain(&[0.6, 0.4]).unwrap();
     let data = lqg.simulate(&k, 1000, 3);
-    let cost = SigmaGirlCost::with_episodes(SigmaGirlCostSettings::new(data.gamma), data.episodes).unwrap();
+    let cost = SigmaGirlCost::with_episodes(SigmaGirlCostSettings::new(data.gamma), data.episodes)
+        .unwrap();
     let mut g = c.benchmark_group("sigma_girl_push");
     g.sample_size(10);
     g.bench_function("T=1000 (999 intervals, LQG 20-step episodes)", |b| {
