@@ -8,8 +8,11 @@
 //! a_t and γ^t φ_t rows, so the two passes over the interval's steps (cumulative scores with
 //! the baseline's sums; then the baseline correction) run on flat arrays.
 //!
-//! Cost per interval: O(n·L·d·q) with the baseline (the baseline couples the interval's
-//! episodes, so this pass cannot be avoided; see docs/algorithms.md), O(n·L·d·q) without.
+//! The baseline-free part is affine in θ: Σ_t G_ij(t) γ^tφ_v(t) = [PA_ijv − Σ_k θ_kj QX_ikv]/σ²
+//! with PA and QX precomputed once per episode (Γ_v the reverse cumulative sum of γ^tφ_v), so
+//! without the baseline an interval's Jacobians cost O(n·q·dx²·da) — no pass over the steps. With
+//! the baseline one pass remains, O(n·L·d·q): b couples the interval's episodes through
+//! Σ_i G_{i,t}², which depends on θ at every t (see docs/algorithms.md).
 
 use serde::{Deserialize, Serialize};
 
@@ -32,6 +35,10 @@ pub struct LinearEpisode {
     a: Vec<f64>,
     /// γ^t φ_v(t): q × len.
     gphi: Vec<f64>,
+    /// PA[i][j][v] = Σ_l x_i(l) a_j(l) Γ_v(l) with Γ_v(l) = Σ_{t≥l} γ^t φ_v(t): dx × da × q.
+    pa: Vec<f64>,
+    /// QX[i][k][v] = Σ_l x_i(l) x_k(l) Γ_v(l): dx × dx × q.
+    qx: Vec<f64>,
 }
 
 impl LinearEpisode {
@@ -59,6 +66,36 @@ impl LinearEpisode {
             }
             disc *= gamma;
         }
+        // The baseline-free part of the estimator is affine in θ:
+        // Σ_t G_ij(t) γ^tφ_v(t) = Σ_l x_i(l) r_j(l) Γ_v(l) = [PA_ijv − Σ_k θ_kj QX_ikv]/σ².
+        let mut tail = vec![0.0; q * len];
+        for v in 0..q {
+            let mut acc = 0.0;
+            for t in (0..len).rev() {
+                acc += gphi[v * len + t];
+                tail[v * len + t] = acc;
+            }
+        }
+        let mut pa = vec![0.0; dx * da * q];
+        let mut qx = vec![0.0; dx * dx * q];
+        let mut w = vec![0.0; len];
+        for i in 0..dx {
+            for v in 0..q {
+                for (o, (xi, g)) in w.iter_mut().zip(
+                    x[i * len..(i + 1) * len]
+                        .iter()
+                        .zip(&tail[v * len..(v + 1) * len]),
+                ) {
+                    *o = xi * g;
+                }
+                for j in 0..da {
+                    pa[(i * da + j) * q + v] = dot(&w, &a[j * len..(j + 1) * len]);
+                }
+                for k in 0..dx {
+                    qx[(i * dx + k) * q + v] = dot(&w, &x[k * len..(k + 1) * len]);
+                }
+            }
+        }
         Some(LinearEpisode {
             len,
             dx,
@@ -67,6 +104,8 @@ impl LinearEpisode {
             x,
             a,
             gphi,
+            pa,
+            qx,
         })
     }
 
@@ -99,7 +138,11 @@ pub fn gpomdp_linear(
     let with_b = baseline == Baseline::Optimal;
     let total: usize = eps.iter().map(|e| e.len).sum();
     // Cumulative scores G_u(t), per episode u-major (d × len), kept for the baseline pass.
-    let mut cum = vec![0.0; total * d];
+    let mut cum = if with_b {
+        vec![0.0; total * d]
+    } else {
+        Vec::new()
+    };
     // Baseline sums: den_u(t) = Σ_i G², num_{u,v}(t) = Σ_i G² γ^tφ_v; u-major, length lmax.
     let mut num = if with_b {
         vec![0.0; d * q * lmax]
@@ -116,6 +159,22 @@ pub fn gpomdp_linear(
     let mut off = 0;
     for (e, ji) in eps.iter().zip(out.chunks_exact_mut(d * q)) {
         let l = e.len;
+        // First term from the per-episode precomputation (affine in θ).
+        for i in 0..dx {
+            for j in 0..da {
+                let u = i * da + j;
+                for v in 0..q {
+                    let mut s = e.pa[u * q + v];
+                    for k in 0..dx {
+                        s -= theta[k * da + j] * e.qx[(i * dx + k) * q + v];
+                    }
+                    ji[u * q + v] = s * inv;
+                }
+            }
+        }
+        if !with_b {
+            continue;
+        }
         // Residuals r_j(t) = (a_j(t) − Σ_k θ_kj x_k(t)) / σ².
         for j in 0..da {
             let rj = &mut r[j * l..(j + 1) * l];
@@ -142,21 +201,17 @@ pub fn gpomdp_linear(
                 }
             }
         }
+        // Baseline sums Σ_i G² and Σ_i G² γ^tφ_v.
         for u in 0..d {
             let gu = &g_ep[u * l..(u + 1) * l];
-            for v in 0..q {
-                ji[u * q + v] = dot(gu, &e.gphi[v * l..(v + 1) * l]);
+            let du = &mut den[u * lmax..u * lmax + l];
+            for (o, g) in du.iter_mut().zip(gu) {
+                *o += g * g;
             }
-            if with_b {
-                let du = &mut den[u * lmax..u * lmax + l];
-                for (o, g) in du.iter_mut().zip(gu) {
-                    *o += g * g;
-                }
-                for v in 0..q {
-                    let nuv = &mut num[(u * q + v) * lmax..(u * q + v) * lmax + l];
-                    for ((o, g), f) in nuv.iter_mut().zip(gu).zip(&e.gphi[v * l..(v + 1) * l]) {
-                        *o += g * g * f;
-                    }
+            for v in 0..q {
+                let nuv = &mut num[(u * q + v) * lmax..(u * q + v) * lmax + l];
+                for ((o, g), f) in nuv.iter_mut().zip(gu).zip(&e.gphi[v * l..(v + 1) * l]) {
+                    *o += g * g * f;
                 }
             }
         }
