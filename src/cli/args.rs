@@ -4,6 +4,9 @@ use std::path::PathBuf;
 
 use anyhow::Context;
 
+use crate::como::pipeline::{FeatureScaling, DEFAULT_GAMMA as COMO_GAMMA};
+use crate::como::table::COLUMNS;
+use crate::como::{build_dataset, DailyTable, PipelineSettings};
 use crate::data::{self, ActionKind, Columns, Dataset, LoadOptions};
 use crate::fit::{FitSettings, PolicyKind};
 use crate::girl::{self, CovarianceKind, Method};
@@ -97,6 +100,58 @@ impl DataArgs {
             .as_ref()
             .context("no demonstrations given: pass --data PATH")?;
         data::load(path, &self.options()).with_context(|| format!("loading {}", path.display()))
+    }
+}
+
+/// True when `path` is a file whose first line names every column of the Como daily table.
+pub fn is_como_table(path: &std::path::Path) -> bool {
+    use std::io::BufRead as _;
+    let Ok(file) = std::fs::File::open(path) else {
+        return false;
+    };
+    let mut first = String::new();
+    if std::io::BufReader::new(file).read_line(&mut first).is_err() {
+        return false;
+    }
+    let names: Vec<&str> = first.trim().split(',').map(str::trim).collect();
+    COLUMNS.iter().all(|c| names.contains(c))
+}
+
+impl DataArgs {
+    /// Loads a Lake Como daily table at `path` as one episode per calendar year (γ defaults to
+    /// 0.9999), refusing the loader flags that do not apply to its fixed layout.
+    pub fn load_como(
+        &self,
+        path: &std::path::Path,
+        feature_scaling: FeatureScaling,
+    ) -> anyhow::Result<Dataset> {
+        let foreign = [
+            ("--episode-len", self.episode_len.is_some()),
+            ("--truncate", self.truncate),
+            ("--discrete", self.discrete),
+            ("--continuous", self.continuous),
+            ("--episode-col", self.episode_col.is_some()),
+            ("--state-cols", self.state_cols.is_some()),
+            ("--action-cols", self.action_cols.is_some()),
+            ("--feature-cols", self.feature_cols.is_some()),
+            ("--feature-names", self.feature_names.is_some()),
+        ];
+        if let Some((flag, _)) = foreign.iter().find(|(_, given)| *given) {
+            anyhow::bail!(
+                "{flag} does not apply to a Lake Como daily table ({}): its episodes are the \
+                 calendar years and its columns are fixed",
+                path.display()
+            );
+        }
+        let table = DailyTable::read_csv(path)?;
+        let settings = PipelineSettings {
+            gamma: self.gamma.unwrap_or(COMO_GAMMA),
+            feature_scaling,
+        };
+        let what = path.display().to_string();
+        Ok(build_dataset(&table, &what, settings)
+            .with_context(|| format!("building the Lake Como episodes of {what}"))?
+            .dataset)
     }
 }
 

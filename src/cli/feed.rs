@@ -5,15 +5,11 @@
 //! `--como` — which goes through the paper's pipeline ([`crate::como::build_dataset`]: one
 //! episode per calendar year, labelled by the year, γ = 0.9999 unless `--gamma` is given).
 
-use std::path::Path;
 use std::time::Duration;
 
 use anyhow::Context;
 
 use super::args::DataArgs;
-use crate::como::pipeline::DEFAULT_GAMMA;
-use crate::como::table::COLUMNS;
-use crate::como::{build_dataset, DailyTable, PipelineSettings};
 use crate::data::Dataset;
 use crate::transport::feeder::{feed, FeedEnd, FeedOutcome, FeedSettings};
 use crate::transport::{FlowControl, Shutdown};
@@ -97,53 +93,11 @@ pub fn run(args: FeedArgs) -> anyhow::Result<()> {
 /// loaders.
 fn load(args: &FeedArgs) -> anyhow::Result<Dataset> {
     match &args.data.data {
-        Some(path) if args.como || is_como_table(path) => load_como(&args.data, path),
+        Some(path) if args.como || super::args::is_como_table(path) => {
+            args.data.load_como(path, Default::default())
+        }
         _ => args.data.load(),
     }
-}
-
-/// True when `path` is a file whose first line names every column of the Como daily table.
-fn is_como_table(path: &Path) -> bool {
-    use std::io::BufRead as _;
-    let Ok(file) = std::fs::File::open(path) else {
-        return false;
-    };
-    let mut first = String::new();
-    if std::io::BufReader::new(file).read_line(&mut first).is_err() {
-        return false;
-    }
-    let names: Vec<&str> = first.trim().split(',').map(str::trim).collect();
-    COLUMNS.iter().all(|c| names.contains(c))
-}
-
-fn load_como(d: &DataArgs, path: &Path) -> anyhow::Result<Dataset> {
-    let foreign = [
-        ("--episode-len", d.episode_len.is_some()),
-        ("--truncate", d.truncate),
-        ("--discrete", d.discrete),
-        ("--continuous", d.continuous),
-        ("--episode-col", d.episode_col.is_some()),
-        ("--state-cols", d.state_cols.is_some()),
-        ("--action-cols", d.action_cols.is_some()),
-        ("--feature-cols", d.feature_cols.is_some()),
-        ("--feature-names", d.feature_names.is_some()),
-    ];
-    if let Some((flag, _)) = foreign.iter().find(|(_, given)| *given) {
-        anyhow::bail!(
-            "{flag} does not apply to a Lake Como daily table ({}): its episodes are the calendar \
-             years and its columns are fixed",
-            path.display()
-        );
-    }
-    let table = DailyTable::read_csv(path)?;
-    let settings = PipelineSettings {
-        gamma: d.gamma.unwrap_or(DEFAULT_GAMMA),
-        ..PipelineSettings::default()
-    };
-    let what = path.display().to_string();
-    Ok(build_dataset(&table, &what, settings)
-        .with_context(|| format!("building the Lake Como episodes of {what}"))?
-        .dataset)
 }
 
 fn print_outcome(o: &FeedOutcome, json: bool) {

@@ -5,15 +5,12 @@
 //! `year,month,day,level,release,inflow,demand`, or forced with `--como` — goes through the
 //! paper's pipeline, one episode per year).
 
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 
 use anyhow::Context;
 
 use super::args::{DataArgs, IrlArgs};
 use super::replay::ScalingArg;
-use crate::como::pipeline::DEFAULT_GAMMA;
-use crate::como::table::COLUMNS;
-use crate::como::{build_dataset, DailyTable, PipelineSettings};
 use crate::cost::matrix::MatrixCost;
 use crate::cost::sigma_girl::{SigmaGirlCost, SigmaGirlCostSettings};
 use crate::cost::{IntervalCost, RegimeSolution};
@@ -67,8 +64,8 @@ pub fn run(args: SegmentArgs) -> anyhow::Result<()> {
                 .with_context(|| format!("segmenting {}", path.display()))
         }
         (None, Some(path)) => {
-            let data = if args.como || is_como_table(path) {
-                load_como(&args, path)?
+            let data = if args.como || super::args::is_como_table(path) {
+                args.data.load_como(path, args.feature_scaling.into())?
             } else {
                 args.data.load()?
             };
@@ -80,47 +77,6 @@ pub fn run(args: SegmentArgs) -> anyhow::Result<()> {
             "nothing to segment: pass --data PATH (demonstrations) or --costs FILE.npy"
         ),
     }
-}
-
-/// True when `path` is a file whose first line names every column of the Como daily table.
-fn is_como_table(path: &Path) -> bool {
-    use std::io::BufRead as _;
-    let Ok(file) = std::fs::File::open(path) else {
-        return false;
-    };
-    let mut first = String::new();
-    if std::io::BufReader::new(file).read_line(&mut first).is_err() {
-        return false;
-    }
-    let names: Vec<&str> = first.trim().split(',').map(str::trim).collect();
-    COLUMNS.iter().all(|c| names.contains(c))
-}
-
-fn load_como(args: &SegmentArgs, path: &Path) -> anyhow::Result<Dataset> {
-    let d = &args.data;
-    let foreign = [
-        ("--episode-len", d.episode_len.is_some()),
-        ("--truncate", d.truncate),
-        ("--discrete", d.discrete),
-        ("--episode-col", d.episode_col.is_some()),
-        ("--state-cols", d.state_cols.is_some()),
-        ("--action-cols", d.action_cols.is_some()),
-        ("--feature-cols", d.feature_cols.is_some()),
-        ("--feature-names", d.feature_names.is_some()),
-    ];
-    if let Some((flag, _)) = foreign.iter().find(|(_, given)| *given) {
-        anyhow::bail!(
-            "{flag} does not apply to a Lake Como daily table ({}): its episodes are the calendar \
-             years and its columns are fixed",
-            path.display()
-        );
-    }
-    let table = DailyTable::read_csv(path)?;
-    let settings = PipelineSettings {
-        gamma: d.gamma.unwrap_or(DEFAULT_GAMMA),
-        feature_scaling: args.feature_scaling.into(),
-    };
-    Ok(build_dataset(&table, &path.display().to_string(), settings)?.dataset)
 }
 
 /// The Σ-GIRL interval cost on a dataset, configured by the IRL flags.
