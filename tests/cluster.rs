@@ -429,7 +429,9 @@ fn gridworld_score(z: &[Vec<f64>]) -> f64 {
 #[test]
 fn gridworld_known_intention_groups_are_recovered() {
     let Some(root) = reference_dir() else {
-        eprintln!("skipping: no reference data (set REGIMEWATCH_REFERENCE)");
+        regimewatch::data::skip_notice(format_args!(
+            "skipping: no reference data (set REGIMEWATCH_REFERENCE)"
+        ));
         return;
     };
     // The authors' column means and their number of runs scoring ≈ 3 (reference README).
@@ -499,7 +501,9 @@ fn highway_experts(root: &std::path::Path, cov: CovarianceKind) -> Vec<Expert> {
 #[test]
 fn highway_exact_search_matches_the_published_clusters_with_a_lower_loss() {
     let Some(root) = reference_dir() else {
-        eprintln!("skipping: no reference data (set REGIMEWATCH_REFERENCE)");
+        regimewatch::data::skip_notice(format_args!(
+            "skipping: no reference data (set REGIMEWATCH_REFERENCE)"
+        ));
         return;
     };
     let text = std::fs::read_to_string(root.join("highway/published_results.json")).unwrap();
@@ -580,7 +584,9 @@ fn highway_exact_search_matches_the_published_clusters_with_a_lower_loss() {
 #[test]
 fn highway_kmeans_baseline_matches_the_published_table() {
     let Some(root) = reference_dir() else {
-        eprintln!("skipping: no reference data (set REGIMEWATCH_REFERENCE)");
+        regimewatch::data::skip_notice(format_args!(
+            "skipping: no reference data (set REGIMEWATCH_REFERENCE)"
+        ));
         return;
     };
     let text = std::fs::read_to_string(root.join("highway/published_results.json")).unwrap();

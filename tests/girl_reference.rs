@@ -7,7 +7,9 @@ use regimewatch::girl::{self, CovarianceKind, Settings};
 #[test]
 fn authors_covariance_reproduces_the_single_agent_highway_weights() {
     let Some(root) = reference_dir() else {
-        eprintln!("skipping: no reference data (set REGIMEWATCH_REFERENCE)");
+        regimewatch::data::skip_notice(format_args!(
+            "skipping: no reference data (set REGIMEWATCH_REFERENCE)"
+        ));
         return;
     };
     let text = std::fs::read_to_string(root.join("highway/published_results.json")).unwrap();

@@ -904,9 +904,9 @@ fn reference(sub: &str) -> Option<PathBuf> {
     match data::reference_dir() {
         Some(dir) if dir.join(sub).is_dir() => Some(dir.join(sub)),
         _ => {
-            println!(
+            regimewatch::data::skip_notice(format_args!(
                 "skipping: no reference data {sub}/ (looked in $REGIMEWATCH_REFERENCE, else ../shared/reference from the repository root)"
-            );
+            ));
             None
         }
     }

@@ -395,10 +395,10 @@ fn como_costs_reproduce_every_published_segmentation() {
         dir.join("published_segmentations.json"),
     );
     if !costs.exists() || !published.exists() {
-        println!(
+        regimewatch::data::skip_notice(format_args!(
             "skipping: {} not found (set REGIMEWATCH_REFERENCE)",
             costs.display()
-        );
+        ));
         return;
     }
     let cost = MatrixCost::from_npy(&costs).unwrap();

@@ -87,9 +87,9 @@ fn never_worse_than_ten_restart_slsqp() {
         .args(["-c", "import numpy, scipy"])
         .output();
     if !matches!(probe, Ok(ref o) if o.status.success()) {
-        eprintln!(
+        regimewatch::data::skip_notice(format_args!(
             "skipping: python3 with numpy and scipy is not available (pip install numpy scipy)"
-        );
+        ));
         return;
     }
     let dir = std::env::temp_dir().join(format!("regimewatch-slsqp-{}", std::process::id()));

@@ -433,6 +433,14 @@ fn fill_names(
     }
 }
 
+/// Tells the person running the tests that a test is skipped (e.g. reference data absent).
+/// Writes straight to the process's stderr, which the test harness does not capture, so the
+/// notice is visible in `cargo test` output even when the test passes.
+pub fn skip_notice(message: std::fmt::Arguments) {
+    use std::io::Write as _;
+    let _ = writeln!(std::io::stderr(), "{message}");
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
