@@ -300,31 +300,12 @@ impl LinearGaussian {
     }
 }
 
-impl LinearGaussian {
-    /// ∇θ log π(a_t|s_t) for one action dimension: r = (a − θᵀ[s;1])/σ², score = r·[s; 1].
-    /// The same operations in the same order as [`LinearGaussian::score_general`] with da = 1
-    /// (bit-identical, tested), without its per-call buffers and index arithmetic — the score
-    /// is half of the G(PO)MDP Jacobians' time.
-    fn score_scalar_action(&self, episode: &Episode, t: usize, out: &mut [f64]) {
-        let ds = self.state_dim;
-        let s = &episode.state(t)[..ds];
-        let a = episode.continuous_action(t)[0];
-        let inv = 1.0 / (self.sigma * self.sigma);
-        let theta = &self.theta[..=ds];
-        let mut m = theta[ds];
-        for (th, x) in theta[..ds].iter().zip(s) {
-            m += th * x;
-        }
-        let r = (a - m) * inv;
-        let out = &mut out[..=ds];
-        for (o, x) in out[..ds].iter_mut().zip(s) {
-            *o = x * r;
-        }
-        out[ds] = r;
+impl Policy for LinearGaussian {
+    fn n_params(&self) -> usize {
+        (self.state_dim + 1) * self.action_dim
     }
 
-    /// ∇θ log π(a_t|s_t) = [s; 1] ⊗ (a − θᵀ[s;1])/σ², any action dimension.
-    fn score_general(&self, episode: &Episode, t: usize, out: &mut [f64]) {
+    fn score(&self, episode: &Episode, t: usize, out: &mut [f64]) {
         let (ds, da) = (self.state_dim, self.action_dim);
         let s = episode.state(t);
         let a = episode.continuous_action(t);
@@ -347,20 +328,6 @@ impl LinearGaussian {
             }
         }
         out[ds * da..(ds + 1) * da].copy_from_slice(r);
-    }
-}
-
-impl Policy for LinearGaussian {
-    fn n_params(&self) -> usize {
-        (self.state_dim + 1) * self.action_dim
-    }
-
-    fn score(&self, episode: &Episode, t: usize, out: &mut [f64]) {
-        if self.action_dim == 1 {
-            self.score_scalar_action(episode, t, out);
-        } else {
-            self.score_general(episode, t, out);
-        }
     }
 
     fn log_prob(&self, episode: &Episode, t: usize) -> f64 {
@@ -438,39 +405,6 @@ mod tests {
         let (p, rep) = LinearGaussian::fit(&[episode(&xs, &a)], &Default::default()).unwrap();
         assert!(rep.regularization > 0.0);
         assert!((p.theta[0] - 1.0).abs() < 1e-6, "{:?}", p.theta);
-    }
-
-    #[test]
-    fn the_scalar_action_score_is_bit_identical_to_the_general_score() {
-        let mut r = crate::rng::seeded(3);
-        for ds in [1usize, 2, 5, 9] {
-            let mut x = || crate::rng::standard_normal(&mut r) * 37.0;
-            let states: Vec<f64> = (0..50 * ds).map(|_| x()).collect();
-            let actions: Vec<f64> = (0..50).map(|_| x() + 100.0).collect();
-            let theta: Vec<f64> = (0..=ds).map(|_| x()).collect();
-            let e = Episode::new(
-                "t",
-                ds,
-                states,
-                Actions::Continuous {
-                    dim: 1,
-                    values: actions,
-                },
-                1,
-                vec![0.0; 50],
-            )
-            .unwrap();
-            let p = LinearGaussian::new(ds, 1, theta, 1.3).unwrap();
-            let (mut a, mut b) = (vec![0.0; ds + 1], vec![0.0; ds + 1]);
-            for t in 0..50 {
-                p.score_scalar_action(&e, t, &mut a);
-                p.score_general(&e, t, &mut b);
-                assert_eq!(
-                    a.iter().map(|v| v.to_bits()).collect::<Vec<_>>(),
-                    b.iter().map(|v| v.to_bits()).collect::<Vec<_>>()
-                );
-            }
-        }
     }
 
     #[test]
