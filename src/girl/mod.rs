@@ -150,8 +150,17 @@ pub struct Problem {
 impl Problem {
     /// Prepares the objective of `jac` under the covariance estimate `kind`.
     pub fn new(jac: &Jacobians, kind: CovarianceKind, what: &str) -> Result<Self> {
+        Self::from_centred(jac, covariance::centre(jac), kind, what)
+    }
+
+    /// As [`Problem::new`], given the centred Jacobians of `jac` already computed.
+    fn from_centred(
+        jac: &Jacobians,
+        centred: covariance::Centred,
+        kind: CovarianceKind,
+        what: &str,
+    ) -> Result<Self> {
         let (n, d, q) = (jac.n_episodes(), jac.n_params(), jac.n_features());
-        let centred = covariance::centre(jac);
         let cov = covariance::estimate(jac, &centred, kind, what)?;
         let objective = SigmaGirlObjective::new(n, d, q, &centred, &cov);
         Ok(Problem {
@@ -177,14 +186,14 @@ pub fn solve(jac: &Jacobians, settings: &Settings) -> Result<Solution> {
     let (n, d, q) = (jac.n_episodes(), jac.n_params(), jac.n_features());
     let what = "Jacobians";
     let centred = covariance::centre(jac);
-    let mean = &centred.mean;
+    let mean = centred.mean.clone();
     let mut gram = vec![0.0; q * q];
     for k in 0..q {
         for l in 0..q {
             gram[k * q + l] = (0..d).map(|u| mean[u * q + k] * mean[u * q + l]).sum();
         }
     }
-    let sv = crate::linalg::singular_values(mean, d, q);
+    let sv = crate::linalg::singular_values(&mean, d, q);
     let smax = sv.first().copied().unwrap_or(0.0);
     let tol = d.max(q) as f64 * f64::EPSILON * smax;
     let rank = sv.iter().filter(|&&s| s > tol).count();
@@ -210,7 +219,7 @@ pub fn solve(jac: &Jacobians, settings: &Settings) -> Result<Solution> {
                 )
             }
             Method::SigmaGirl => {
-                let problem = Problem::new(jac, settings.covariance, what)?;
+                let problem = Problem::from_centred(jac, centred, settings.covariance, what)?;
                 let m = simplex::minimize(
                     &problem.objective,
                     &settings.simplex,

@@ -258,9 +258,10 @@ impl SigmaGirlObjective {
     }
 
     /// M(ω) = Σ_{k≤l} ω_k ω_l C^{kl} (n×n, row-major, full: one contiguous pass per pair).
-    fn assemble_m(&self, sym: &[f64], w: &[f64]) -> Vec<f64> {
-        let (n, q) = (self.n, self.q);
-        let mut m = vec![0.0; n * n];
+    fn assemble_m(&self, sym: &[f64], w: &[f64], m: &mut [f64]) {
+        let q = self.q;
+        let n = self.n;
+        m.iter_mut().for_each(|x| *x = 0.0);
         let mut pk = 0;
         for k in 0..q {
             for l in k..q {
@@ -272,7 +273,6 @@ impl SigmaGirlObjective {
                 pk += 1;
             }
         }
-        m
     }
 
     /// Condition number of A(ω*) (λ_max/λ_min).
@@ -283,7 +283,8 @@ impl SigmaGirlObjective {
                 let n = self.n;
                 let s2: f64 = w.iter().map(|x| x * x).sum();
                 let cp = self.c * s2;
-                let mut m = self.assemble_m(sym, w);
+                let mut m = vec![0.0; n * n];
+                self.assemble_m(sym, w, &mut m);
                 for i in 0..n {
                     for j in 0..i {
                         m[j * n + i] = m[i * n + j];
@@ -313,12 +314,16 @@ impl SigmaGirlObjective {
             Path::LowRank { gram, sym, cross } => {
                 let cp = self.c * s2;
                 let rho = cp / self.w;
-                let mut m = self.assemble_m(sym, w);
+                let mut scratch = self.scratch.borrow_mut();
+                scratch.resize(n * n + 2 * n, 0.0);
+                let (m, rest) = scratch.split_at_mut(n * n);
+                let (b, alpha) = rest.split_at_mut(n);
+                self.assemble_m(sym, w, m);
                 for i in 0..n {
                     m[i * n + i] += rho;
                 }
                 // b = Σ_kl ω_k ω_l H^{kl}.
-                let mut b = vec![0.0; n];
+                b.iter_mut().for_each(|x| *x = 0.0);
                 for k in 0..q {
                     for l in 0..q {
                         let f = w[k] * w[l];
@@ -330,15 +335,15 @@ impl SigmaGirlObjective {
                         }
                     }
                 }
-                if linalg::cholesky(&mut m, n).is_err() {
+                if linalg::cholesky(m, n).is_err() {
                     if let Some(g) = grad {
                         g.iter_mut().for_each(|x| *x = 0.0);
                     }
                     return f64::INFINITY;
                 }
-                let mut alpha = b.clone();
-                linalg::cholesky_solve(&m, n, &mut alpha);
-                let ba = dotp(&b, &alpha);
+                alpha.copy_from_slice(b);
+                linalg::cholesky_solve(m, n, alpha);
+                let ba = dotp(b, alpha);
                 let value = nf * (gg - ba).max(0.0) / cp;
                 if let Some(grad) = grad {
                     // t_k = Σ_l ω_l G^{kl} α; hᵀY_i = [Σ_l ω_l H^{kl}_i − t_k(i)]/c' (row_i);
@@ -352,10 +357,9 @@ impl SigmaGirlObjective {
                             let g = &gram[(k * q + l) * n * n..(k * q + l + 1) * n * n];
                             let h = &cross[(k * q + l) * n..(k * q + l + 1) * n];
                             for i in 0..n {
-                                rk[i] += wl * (h[i] - dotp(&g[i * n..(i + 1) * n], &alpha));
+                                rk[i] += wl * (h[i] - dotp(&g[i * n..(i + 1) * n], alpha));
                             }
-                            hj[k] -=
-                                wl * dotp(&cross[(l * q + k) * n..(l * q + k + 1) * n], &alpha);
+                            hj[k] -= wl * dotp(&cross[(l * q + k) * n..(l * q + k + 1) * n], alpha);
                         }
                     }
                     hj.iter_mut().for_each(|x| *x /= cp);
@@ -369,7 +373,7 @@ impl SigmaGirlObjective {
                         }
                     }
                     // hᵀh = [gg − 2bᵀα + αᵀMα]/c'²; with (ρI + M)α = b: αᵀMα = bᵀα − ρ‖α‖².
-                    let aa = dotp(&alpha, &alpha);
+                    let aa = dotp(alpha, alpha);
                     let hh = (gg - 2.0 * ba + (ba - rho * aa)) / (cp * cp);
                     for k in 0..q {
                         let dak = 2.0 * self.c * w[k] * hh + 2.0 * self.w * lowrank[k];
