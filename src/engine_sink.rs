@@ -185,6 +185,11 @@ impl NsSink {
         format!("[{}]", l.join(", "))
     }
 
+    /// "1946–1951 ω = (…)": one regime as the messages show it.
+    fn regime_text(&self, start: usize, end: usize, weights: Option<&[f64]>) -> String {
+        format!("{} ω = {}", self.span(start, end), fmt_weights(weights))
+    }
+
     fn span(&self, start: usize, end: usize) -> String {
         if start == end {
             self.label(start)
@@ -212,13 +217,7 @@ impl NsSink {
         let regimes: Vec<String> = e
             .regimes
             .iter()
-            .map(|r| {
-                format!(
-                    "{} ω = {}",
-                    self.span(r.start, r.end),
-                    fmt_weights(r.weights.as_deref())
-                )
-            })
+            .map(|r| self.regime_text(r.start, r.end, r.weights.as_deref()))
             .collect();
         format!(
             "change points {} → {} ({}); {} regimes: {}",
@@ -376,13 +375,7 @@ impl EpisodeSink for NsSink {
                 let regimes: Vec<String> = seg
                     .regimes
                     .iter()
-                    .map(|r| {
-                        format!(
-                            "{} ω = {}",
-                            self.span(r.start, r.end),
-                            fmt_weights(r.solution.weights())
-                        )
-                    })
+                    .map(|r| self.regime_text(r.start, r.end, r.solution.weights()))
                     .collect();
                 format!(
                     "NS-Σ-GIRL over {t} episodes: {} regimes: {}; {shifts} regime shift(s)",

@@ -16,12 +16,12 @@ pub enum Error {
         location: String,
         detail: String,
     },
-    /// An I/O failure, with what was being done.
-    #[error("{context}: {source}")]
+    /// An I/O failure, with what was being done. The OS message is part of the text (and
+    /// deliberately not a `source`, so `{:#}` error chains do not print it twice).
+    #[error("{context}: {error}")]
     Io {
         context: String,
-        #[source]
-        source: std::io::Error,
+        error: std::io::Error,
     },
     /// Arguments or settings that do not fit together.
     #[error("invalid argument: {0}")]
@@ -53,7 +53,7 @@ impl Error {
     pub fn io(context: impl Into<String>, source: std::io::Error) -> Self {
         Error::Io {
             context: context.into(),
-            source,
+            error: source,
         }
     }
 }
