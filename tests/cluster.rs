@@ -8,7 +8,7 @@ use rand_chacha::ChaCha8Rng;
 use regimewatch::cluster::{
     self, exact, ClusterSettings, EmSettings, ExactSettings, Expert, GroupCache, Likelihood, Method,
 };
-use regimewatch::data::{jacobians::load_jacobians, reference_dir};
+use regimewatch::data::{jacobians::load_jacobians, reference_or_skip};
 use regimewatch::girl::{CovarianceKind, SimplexSettings};
 use regimewatch::gradient::Jacobians;
 
@@ -428,10 +428,7 @@ fn gridworld_score(z: &[Vec<f64>]) -> f64 {
 
 #[test]
 fn gridworld_known_intention_groups_are_recovered() {
-    let Some(root) = reference_dir() else {
-        regimewatch::data::skip_notice(format_args!(
-            "skipping: no reference data (set REGIMEWATCH_REFERENCE)"
-        ));
+    let Some(root) = reference_or_skip("gridworld") else {
         return;
     };
     // The authors' column means and their number of runs scoring ≈ 3 (reference README).
@@ -500,10 +497,7 @@ fn highway_experts(root: &std::path::Path, cov: CovarianceKind) -> Vec<Expert> {
 
 #[test]
 fn highway_exact_search_matches_the_published_clusters_with_a_lower_loss() {
-    let Some(root) = reference_dir() else {
-        regimewatch::data::skip_notice(format_args!(
-            "skipping: no reference data (set REGIMEWATCH_REFERENCE)"
-        ));
+    let Some(root) = reference_or_skip("highway") else {
         return;
     };
     let text = std::fs::read_to_string(root.join("highway/published_results.json")).unwrap();
@@ -583,10 +577,7 @@ fn highway_exact_search_matches_the_published_clusters_with_a_lower_loss() {
 
 #[test]
 fn highway_kmeans_baseline_matches_the_published_table() {
-    let Some(root) = reference_dir() else {
-        regimewatch::data::skip_notice(format_args!(
-            "skipping: no reference data (set REGIMEWATCH_REFERENCE)"
-        ));
+    let Some(root) = reference_or_skip("highway") else {
         return;
     };
     let text = std::fs::read_to_string(root.join("highway/published_results.json")).unwrap();

@@ -1,15 +1,12 @@
 //! Σ-GIRL on the authors' highway Jacobians (../shared/reference/highway), against the
 //! single-agent solutions recomputed with the authors' covariance (reference README).
 
-use regimewatch::data::{jacobians::load_jacobians, reference_dir};
+use regimewatch::data::{jacobians::load_jacobians, reference_or_skip};
 use regimewatch::girl::{self, CovarianceKind, Settings};
 
 #[test]
 fn authors_covariance_reproduces_the_single_agent_highway_weights() {
-    let Some(root) = reference_dir() else {
-        regimewatch::data::skip_notice(format_args!(
-            "skipping: no reference data (set REGIMEWATCH_REFERENCE)"
-        ));
+    let Some(root) = reference_or_skip("highway") else {
         return;
     };
     let text = std::fs::read_to_string(root.join("highway/published_results.json")).unwrap();

@@ -901,15 +901,7 @@ fn filter_drops_parameters_with_zero_mean_and_std_for_every_feature() {
 // ---------------------------------------------------------------- reference data
 
 fn reference(sub: &str) -> Option<PathBuf> {
-    match data::reference_dir() {
-        Some(dir) if dir.join(sub).is_dir() => Some(dir.join(sub)),
-        _ => {
-            regimewatch::data::skip_notice(format_args!(
-                "skipping: no reference data {sub}/ (looked in $REGIMEWATCH_REFERENCE, else ../shared/reference from the repository root)"
-            ));
-            None
-        }
-    }
+    data::reference_or_skip(sub).map(|root| root.join(sub))
 }
 
 fn published(dir: &Path) -> serde_json::Value {

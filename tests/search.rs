@@ -1,7 +1,7 @@
 //! The search against brute force, incremental against batch, snapshots, PELT, the automatic
 //! penalty, events, and the Lake Como reference segmentations.
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 use proptest::prelude::*;
 use regimewatch::cost::l2::L2Cost;
@@ -381,15 +381,12 @@ fn engine_errors_leave_a_clear_message() {
 
 // ---------- Lake Como reference ----------
 
-fn reference_dir() -> PathBuf {
-    std::env::var_os("REGIMEWATCH_REFERENCE")
-        .map(PathBuf::from)
-        .unwrap_or_else(|| Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/reference"))
-}
-
 #[test]
 fn como_costs_reproduce_every_published_segmentation() {
-    let dir = reference_dir().join("como");
+    let Some(root) = regimewatch::data::reference_or_skip("como") else {
+        return;
+    };
+    let dir = root.join("como");
     let (costs, published) = (
         dir.join("interval_costs.npy"),
         dir.join("published_segmentations.json"),

@@ -63,6 +63,21 @@ pub fn reference_dir() -> Option<PathBuf> {
     dir.is_dir().then_some(dir)
 }
 
+/// The reference-data root when its subfolder `sub` exists; otherwise prints a skip notice
+/// naming what is missing and where it looked (tests use this to skip visibly).
+pub fn reference_or_skip(sub: &str) -> Option<PathBuf> {
+    match reference_dir() {
+        Some(root) if root.join(sub).is_dir() => Some(root),
+        _ => {
+            skip_notice(format_args!(
+                "skipping: no reference data {sub}/ (looked in $REGIMEWATCH_REFERENCE, else \
+                 ../shared/reference from the repository root)"
+            ));
+            None
+        }
+    }
+}
+
 /// The actions of an episode, one per step.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub enum Actions {
