@@ -23,9 +23,29 @@ pub enum Error {
         context: String,
         error: std::io::Error,
     },
-    /// Arguments or settings that do not fit together.
+    /// A setting outside the values it accepts. `name` is the library's name of the setting
+    /// (a field of a settings type, e.g. `max_regimes`); front ends map it to their own
+    /// spelling (the CLI to its flag).
+    #[error("setting {name} = {value}: expected {expected}")]
+    Setting {
+        name: String,
+        value: String,
+        expected: String,
+    },
+    /// Inputs that do not fit together (dimensions that differ, no data, an interval outside the
+    /// history, a discrete-action stream given to a continuous-action cost, …).
     #[error("invalid argument: {0}")]
     Invalid(String),
+    /// An engine refused to go on because an earlier push failed; restore a snapshot.
+    #[error("the engine stopped after an earlier failure ({reason}); restore a snapshot")]
+    EngineStopped { reason: String },
+    /// A saved state (snapshot, state file) that cannot be used: `what` names it, `detail` says
+    /// why (does not parse, another version, made with other settings).
+    #[error("{what}: {detail}")]
+    Snapshot { what: String, detail: String },
+    /// A result could not be serialized (JSON).
+    #[error("cannot serialize {what}: {detail}")]
+    Serialize { what: String, detail: String },
     /// The math has no answer for these inputs (e.g. a singular covariance under a setting that
     /// cannot regularise it). The message says why and what to change.
     #[error("degenerate problem: {0}")]
@@ -46,6 +66,19 @@ impl Error {
             path: path.as_ref().to_path_buf(),
             location: location.into(),
             detail: detail.into(),
+        }
+    }
+
+    /// A setting outside its accepted values.
+    pub fn setting(
+        name: impl Into<String>,
+        value: impl std::fmt::Display,
+        expected: impl Into<String>,
+    ) -> Self {
+        Error::Setting {
+            name: name.into(),
+            value: value.to_string(),
+            expected: expected.into(),
         }
     }
 
