@@ -84,7 +84,7 @@ fn bench(c: &mut Criterion) {
         if n == 1 {
             // One year has no covariance under Ledoit–Wolf (the interval is not allowed);
             // the identity covariance scores it.
-            settings.covariance = CovarianceKind::Identity;
+            settings.irl.girl.covariance = CovarianceKind::Identity;
         }
         let cost = SigmaGirlCost::with_episodes(settings, years[..n].to_vec()).unwrap();
         g.bench_function(BenchmarkId::from_parameter(n), |b| {

@@ -29,11 +29,11 @@ fn bench(c: &mut Criterion) {
             let table = fixture_table().unwrap();
             let data = build_dataset(&table, "fixture", settings.pipeline).unwrap();
             let cost = SigmaGirlCost::with_episodes(
-                settings.cost_settings(data.dataset.gamma),
+                settings.watcher.cost_settings(data.dataset.gamma),
                 data.dataset.episodes,
             )
             .unwrap();
-            black_box(run_segment(&cost, &settings.segment).unwrap())
+            black_box(run_segment(&cost, &settings.watcher.engine.segment).unwrap())
         })
     });
     g.bench_function("parse_and_pipeline", |b| {

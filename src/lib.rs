@@ -12,13 +12,15 @@
 //! | policy | [`policy`] | behavioural cloning and score functions ∇θ log π |
 //! | gradient | [`gradient`] | per-episode G(PO)MDP Jacobians ∇θψ |
 //! | solver | [`girl`] | Σ-GIRL / GIRL: the reward weights ω on the simplex |
+//! | pipeline | [`fit`] | one IRL pipeline: BC → Jacobians → filter → Σ-GIRL, one settings type |
 //! | costs | [`cost`] | interval costs `cost(u, v)` over episodes |
 //! | search | [`search`] | batch, penalized and incremental change-point search |
 //! | clustering | [`cluster`] | MI-Σ-GIRL: experts grouped by intention |
 //! | simulator | [`como`] | the Lake Como pipeline and simulator |
 //! | transport | [`transport`] | iceoryx2 zero-copy streaming of steps and episodes |
+//! | watcher | [`watcher`] | the incremental engine, current regime and events of a stream |
 //! | replay | [`replay`] | a Lake Como history streamed year by year (the main job) |
-//! | monitor | [`engine_sink`] | the NS-Σ-GIRL engine as the monitor's episode sink |
+//! | monitor | [`engine_sink`] | the watcher as the monitor's episode sink |
 //! | reports | [`report`] | text, JSON and SVG renderings of results |
 //! | CLI | [`cli`] | argument parsing and wiring only |
 
@@ -40,5 +42,6 @@ pub mod report;
 pub mod rng;
 pub mod search;
 pub mod transport;
+pub mod watcher;
 
 pub use error::{Error, Result};

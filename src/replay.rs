@@ -2,8 +2,9 @@
 //!
 //! This is the product's main job in one function: a daily table (simulated or the real one)
 //! goes through the paper's pipeline ([`crate::como::pipeline`]: one episode per year), and the
-//! years are pushed one at a time into an [`Engine`] over the Σ-GIRL interval cost
-//! ([`SigmaGirlCost`]), exactly as a monitor would receive them. After each push we record
+//! years are pushed one at a time into a [`watcher::Watcher`] over the Σ-GIRL interval cost
+//! ([`crate::cost::sigma_girl::SigmaGirlCost`]) — the same watcher, with the same settings type,
+//! as the monitor's — exactly as a monitor would receive them. After each push we record
 //!
 //! - the year's **status**: the regime the watched segmentation (the penalized optimum,
 //!   β automatic by default) puts the new year in, the year that regime started, and its reward
@@ -22,11 +23,10 @@
 use serde::{Deserialize, Serialize};
 
 use crate::como::{build_dataset, ComoDataset, DailyTable, PipelineSettings};
-use crate::cost::sigma_girl::{IntervalSolution, SigmaGirlCost, SigmaGirlCostSettings};
+use crate::cost::sigma_girl::IntervalSolution;
 use crate::error::{Error, Result};
-use crate::girl::CovarianceKind;
-use crate::search::events::watched;
-use crate::search::{Engine, EngineSettings, RegimeShift, SegmentResult, SegmentSettings, Watch};
+use crate::search::{RegimeShift, SegmentResult, Watch};
+use crate::watcher::{self, Status, WatcherSettings};
 
 /// The shipped 1946–2010 history (simulated; `fixtures/como/daily.csv`), embedded in the binary so
 /// that `regimewatch replay` works from any directory.
@@ -41,70 +41,19 @@ pub fn fixture_table() -> Result<DailyTable> {
 }
 
 /// Everything a replay is configured by.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, Default)]
 pub struct ReplaySettings {
     /// Daily table → episodes (γ, feature scaling).
     pub pipeline: PipelineSettings,
-    /// Covariance estimate of the per-episode Jacobians in each interval's Σ-GIRL.
-    pub covariance: CovarianceKind,
-    /// K, the minimum regime length and the penalty.
-    pub segment: SegmentSettings,
-    /// Worker threads per cost column (0 = all cores). Changes no value.
-    #[serde(default)]
-    pub threads: usize,
-}
-
-impl Default for ReplaySettings {
-    fn default() -> Self {
-        ReplaySettings {
-            pipeline: PipelineSettings::default(),
-            covariance: CovarianceKind::LedoitWolf,
-            segment: SegmentSettings::default(),
-            threads: 0,
-        }
-    }
-}
-
-impl ReplaySettings {
-    /// The Σ-GIRL interval cost settings for a dataset of discount `gamma`.
-    pub fn cost_settings(&self, gamma: f64) -> SigmaGirlCostSettings {
-        let mut s = SigmaGirlCostSettings::new(gamma);
-        s.covariance = self.covariance;
-        s.threads = self.threads;
-        s
-    }
-}
-
-/// The regime a year belongs to in the watched segmentation after its push.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-pub struct CurrentRegime {
-    /// Number of regimes of the watched segmentation (the current one is the last).
-    pub regimes: usize,
-    /// First episode and year of the regime.
-    pub since_episode: usize,
-    pub since_year: i32,
-    /// ω of the regime (deficit, flood, drought); `None` if the cost fitted none.
-    pub weights: Option<Vec<f64>>,
-    /// C(since, this year).
-    pub cost: f64,
-}
-
-/// What the monitor knew right after a year was pushed.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-pub struct YearStatus {
-    /// Episode index (0-based) and calendar year.
-    pub episode: usize,
-    pub year: i32,
-    /// `None` while no segmentation is allowed yet (fewer years than the minimum regime length).
-    pub regime: Option<CurrentRegime>,
-    /// The penalty β in force after this push (automatic β moves as years arrive).
-    pub penalty: Option<f64>,
-    /// Whether this push raised a regime-shift event (it is in [`ReplayResult::events`]).
-    pub event: bool,
+    /// The watcher: K, minimum regime length, penalty, and each interval's IRL pipeline
+    /// (the monitor's settings type, so replay and monitor agree). Replay always watches the
+    /// penalized optimum.
+    pub watcher: WatcherSettings,
 }
 
 /// The outcome of a replay.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[non_exhaustive]
 pub struct ReplayResult {
     /// Where the table came from (file name or "embedded fixture").
     pub source: String,
@@ -113,8 +62,8 @@ pub struct ReplayResult {
     pub years: Vec<i32>,
     /// Reward feature names (deficit, flood, drought).
     pub feature_names: Vec<String>,
-    /// One status per year, in order.
-    pub statuses: Vec<YearStatus>,
+    /// One status per year, in order (labels are the years).
+    pub statuses: Vec<Status>,
     /// Every regime-shift event, in the order they happened.
     pub events: Vec<RegimeShift>,
     /// The engine's result on the whole history (= the batch search's).
@@ -135,26 +84,26 @@ impl ReplayResult {
 
 /// Runs the pipeline on `table` (`what` names it in errors) and replays it.
 pub fn replay(table: &DailyTable, what: &str, settings: &ReplaySettings) -> Result<ReplayResult> {
-    replay_with(table, what, settings, |_, _| {})
+    replay_with(table, what, settings, |_| {})
 }
 
-/// [`replay`] calling `on_year(status, event)` after every push, as it happens.
+/// [`replay`] calling `on_year(update)` after every push, as it happens.
 pub fn replay_with(
     table: &DailyTable,
     what: &str,
     settings: &ReplaySettings,
-    on_year: impl FnMut(&YearStatus, Option<&RegimeShift>),
+    on_year: impl FnMut(&watcher::Update),
 ) -> Result<ReplayResult> {
     let data = build_dataset(table, what, settings.pipeline)?;
     replay_dataset(&data, what, settings, on_year)
 }
 
-/// Replays an already built Como dataset (one episode per year).
+/// Replays an already built Como dataset (one episode per year) through a [`watcher::Watcher`].
 pub fn replay_dataset(
     data: &ComoDataset,
     what: &str,
     settings: &ReplaySettings,
-    mut on_year: impl FnMut(&YearStatus, Option<&RegimeShift>),
+    mut on_year: impl FnMut(&watcher::Update),
 ) -> Result<ReplayResult> {
     let episodes = &data.dataset.episodes;
     if episodes.len() != data.years.len() {
@@ -164,47 +113,33 @@ pub fn replay_dataset(
             data.years.len()
         )));
     }
-    let cost = SigmaGirlCost::new(settings.cost_settings(data.dataset.gamma));
-    let engine_settings = EngineSettings {
-        segment: settings.segment.clone(),
-        watch: Watch::Penalized,
-    };
-    let mut engine = Engine::new(cost, engine_settings)?;
-    engine.reserve(episodes.len());
+    let mut ws = settings.watcher.clone();
+    ws.engine.watch = Watch::Penalized;
+    let mut w = watcher::sigma_girl(&ws, data.dataset.gamma)?;
+    w.reserve(episodes.len());
     let mut statuses = Vec::with_capacity(episodes.len());
-    let mut last = None;
-    for (i, (episode, &year)) in episodes.iter().zip(&data.years).enumerate() {
-        let outcome = engine.push(episode.clone(), year.to_string())?;
-        let regime = watched(&outcome.result, Watch::Penalized).and_then(|(s, _)| {
-            let r = s.regimes.last()?;
-            Some(CurrentRegime {
-                regimes: s.regimes.len(),
-                since_episode: r.start,
-                since_year: data.years[r.start],
-                weights: (!r.solution.weights.is_empty()).then(|| r.solution.weights.clone()),
-                cost: r.cost,
-            })
-        });
-        let status = YearStatus {
-            episode: i,
-            year,
-            regime,
-            penalty: outcome.result.penalty.as_ref().map(|p| p.penalty),
-            event: outcome.event.is_some(),
-        };
-        on_year(&status, outcome.event.as_ref());
-        statuses.push(status);
-        last = Some(outcome.result);
-    }
-    let result =
-        last.ok_or_else(|| Error::Invalid(format!("{what}: the table has no years to replay")))?;
+    let source = episodes
+        .iter()
+        .cloned()
+        .zip(data.years.iter().map(i32::to_string));
+    w.watch(source, |u| {
+        on_year(u);
+        statuses.push(u.status.clone());
+    })?;
+    let result = w
+        .result()
+        .cloned()
+        .ok_or_else(|| Error::Invalid(format!("{what}: the table has no years to replay")))?;
     Ok(ReplayResult {
         source: what.to_string(),
-        settings: settings.clone(),
+        settings: ReplaySettings {
+            pipeline: settings.pipeline,
+            watcher: ws,
+        },
         years: data.years.clone(),
         feature_names: data.dataset.feature_names.clone(),
         statuses,
-        events: engine.events().to_vec(),
+        events: w.events().to_vec(),
         result,
     })
 }

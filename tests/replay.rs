@@ -49,11 +49,11 @@ fn the_incremental_replay_equals_a_batch_segment_of_the_same_table_bit_for_bit()
     let table = fixture_table().unwrap();
     let data = build_dataset(&table, "fixture", settings.pipeline).unwrap();
     let cost = SigmaGirlCost::with_episodes(
-        settings.cost_settings(data.dataset.gamma),
+        settings.watcher.cost_settings(data.dataset.gamma),
         data.dataset.episodes.clone(),
     )
     .unwrap();
-    let batch = run_segment(&cost, &settings.segment).unwrap();
+    let batch = run_segment(&cost, &settings.watcher.engine.segment).unwrap();
     assert_eq!(
         r.result, batch,
         "engine result differs from the batch search"
@@ -74,7 +74,10 @@ fn every_year_has_a_status_and_every_event_is_a_year_with_a_status() {
     assert!(r.statuses[0].regime.is_none());
     for s in &r.statuses[1..] {
         let g = s.regime.as_ref().expect("a regime from the second year on");
-        assert!(g.since_year <= s.year && g.since_year >= 1946);
+        let (since, year): (i32, i32) = (g.since_label.parse().unwrap(), s.label.parse().unwrap());
+        assert_eq!(year, r.years[s.episode]);
+        assert!(since <= year && since >= 1946);
+        assert_eq!(since, r.years[g.since_episode]);
         let w = g.weights.as_ref().expect("Σ-GIRL weights");
         assert_eq!(w.len(), 3);
         assert!((w.iter().sum::<f64>() - 1.0).abs() < 1e-9 && w.iter().all(|&x| x >= 0.0));

@@ -8,7 +8,7 @@ use crate::como::pipeline::{FeatureScaling, DEFAULT_GAMMA as COMO_GAMMA};
 use crate::como::table::COLUMNS;
 use crate::como::{build_dataset, DailyTable, PipelineSettings};
 use crate::data::{self, ActionKind, Columns, Dataset, LoadOptions};
-use crate::fit::{FitSettings, PolicyKind};
+use crate::fit::{IrlSettings, PolicyKind};
 use crate::girl::{self, CovarianceKind, Method};
 use crate::gradient::Baseline;
 use crate::policy::{ClassWeights, GaussianBcOptions, SigmaRule, SoftmaxBcOptions};
@@ -186,7 +186,7 @@ pub struct IrlArgs {
 
 impl IrlArgs {
     /// The pipeline settings these arguments describe.
-    pub fn settings(&self) -> anyhow::Result<FitSettings> {
+    pub fn settings(&self) -> anyhow::Result<IrlSettings> {
         let sigma = if self.sigma == "ml" {
             SigmaRule::MaxLikelihood
         } else {
@@ -209,7 +209,7 @@ impl IrlArgs {
                     })?,
             ),
         };
-        Ok(FitSettings {
+        Ok(IrlSettings {
             policy: self.policy,
             gaussian: GaussianBcOptions {
                 ridge: self.ridge,
@@ -221,6 +221,7 @@ impl IrlArgs {
                 ..Default::default()
             },
             baseline: self.baseline,
+            filter_tol: crate::fit::DEFAULT_FILTER_TOL,
             girl: girl::Settings::default()
                 .method(self.method)
                 .covariance(self.covariance),

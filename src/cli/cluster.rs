@@ -5,10 +5,9 @@ use std::time::Instant;
 
 use anyhow::{bail, Context};
 
-use crate::cluster::{
-    self, BcOptions, ClusterSettings, EmSettings, Expert, GroupCache, Init, Likelihood,
-};
+use crate::cluster::{self, ClusterSettings, EmSettings, Expert, GroupCache, Init, Likelihood};
 use crate::data::{self, LoadOptions};
+use crate::fit::IrlSettings;
 use crate::girl::CovarianceKind;
 use crate::policy::ClassWeights;
 use crate::report::cluster::{self as report, ClusterReport, Source};
@@ -170,12 +169,14 @@ pub fn run(a: ClusterArgs) -> anyhow::Result<()> {
         },
         ..ClusterSettings::default()
     };
-    let mut bc = BcOptions {
+    let mut irl = IrlSettings {
         filter_tol: a.filter_tol,
-        ..BcOptions::default()
-    };
-    bc.softmax.class_weights = parse_class_weights(&a.class_weights)?;
-    bc.softmax.l2 = a.l2;
+        ..IrlSettings::default()
+    }
+    .covariance(a.covariance);
+    irl.girl.simplex = settings.simplex.clone();
+    irl.softmax.class_weights = parse_class_weights(&a.class_weights)?;
+    irl.softmax.l2 = a.l2;
     let mut load = LoadOptions::with_gamma(a.gamma).truncate(a.truncate);
     load.episode_len = a.episode_len;
 
@@ -204,7 +205,7 @@ pub fn run(a: ClusterArgs) -> anyhow::Result<()> {
         } else {
             let d = data::load(path, &load)?;
             feature_names.get_or_insert_with(|| d.feature_names.clone());
-            Expert::from_demonstrations(name, &d, &bc, a.covariance, &settings.simplex)
+            Expert::from_demonstrations(name, &d, &irl)
                 .with_context(|| format!("expert `{name}` ({})", path.display()))?
         };
         experts.push(expert);

@@ -36,7 +36,7 @@ pub fn run(args: FitArgs) -> anyhow::Result<()> {
                 .as_deref()
                 .map(|n| n.split(',').map(|s| s.trim().to_string()).collect())
                 .unwrap_or_default();
-            fit::fit_jacobians(&jac, names, &settings.girl)
+            fit::fit_jacobians(&jac, names, &settings)
                 .with_context(|| format!("Σ-GIRL on {}", path.display()))?
         }
         None => {

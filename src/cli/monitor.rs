@@ -3,12 +3,14 @@
 use std::path::PathBuf;
 use std::sync::Arc;
 
-use crate::engine_sink::{NsSinkFactory, NsSinkSettings};
+use crate::engine_sink::NsSinkFactory;
+use crate::fit::IrlSettings;
 use crate::girl::CovarianceKind;
 use crate::search::{EngineSettings, PenaltyMode, SegmentSettings, Watch};
 use crate::transport::monitor::{self, MonitorSettings};
 use crate::transport::record::{Format, Output};
 use crate::transport::{CountingSinkFactory, Shutdown, SinkFactory};
+use crate::watcher::WatcherSettings;
 
 /// Which sink decides each episode.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
@@ -42,7 +44,7 @@ pub struct EngineArgs {
 
 impl EngineArgs {
     /// The sink settings these arguments describe.
-    pub fn settings(&self) -> anyhow::Result<NsSinkSettings> {
+    pub fn settings(&self) -> anyhow::Result<WatcherSettings> {
         let watch = match self.watch.as_str() {
             "penalized" => Watch::Penalized,
             w => match w.strip_prefix("k=").map(str::parse::<usize>) {
@@ -50,7 +52,7 @@ impl EngineArgs {
                 _ => anyhow::bail!("--watch {w}: expected `penalized` or `k=N` (e.g. k=4)"),
             },
         };
-        Ok(NsSinkSettings {
+        Ok(WatcherSettings {
             engine: EngineSettings {
                 segment: SegmentSettings {
                     max_regimes: self.max_regimes,
@@ -59,7 +61,7 @@ impl EngineArgs {
                 },
                 watch,
             },
-            covariance: self.covariance,
+            irl: IrlSettings::default().covariance(self.covariance),
             threads: 0,
         })
     }

@@ -9,10 +9,12 @@ use anyhow::Context;
 
 use crate::como::features::FEATURE_NAMES;
 use crate::como::{DailyTable, FeatureScaling, PipelineSettings};
+use crate::fit::IrlSettings;
 use crate::girl::CovarianceKind;
 use crate::replay::{self, ReplaySettings};
 use crate::report;
-use crate::search::{PenaltyMode, SegmentSettings};
+use crate::search::{EngineSettings, PenaltyMode, SegmentSettings, Watch};
+use crate::watcher::WatcherSettings;
 
 /// Feature scaling, as the command line names it.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
@@ -76,15 +78,20 @@ pub fn run(args: ReplayArgs) -> anyhow::Result<()> {
             gamma: args.gamma,
             feature_scaling: args.feature_scaling.into(),
         },
-        covariance: args.covariance,
-        segment: SegmentSettings {
-            max_regimes: args.max_regimes,
-            min_len: args.min_len,
-            penalty: args.penalty.parse::<PenaltyMode>()?,
+        watcher: WatcherSettings {
+            engine: EngineSettings {
+                segment: SegmentSettings {
+                    max_regimes: args.max_regimes,
+                    min_len: args.min_len,
+                    penalty: args.penalty.parse::<PenaltyMode>()?,
+                },
+                watch: Watch::Penalized,
+            },
+            irl: IrlSettings::default().covariance(args.covariance),
+            threads: 0,
         },
-        threads: 0,
     };
-    settings.segment.validate()?;
+    settings.watcher.validate()?;
     let (table, what) = match &args.data {
         Some(path) => (DailyTable::read_csv(path)?, path.display().to_string()),
         None => (replay::fixture_table()?, replay::FIXTURE_NAME.to_string()),
@@ -108,16 +115,19 @@ pub fn run(args: ReplayArgs) -> anyhow::Result<()> {
         );
     }
     let names: Vec<String> = FEATURE_NAMES.iter().map(|s| s.to_string()).collect();
-    let year_labels = table.years();
-    let result = replay::replay_with(&table, &what, &settings, |status, event| {
+    let year_labels: Vec<String> = table.years().iter().map(i32::to_string).collect();
+    let result = replay::replay_with(&table, &what, &settings, |update| {
         if !args.json {
             bar.suspend(|| {
                 println!(
                     "{}",
-                    report::replay::status_line(status, &names, args.min_len)
+                    report::replay::status_line(&update.status, &names, args.min_len)
                 );
-                if let Some(e) = event {
-                    print!("{}", report::replay::event_lines(e, &year_labels, &names));
+                if let Some(e) = &update.event {
+                    print!(
+                        "{}",
+                        report::watch::shift_lines(e, &year_labels, &names, report::replay::UNIT)
+                    );
                 }
             });
         }

@@ -15,8 +15,6 @@ use crate::cost::matrix::MatrixCost;
 use crate::cost::sigma_girl::{SigmaGirlCost, SigmaGirlCostSettings};
 use crate::cost::{IntervalCost, RegimeSolution};
 use crate::data::Dataset;
-use crate::fit::PolicyKind;
-use crate::girl::Method;
 use crate::report;
 use crate::search::{run_segment, PenaltyMode, SegmentSettings};
 
@@ -81,20 +79,8 @@ pub fn run(args: SegmentArgs) -> anyhow::Result<()> {
 
 /// The Σ-GIRL interval cost on a dataset, configured by the IRL flags.
 fn sigma_girl_cost(irl: &IrlArgs, data: Dataset) -> anyhow::Result<SigmaGirlCost> {
-    anyhow::ensure!(
-        matches!(irl.policy, PolicyKind::Auto | PolicyKind::Gaussian),
-        "--policy softmax: the Σ-GIRL interval cost clones the linear-Gaussian policy \
-         (continuous actions); use --policy gaussian or auto"
-    );
-    anyhow::ensure!(
-        irl.method == Method::SigmaGirl,
-        "--method girl: the NS-Σ-GIRL interval cost is Σ-GIRL's; use --method sigma-girl"
-    );
-    let fit = irl.settings()?;
-    let mut settings = SigmaGirlCostSettings::new(data.gamma);
-    settings.covariance = irl.covariance;
-    settings.baseline = fit.baseline;
-    settings.bc = fit.gaussian;
+    let settings = SigmaGirlCostSettings::with_irl(data.gamma, irl.settings()?, 0);
+    settings.validate()?;
     let n = data.episodes.len();
     SigmaGirlCost::with_episodes(settings, data.episodes)
         .with_context(|| format!("building the Σ-GIRL interval cost on {n} episodes"))

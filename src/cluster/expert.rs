@@ -4,11 +4,11 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::data::{ActionSpace, Dataset};
+use crate::data::Dataset;
 use crate::error::{Error, Result};
+use crate::fit::{cloned_jacobians, IrlSettings};
 use crate::girl::{self, CovarianceKind, SigmaGirlObjective, SimplexObjective, SimplexSettings};
-use crate::gradient::{gpomdp, Baseline, Jacobians};
-use crate::policy::{GaussianBcOptions, LinearGaussian, LinearSoftmax, SoftmaxBcOptions};
+use crate::gradient::Jacobians;
 
 /// An expert E_i with n_i episodes and its Σ-GIRL objective
 /// f_i(ω) = (Ĵ̄_iω)ᵀ[(ω⊗I)ᵀ(Σ̂_i/n_i)(ω⊗I)]⁻¹(Ĵ̄_iω).
@@ -29,6 +29,9 @@ pub struct Expert {
     pub individual_loss: f64,
     /// Feature expectations ψ̂_i (for the k-means baseline), when demonstrations were given.
     pub feature_expectations: Option<Vec<f64>>,
+    /// The GIRL QP solution of this expert (a start of every group solve it is in, as it is of
+    /// its own Σ-GIRL solve).
+    pub girl_weights: Vec<f64>,
     objective: SigmaGirlObjective,
     /// f_i at every point of the simplex grid of resolution `grid_n`, in
     /// [`girl::simplex::grid_points`] order.
@@ -45,9 +48,19 @@ impl Expert {
         covariance: CovarianceKind,
         simplex: &SimplexSettings,
     ) -> Result<Self> {
-        let problem = girl::Problem::new(jac, covariance, name)?;
+        // ω̂_i by the same solver (and starts) as `fit`.
+        let settings = girl::Settings::default()
+            .covariance(covariance)
+            .simplex(simplex.clone());
+        let (own, problem) = girl::solve_with_problem(jac, &settings).map_err(|e| match e {
+            Error::Degenerate(m) => Error::Degenerate(format!("expert `{name}`: {m}")),
+            e => e,
+        })?;
+        let problem = problem.ok_or_else(|| {
+            Error::Degenerate(format!("expert `{name}`: no Σ-GIRL problem was prepared"))
+        })?;
         let log_normaliser = problem.log_likelihood(0.0);
-        let objective = problem.objective.clone();
+        let objective = problem.objective;
         let q = objective.dim();
         let grid_n = simplex
             .grid
@@ -64,56 +77,36 @@ impl Expert {
                 objective.value(&w)
             })
             .collect();
-        let mut expert = Expert {
+        Ok(Expert {
             name: name.to_string(),
             n_episodes: jac.n_episodes(),
             n_params: jac.n_params(),
             log_normaliser,
-            individual_weights: Vec::new(),
-            individual_loss: f64::INFINITY,
+            individual_weights: own.weights,
+            individual_loss: own.objective,
             feature_expectations: None,
+            girl_weights: own.diagnostics.girl_weights,
             objective,
             grid_values,
             grid_n,
-        };
-        let fit = super::loss::fit_group(std::slice::from_ref(&expert), &[(0, 1.0)], simplex, &[]);
-        if !fit.loss.is_finite() {
-            return Err(Error::Degenerate(format!(
-                "expert `{name}`: the Σ-GIRL objective is undefined everywhere on the simplex \
-                 under the {} covariance",
-                covariance.name()
-            )));
-        }
-        expert.individual_weights = fit.weights;
-        expert.individual_loss = fit.loss;
-        Ok(expert)
+        })
     }
 
-    /// The expert of demonstrations: behavioural cloning (linear softmax for discrete actions,
-    /// linear Gaussian for continuous ones), per-episode G(PO)MDP Jacobians with the optimal
-    /// baseline at the dataset's γ, the parameter filter at `filter_tol`, then
-    /// [`from_jacobians`](Self::from_jacobians). Records the feature expectations.
-    pub fn from_demonstrations(
-        name: &str,
-        data: &Dataset,
-        bc: &BcOptions,
-        covariance: CovarianceKind,
-        simplex: &SimplexSettings,
-    ) -> Result<Self> {
-        let jac = match data.action_space() {
-            ActionSpace::Discrete { .. } => {
-                let (policy, _) = LinearSoftmax::fit(&data.episodes, &bc.softmax)?;
-                gpomdp(&data.episodes, &policy, data.gamma, Baseline::Optimal)?
-            }
-            ActionSpace::Continuous { .. } => {
-                let (policy, _) = LinearGaussian::fit(&data.episodes, &bc.gaussian)?;
-                gpomdp(&data.episodes, &policy, data.gamma, Baseline::Optimal)?
-            }
-        };
-        let (jac, _dropped) = jac
-            .filter_zero_params(bc.filter_tol)
-            .map_err(|e| Error::Degenerate(format!("expert `{name}`: {e}")))?;
-        let mut expert = Expert::from_jacobians(name, &jac, covariance, simplex)?;
+    /// The expert of demonstrations: the IRL pipeline's BC → Jacobians → filter
+    /// ([`crate::fit::cloned_jacobians`], the same path as `fit`), then
+    /// [`from_jacobians`](Self::from_jacobians) under the settings' covariance and simplex search.
+    /// Records the feature expectations.
+    pub fn from_demonstrations(name: &str, data: &Dataset, settings: &IrlSettings) -> Result<Self> {
+        let cj = cloned_jacobians(data, settings).map_err(|e| match e {
+            Error::Degenerate(m) => Error::Degenerate(format!("expert `{name}`: {m}")),
+            e => e,
+        })?;
+        let mut expert = Expert::from_jacobians(
+            name,
+            &cj.jacobians,
+            settings.girl.covariance,
+            &settings.girl.simplex,
+        )?;
         expert.feature_expectations = Some(data.feature_expectations());
         Ok(expert)
     }
@@ -143,28 +136,6 @@ impl Expert {
     /// Resolution of the cached search grid.
     pub(crate) fn grid_n(&self) -> usize {
         self.grid_n
-    }
-}
-
-/// Behavioural-cloning options for experts given as demonstrations.
-#[derive(Clone, Debug, PartialEq)]
-pub struct BcOptions {
-    /// Softmax BC (discrete actions).
-    pub softmax: SoftmaxBcOptions,
-    /// Linear-Gaussian BC (continuous actions).
-    pub gaussian: GaussianBcOptions,
-    /// Parameter filter tolerance ([`Jacobians::filter_zero_params`]); default 1e-8, the
-    /// authors' `isclose` against zero.
-    pub filter_tol: f64,
-}
-
-impl Default for BcOptions {
-    fn default() -> Self {
-        BcOptions {
-            softmax: SoftmaxBcOptions::default(),
-            gaussian: GaussianBcOptions::default(),
-            filter_tol: 1e-8,
-        }
     }
 }
 

@@ -149,7 +149,8 @@ pub struct GroupFit {
 }
 
 /// min_ω Σ_t z_t f_{i_t}(ω) on the simplex, started also from `warm` (e.g. the previous M-step's
-/// ω_j) and from every term's individual ω̂_i when at most 3 terms are present.
+/// ω_j) and from every term's individual ω̂_i and GIRL QP solution when at most 3 terms are
+/// present (so a one-expert group starts where that expert's own solve did).
 pub fn fit_group(
     experts: &[Expert],
     terms: &[(usize, f64)],
@@ -171,6 +172,9 @@ pub fn fit_group(
         for &(i, _) in &f.terms {
             if !experts[i].individual_weights.is_empty() {
                 starts.push(experts[i].individual_weights.clone());
+            }
+            if !experts[i].girl_weights.is_empty() {
+                starts.push(experts[i].girl_weights.clone());
             }
         }
     }

@@ -25,7 +25,7 @@ use serde::{Deserialize, Serialize};
 
 pub use em::{EmResult, EmRun, EmSettings, Init, Likelihood};
 pub use exact::{ExactResult, ExactSettings};
-pub use expert::{BcOptions, Expert, ExpertSummary};
+pub use expert::{Expert, ExpertSummary};
 pub use loss::{GroupCache, GroupFit};
 
 use crate::error::{Error, Result};

@@ -20,7 +20,7 @@ use super::schedule::{Regime, Schedule};
 use super::simulate::{simulate_history, SimulationSettings};
 use super::world::World;
 use crate::error::Result;
-use crate::fit::{cloned_jacobians, FitSettings};
+use crate::fit::{cloned_jacobians, IrlSettings};
 use crate::girl::{self, CovarianceKind, SimplexObjective};
 use crate::gradient::{gpomdp, Baseline};
 use crate::policy::LinearGaussian;
@@ -90,9 +90,9 @@ pub fn recover(
     };
     let (table, bound) = simulate_history(world, &schedule, std::slice::from_ref(op), &settings)?;
     let data = build_dataset(&table, "simulated years", PipelineSettings::default())?;
-    let fit = FitSettings {
+    let fit = IrlSettings {
         girl: girl::Settings::default().covariance(covariance),
-        ..FitSettings::default()
+        ..IrlSettings::default()
     };
     let cj = cloned_jacobians(&data.dataset, &fit)?;
     let solution = girl::solve(&cj.jacobians, &fit.girl)?;

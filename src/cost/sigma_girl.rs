@@ -33,35 +33,62 @@ use serde::{Deserialize, Serialize};
 use super::{IncrementalCost, IntervalCost, IntervalFit, RegimeSolution};
 use crate::data::{Actions, Episode};
 use crate::error::{Error, Result};
-use crate::girl::{self, CovarianceKind, SimplexSettings};
-use crate::gradient::{gpomdp_linear, Baseline, LinearEpisode};
-use crate::policy::{GaussianBcOptions, GaussianStats, LinearGaussian};
+use crate::fit::{filter_and_solve, IrlSettings, PolicyKind};
+use crate::girl::{CovarianceKind, Method};
+use crate::gradient::{gpomdp_linear, LinearEpisode};
+use crate::policy::{GaussianStats, LinearGaussian};
 
-/// Settings of the Σ-GIRL interval cost.
+/// Settings of the Σ-GIRL interval cost: the IRL pipeline's settings (one type for `fit`,
+/// experts and intervals), the discount, and the worker threads.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct SigmaGirlCostSettings {
     /// Discount γ.
     pub gamma: f64,
-    pub covariance: CovarianceKind,
-    pub baseline: Baseline,
-    pub bc: GaussianBcOptions,
-    pub simplex: SimplexSettings,
+    /// BC (linear-Gaussian: the policy must be `gaussian` or `auto`), baseline, filter,
+    /// covariance and solver — the same settings as `fit`.
+    pub irl: IrlSettings,
     /// Worker threads per column (0 = all cores). Does not change any value.
     #[serde(default)]
     pub threads: usize,
 }
 
 impl SigmaGirlCostSettings {
-    /// Defaults: Ledoit–Wolf, optimal baseline, σ = 1, for discount `gamma`.
+    /// The pipeline's defaults (Ledoit–Wolf, optimal baseline, σ = 1) for discount `gamma`.
     pub fn new(gamma: f64) -> Self {
+        Self::with_irl(gamma, IrlSettings::default(), 0)
+    }
+
+    /// The interval cost of the IRL pipeline `irl` at discount `gamma` on `threads` workers.
+    pub fn with_irl(gamma: f64, irl: IrlSettings, threads: usize) -> Self {
         SigmaGirlCostSettings {
             gamma,
-            covariance: CovarianceKind::LedoitWolf,
-            baseline: Baseline::Optimal,
-            bc: GaussianBcOptions::default(),
-            simplex: SimplexSettings::default(),
-            threads: 0,
+            irl,
+            threads,
         }
+    }
+
+    /// Checks γ, the pipeline's settings and that its policy class is the linear Gaussian.
+    pub fn validate(&self) -> Result<()> {
+        if !(self.gamma > 0.0 && self.gamma <= 1.0) {
+            return Err(Error::setting("gamma", self.gamma, "0 < γ ≤ 1"));
+        }
+        self.irl.validate()?;
+        if self.irl.girl.method != Method::SigmaGirl {
+            return Err(Error::setting(
+                "method",
+                self.irl.girl.method.name(),
+                "sigma-girl (the NS-Σ-GIRL interval cost is Σ-GIRL's)",
+            ));
+        }
+        if self.irl.policy == PolicyKind::Softmax {
+            return Err(Error::setting(
+                "policy",
+                self.irl.policy.name(),
+                "gaussian or auto (the interval cost clones a linear-Gaussian policy from \
+                 prefix sums)",
+            ));
+        }
+        Ok(())
     }
 }
 
@@ -186,8 +213,9 @@ impl IntervalCost for SigmaGirlCost {
         }
         let n = v - u + 1;
         let stats = self.prefix[v + 1].sub(&self.prefix[u]);
-        let (policy, bc) = LinearGaussian::from_stats(&stats, &self.settings.bc)?;
-        if n == 1 && self.settings.covariance != CovarianceKind::Identity {
+        let irl = &self.settings.irl;
+        let (policy, bc) = LinearGaussian::from_stats(&stats, &irl.gaussian)?;
+        if n == 1 && irl.girl.covariance != CovarianceKind::Identity {
             return Ok(Self::not_allowed(
                 n,
                 policy.theta,
@@ -195,41 +223,35 @@ impl IntervalCost for SigmaGirlCost {
                 format!(
                     "episode {u}: one episode has no covariance under {} (and with the baseline \
                      its Jacobian is identically zero: b equals the episode's own features)",
-                    self.settings.covariance.name()
+                    irl.girl.covariance.name()
                 ),
             ));
         }
         let eps = &self.episodes[u..=v];
-        let jac = gpomdp_linear(eps, &policy.theta, policy.sigma, self.settings.baseline)?;
-        let (jac, dropped) = match jac.filter_zero_params(1e-8) {
+        let jac = gpomdp_linear(eps, &policy.theta, policy.sigma, irl.baseline)?;
+        // The pipeline's last two stages, exactly as `fit` runs them.
+        let (solution, dropped) = match filter_and_solve(&jac, irl) {
             Ok(x) => x,
-            Err(e) => return Ok(Self::not_allowed(n, policy.theta, bc.r2, e.to_string())),
-        };
-        let what = format!("episodes {u}..={v}");
-        let problem = match girl::Problem::new(&jac, self.settings.covariance, &what) {
-            Ok(p) => p,
-            Err(Error::Degenerate(m)) => return Ok(Self::not_allowed(n, policy.theta, bc.r2, m)),
+            Err(Error::Degenerate(m)) => {
+                return Ok(Self::not_allowed(
+                    n,
+                    policy.theta,
+                    bc.r2,
+                    format!("episodes {u}..={v}: {m}"),
+                ))
+            }
             Err(e) => return Err(e),
         };
-        let m = girl::simplex::minimize(&problem.objective, &self.settings.simplex, &[]);
-        if !m.value.is_finite() {
-            return Ok(Self::not_allowed(
-                n,
-                policy.theta,
-                bc.r2,
-                format!("{what}: the Σ-GIRL objective is undefined on the simplex"),
-            ));
-        }
         Ok(IntervalFit {
-            cost: n as f64 * m.value,
+            cost: n as f64 * solution.objective,
             solution: IntervalSolution {
-                weights: m.weights,
-                objective: m.value,
+                weights: solution.weights,
+                objective: solution.objective,
                 n_episodes: n,
                 theta: policy.theta,
                 bc_r2: bc.r2,
                 dropped_params: dropped,
-                kkt_residual: m.kkt_residual,
+                kkt_residual: solution.diagnostics.kkt_residual,
                 note: None,
             },
         })

@@ -182,7 +182,20 @@ impl Problem {
 }
 
 /// Solves Σ-GIRL or GIRL on per-episode Jacobians.
+///
+/// The search starts from the grid's discrete local minima and from the GIRL QP solution
+/// (the same starts for `fit`, an expert's own ω̂ and every interval of NS-Σ-GIRL).
 pub fn solve(jac: &Jacobians, settings: &Settings) -> Result<Solution> {
+    solve_with_problem(jac, settings).map(|(s, _)| s)
+}
+
+/// [`solve`], also returning the prepared Σ-GIRL problem (its objective and covariance) so a
+/// caller that evaluates f again (an MI-Σ-GIRL expert) does not estimate the covariance twice;
+/// `None` for GIRL.
+pub fn solve_with_problem(
+    jac: &Jacobians,
+    settings: &Settings,
+) -> Result<(Solution, Option<Problem>)> {
     let (n, d, q) = (jac.n_episodes(), jac.n_params(), jac.n_features());
     let what = "Jacobians";
     let centred = covariance::centre(jac);
@@ -202,6 +215,7 @@ pub fn solve(jac: &Jacobians, settings: &Settings) -> Result<Solution> {
         _ => f64::INFINITY,
     };
     let girl = qp::solve_girl_qp(&gram, q)?;
+    let mut prepared = None;
     let (weights, objective, log_likelihood, status, cov_cond, shrinkage, kkt, search, path) =
         match settings.method {
             Method::Girl => {
@@ -239,16 +253,19 @@ pub fn solve(jac: &Jacobians, settings: &Settings) -> Result<Solution> {
                 } else {
                     Status::IterationCap
                 };
+                let shrinkage = problem.covariance.shrinkage;
+                let path = problem.objective.path_name().to_string();
+                prepared = Some(problem);
                 (
                     m.weights.clone(),
                     m.value,
                     ll,
                     status,
                     Some(cc),
-                    problem.covariance.shrinkage,
+                    shrinkage,
                     m.kkt_residual,
                     Some(m),
-                    problem.objective.path_name().to_string(),
+                    path,
                 )
             }
         };
@@ -257,7 +274,7 @@ pub fn solve(jac: &Jacobians, settings: &Settings) -> Result<Solution> {
         Some(m) => (m.grid, m.grid_points, m.starts, m.evaluations),
         None => (0, 0, 0, 0),
     };
-    Ok(Solution {
+    let solution = Solution {
         method: settings.method,
         covariance: settings.covariance,
         objective,
@@ -284,7 +301,8 @@ pub fn solve(jac: &Jacobians, settings: &Settings) -> Result<Solution> {
             path,
         },
         weights,
-    })
+    };
+    Ok((solution, prepared))
 }
 
 /// KKT violation of the GIRL QP answer (∇ = 2Gω).

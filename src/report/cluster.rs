@@ -64,11 +64,6 @@ pub fn json(r: &ClusterReport) -> Value {
     })
 }
 
-fn weights_text(w: &[f64]) -> String {
-    let parts: Vec<String> = w.iter().map(|x| format!("{x:.4}")).collect();
-    format!("[{}]", parts.join(", "))
-}
-
 /// The readable table.
 pub fn text(r: &ClusterReport) -> String {
     let c = r.clustering;
@@ -94,7 +89,7 @@ pub fn text(r: &ClusterReport) -> String {
         let _ = writeln!(
             s,
             "{j:>3}  {:<34} {:>10.4}  {}",
-            weights_text(&cl.weights),
+            super::weights::vector(Some(&cl.weights)),
             cl.loss,
             if cl.members.is_empty() {
                 "(empty)".to_string()
@@ -140,7 +135,7 @@ pub fn text(r: &ClusterReport) -> String {
             e.name,
             e.n_episodes,
             e.n_params,
-            weights_text(&e.individual_weights),
+            super::weights::vector(Some(&e.individual_weights)),
             e.individual_loss,
             c.expert_losses[i]
         );
@@ -160,7 +155,12 @@ pub fn text(r: &ClusterReport) -> String {
             b.total_loss
         );
         for (j, m) in b.members.iter().enumerate() {
-            let _ = writeln!(s, "  {j}: {} {}", weights_text(&b.weights[j]), m.join(", "));
+            let _ = writeln!(
+                s,
+                "  {j}: {} {}",
+                super::weights::vector(Some(&b.weights[j])),
+                m.join(", ")
+            );
         }
     }
     s

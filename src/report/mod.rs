@@ -5,3 +5,5 @@ pub mod figures;
 pub mod fit;
 pub mod replay;
 pub mod segment;
+pub mod watch;
+pub mod weights;

@@ -13,105 +13,22 @@ use std::fmt::Write as _;
 
 use serde_json::{json, Value};
 
-use crate::replay::{ReplayResult, YearStatus};
-use crate::search::events::{ChangeKind, RegimeShift};
+use super::watch::{regime_status, span_text, weights_text};
+use crate::replay::ReplayResult;
 use crate::search::Segmentation;
+use crate::watcher::Status;
 
-/// Weights as percentages with their names: `deficit 5% · flood 70% · drought 25%`.
-pub fn weights_text(names: &[String], w: Option<&[f64]>) -> String {
-    match w {
-        None => "weights not available".into(),
-        Some(w) => w
-            .iter()
-            .enumerate()
-            .map(|(j, x)| {
-                let name = names
-                    .get(j)
-                    .map_or_else(|| format!("feature {j}"), Clone::clone);
-                format!("{name} {:>3.0}%", 100.0 * x)
-            })
-            .collect::<Vec<_>>()
-            .join(" · "),
-    }
-}
+/// What one episode of a Como replay is: a year.
+pub const UNIT: &str = "yr";
 
-fn years_text(years: &[i32], first: usize, last: usize) -> String {
-    let n = last - first + 1;
+/// The status line of one year: `1987  regime 3 since 1964 (24 yr): deficit … · drought …`;
+/// `min_len` is the minimum regime length in years.
+pub fn status_line(status: &Status, names: &[String], min_len: usize) -> String {
     format!(
-        "{}–{} ({n} year{})",
-        years[first],
-        years[last],
-        if n == 1 { "" } else { "s" }
+        "{}  {}",
+        status.label,
+        regime_status(status, names, min_len, UNIT)
     )
-}
-
-/// The status line of one year; `min_len` is the minimum regime length in years.
-pub fn status_line(status: &YearStatus, names: &[String], min_len: usize) -> String {
-    match &status.regime {
-        None => format!(
-            "{}  waiting for more years (a regime needs at least {min_len})",
-            status.year
-        ),
-        Some(r) => {
-            let n = status.year - r.since_year + 1;
-            format!(
-                "{}  regime {} since {} ({n:>2} yr)  {}",
-                status.year,
-                r.regimes,
-                r.since_year,
-                weights_text(names, r.weights.as_deref())
-            )
-        }
-    }
-}
-
-/// The lines of a regime-shift event (years from `years`, weights named by `names`).
-pub fn event_lines(event: &RegimeShift, years: &[i32], names: &[String]) -> String {
-    let y = |i: usize| years.get(i).map_or_else(|| i.to_string(), i32::to_string);
-    let list = |cps: &[usize]| {
-        if cps.is_empty() {
-            "none".to_string()
-        } else {
-            cps.iter().map(|&c| y(c)).collect::<Vec<_>>().join(", ")
-        }
-    };
-    let mut out = String::new();
-    let what: Vec<String> = event
-        .changes
-        .iter()
-        .map(|c| match (c.kind, c.old, c.new) {
-            (ChangeKind::Appeared, _, Some(n)) => format!("new regime from {}", y(n)),
-            (ChangeKind::Moved, Some(o), Some(n)) => {
-                format!("change moved from {} to {}", y(o), y(n))
-            }
-            (ChangeKind::Disappeared, Some(o), _) => format!("change at {} withdrawn", y(o)),
-            _ => "change".into(),
-        })
-        .collect();
-    let _ = writeln!(
-        out,
-        "      >> REGIME SHIFT after {}: {}",
-        event.label,
-        what.join("; ")
-    );
-    let _ = writeln!(
-        out,
-        "         change years now: {} (were: {}){}",
-        list(&event.new_change_points),
-        list(&event.old_change_points),
-        event
-            .cost_gain
-            .map_or(String::new(), |g| format!(", cost gain {g:.4}"))
-    );
-    for r in &event.regimes {
-        let _ = writeln!(
-            out,
-            "         {:<20} {}",
-            years_text(years, r.start, r.end),
-            weights_text(names, r.weights.as_deref())
-        );
-    }
-    out
 }
 
 fn regimes_lines(
@@ -120,11 +37,12 @@ fn regimes_lines(
     r: &ReplayResult,
 ) {
     use crate::cost::RegimeSolution;
+    let labels: Vec<String> = r.years.iter().map(i32::to_string).collect();
     for g in &s.regimes {
         let _ = writeln!(
             out,
             "  {:<20} {}   (cost {:.4})",
-            years_text(&r.years, g.start, g.end),
+            span_text(&labels, g.start, g.end, UNIT),
             weights_text(&r.feature_names, g.solution.weights()),
             g.cost
         );

@@ -68,16 +68,6 @@ pub fn to_json<S: RegimeSolution>(result: &SegmentResult<S>) -> Value {
     })
 }
 
-fn fmt_weights(w: Option<&[f64]>) -> String {
-    match w {
-        None => "—".into(),
-        Some(w) => {
-            let parts: Vec<String> = w.iter().map(|x| format!("{x:.4}")).collect();
-            format!("[{}]", parts.join(", "))
-        }
-    }
-}
-
 /// A readable table; `labels[i]` (e.g. a year) is shown next to episode i when given.
 pub fn to_table<S: RegimeSolution>(result: &SegmentResult<S>, labels: &[String]) -> String {
     let name = |i: usize| match labels.get(i) {
@@ -148,7 +138,7 @@ pub fn to_table<S: RegimeSolution>(result: &SegmentResult<S>, labels: &[String])
                     name(r.end),
                     r.end - r.start + 1,
                     r.cost,
-                    fmt_weights(r.solution.weights())
+                    super::weights::vector(r.solution.weights())
                 );
             }
         }

@@ -6,7 +6,7 @@
 //! (schema in docs/search.md). Matching old to new change points: points in both are
 //! unchanged; the rest are paired nearest-first (ties: smallest old, then smallest new) without
 //! crossing earlier pairs, as many pairs as the smaller side has — these "moved"; unpaired old
-//! points "disappeared", unpaired new points "appeared".
+//! points are "withdrawn", unpaired new points "appeared".
 //!
 //! The cost gain is the watched objective of the *old* change points re-scored on the new
 //! prefix (their last regime extended to the new episode) minus the objective of the new
@@ -37,7 +37,7 @@ pub enum Watch {
 pub enum ChangeKind {
     Appeared,
     Moved,
-    Disappeared,
+    Withdrawn,
 }
 
 /// One change point's change.
@@ -46,7 +46,7 @@ pub struct ChangePointChange {
     pub kind: ChangeKind,
     /// Old position (first episode of the regime), `None` when it appeared.
     pub old: Option<usize>,
-    /// New position, `None` when it disappeared.
+    /// New position, `None` when it was withdrawn.
     pub new: Option<usize>,
 }
 
@@ -121,7 +121,7 @@ pub fn diff_change_points(old: &[usize], new: &[usize]) -> Vec<ChangePointChange
             .iter()
             .filter(|o| !moved.iter().any(|m| m.0 == **o))
             .map(|&o| ChangePointChange {
-                kind: ChangeKind::Disappeared,
+                kind: ChangeKind::Withdrawn,
                 old: Some(o),
                 new: None,
             }),
@@ -236,13 +236,13 @@ mod tests {
         );
         assert_eq!(
             kinds(&diff_change_points(&[5, 20], &[20])),
-            vec![(Disappeared, Some(5), None)]
+            vec![(Withdrawn, Some(5), None)]
         );
         // Nearest first: 20→18 pairs; 10→30 would cross it, so 10 disappears and 30 appears.
         assert_eq!(
             kinds(&diff_change_points(&[10, 20], &[18, 30])),
             vec![
-                (Disappeared, Some(10), None),
+                (Withdrawn, Some(10), None),
                 (Moved, Some(20), Some(18)),
                 (Appeared, None, Some(30))
             ]

@@ -1,0 +1,170 @@
+//! The human text of a watcher — one vocabulary for `replay`, the monitor and every report:
+//!
+//! - weights: `deficit 5% · flood 70% · drought 25%` ([`weights_text`] =
+//!   [`super::weights::named`]; unnamed features are `phi0, phi1, …` as in `fit`);
+//! - a regime: `1946–1951 (6 yr) deficit 5% · …` ([`span_text`], [`regime_text`]);
+//! - a change point's change ([`change_text`]): `new change at 1964`,
+//!   `change moved from 1958 to 1964`, `change at 1995 withdrawn` — the event JSON's kinds
+//!   `appeared`, `moved`, `withdrawn`;
+//! - the status of the newest episode ([`regime_status`]): `regime 3 since 1995 (12 yr):
+//!   deficit … ; β = 0.0123`.
+//!
+//! Labels are the episodes' own (years, water years, ids); `unit` names what an episode is
+//! (`yr` for a year, `ep` otherwise).
+
+use std::fmt::Write as _;
+
+use crate::search::events::{ChangeKind, ChangePointChange, RegimeShift};
+use crate::watcher::Status;
+
+/// Weights as percentages with their names (see [`super::weights::named`]).
+pub fn weights_text(names: &[String], w: Option<&[f64]>) -> String {
+    super::weights::named(names, w)
+}
+
+/// The label of position `i` (the position itself when no label is known).
+pub fn label(labels: &[String], i: usize) -> String {
+    labels.get(i).cloned().unwrap_or_else(|| i.to_string())
+}
+
+/// `1946–1951 (6 yr)`: the labels of a regime's first and last episodes and its length.
+pub fn span_text(labels: &[String], start: usize, end: usize, unit: &str) -> String {
+    let n = end + 1 - start.min(end + 1);
+    if start == end {
+        format!("{} (1 {unit})", label(labels, start))
+    } else {
+        format!(
+            "{}–{} ({n} {unit})",
+            label(labels, start),
+            label(labels, end)
+        )
+    }
+}
+
+/// One regime: its span and weights.
+pub fn regime_text(
+    labels: &[String],
+    names: &[String],
+    start: usize,
+    end: usize,
+    weights: Option<&[f64]>,
+    unit: &str,
+) -> String {
+    format!(
+        "{} {}",
+        span_text(labels, start, end, unit),
+        weights_text(names, weights)
+    )
+}
+
+/// What happened to one change point, in the event vocabulary.
+pub fn change_text(c: &ChangePointChange, labels: &[String]) -> String {
+    match (c.kind, c.old, c.new) {
+        (ChangeKind::Appeared, _, Some(n)) => format!("new change at {}", label(labels, n)),
+        (ChangeKind::Moved, Some(o), Some(n)) => format!(
+            "change moved from {} to {}",
+            label(labels, o),
+            label(labels, n)
+        ),
+        (ChangeKind::Withdrawn, Some(o), _) => format!("change at {} withdrawn", label(labels, o)),
+        (kind, o, n) => format!("change {kind:?} ({o:?} → {n:?})"),
+    }
+}
+
+/// Change points as their labels, `none` when there are none.
+pub fn change_points_text(labels: &[String], points: &[usize]) -> String {
+    if points.is_empty() {
+        "none".into()
+    } else {
+        points
+            .iter()
+            .map(|&c| label(labels, c))
+            .collect::<Vec<_>>()
+            .join(", ")
+    }
+}
+
+/// A regime shift in one line (the monitor's event message, logs):
+/// `after 1965: new change at 1964; change points now 1952, 1964 (were 1952); 3 regimes:
+/// 1946–1951 (6 yr) … | …`.
+pub fn shift_message(e: &RegimeShift, labels: &[String], names: &[String], unit: &str) -> String {
+    let what: Vec<String> = e.changes.iter().map(|c| change_text(c, labels)).collect();
+    let regimes: Vec<String> = e
+        .regimes
+        .iter()
+        .map(|r| regime_text(labels, names, r.start, r.end, r.weights.as_deref(), unit))
+        .collect();
+    format!(
+        "after {}: {}; change points now {} (were {}); {} regimes: {}",
+        e.label,
+        what.join("; "),
+        change_points_text(labels, &e.new_change_points),
+        change_points_text(labels, &e.old_change_points),
+        e.regimes.len(),
+        regimes.join(" | ")
+    )
+}
+
+/// A regime shift as the indented block `replay` prints under the year that caused it.
+pub fn shift_lines(e: &RegimeShift, labels: &[String], names: &[String], unit: &str) -> String {
+    let what: Vec<String> = e.changes.iter().map(|c| change_text(c, labels)).collect();
+    let mut out = String::new();
+    let _ = writeln!(
+        out,
+        "      >> REGIME SHIFT after {}: {}",
+        e.label,
+        what.join("; ")
+    );
+    let _ = writeln!(
+        out,
+        "         change points now: {} (were: {}){}",
+        change_points_text(labels, &e.new_change_points),
+        change_points_text(labels, &e.old_change_points),
+        e.cost_gain
+            .map_or(String::new(), |g| format!(", cost gain {g:.4}"))
+    );
+    for r in &e.regimes {
+        let _ = writeln!(
+            out,
+            "         {:<22} {}",
+            span_text(labels, r.start, r.end, unit),
+            weights_text(names, r.weights.as_deref())
+        );
+    }
+    out
+}
+
+/// The current regime of a status: `regime 3 since 1995 (12 yr): deficit … ; β = 0.0123`, or
+/// what the watcher is waiting for (`min_len`: the minimum regime length).
+pub fn regime_status(status: &Status, names: &[String], min_len: usize, unit: &str) -> String {
+    match &status.regime {
+        None => format!(
+            "waiting for more episodes (a regime needs at least {min_len} {unit}, have {})",
+            status.episode + 1
+        ),
+        Some(r) => {
+            let n = status.episode + 1 - r.since_episode;
+            let beta = status
+                .penalty
+                .map_or(String::new(), |b| format!("; β = {}", number(b)));
+            format!(
+                "regime {} since {} ({n} {unit}): {}{beta}",
+                r.regimes,
+                r.since_label,
+                weights_text(names, r.weights.as_deref())
+            )
+        }
+    }
+}
+
+/// A number with 4 significant digits, without an exponent for ordinary magnitudes.
+pub fn number(x: f64) -> String {
+    if !x.is_finite() {
+        format!("{x}")
+    } else if x == 0.0 || (1e-3..1e5).contains(&x.abs()) {
+        let digits = (3 - x.abs().log10().floor() as i32).clamp(0, 6) as usize;
+        format!("{x:.digits$}")
+    } else {
+        format!("{x:.3e}")
+    }
+}

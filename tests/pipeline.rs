@@ -1,0 +1,132 @@
+//! One IRL pipeline: `fit`, a regime's interval cost and a one-expert clustering give the same
+//! intention on the same episodes.
+
+use regimewatch::cluster::{self, ClusterSettings, Expert};
+use regimewatch::cost::sigma_girl::{SigmaGirlCost, SigmaGirlCostSettings};
+use regimewatch::cost::IntervalCost;
+use regimewatch::data::Dataset;
+use regimewatch::fit::{self, IrlSettings};
+use regimewatch::girl::CovarianceKind;
+use regimewatch::lqg::Lqg;
+use regimewatch::rng;
+
+/// 30 episodes of a planar LQG operator for ω = (0.5, 0.2, 0.3), then 30 for (0.1, 0.6, 0.3).
+fn history() -> Dataset {
+    let lqg = Lqg::planar();
+    let mut data: Option<Dataset> = None;
+    for (i, w) in [[0.5, 0.2, 0.3], [0.1, 0.6, 0.3]].iter().enumerate() {
+        let k = lqg.optimal_gain(w).unwrap();
+        let d = lqg.simulate(&k, 30, 100 + i as u64);
+        match &mut data {
+            None => data = Some(d),
+            Some(all) => all.episodes.extend(d.episodes),
+        }
+    }
+    data.unwrap()
+}
+
+fn close(a: &[f64], b: &[f64], tol: f64) -> bool {
+    a.len() == b.len() && a.iter().zip(b).all(|(x, y)| (x - y).abs() <= tol)
+}
+
+#[test]
+fn an_interval_costs_solution_equals_fit_on_the_same_episodes() {
+    let data = history();
+    for covariance in [CovarianceKind::LedoitWolf, CovarianceKind::Diag] {
+        let irl = IrlSettings::default().covariance(covariance);
+        let cost = SigmaGirlCost::with_episodes(
+            SigmaGirlCostSettings::with_irl(data.gamma, irl.clone(), 1),
+            data.episodes.clone(),
+        )
+        .unwrap();
+        let mut r = rng::seeded(20261216);
+        let mut checked = 0;
+        for _ in 0..25 {
+            let u = (rng::uniform(&mut r) * 55.0) as usize;
+            let v = (u + 3 + (rng::uniform(&mut r) * 40.0) as usize).min(59);
+            let interval = cost.fit(u, v).unwrap();
+            let eps = &data.episodes[u..=v];
+            let f =
+                fit::fit_episodes(eps, data.gamma, &data.state_names, Vec::new(), &irl).unwrap();
+            let s = &interval.solution;
+            let rel = (s.objective - f.solution.objective).abs() / f.solution.objective.abs();
+            assert!(
+                rel <= 1e-9,
+                "{covariance:?} {u}..={v}: objective {} vs fit {}",
+                s.objective,
+                f.solution.objective
+            );
+            assert!(
+                close(&s.weights, &f.solution.weights, 1e-9),
+                "{covariance:?} {u}..={v}: ω {:?} vs fit {:?}",
+                s.weights,
+                f.solution.weights
+            );
+            assert_eq!(interval.cost, (v - u + 1) as f64 * s.objective);
+            checked += 1;
+        }
+        assert_eq!(checked, 25);
+    }
+}
+
+#[test]
+fn a_one_expert_clustering_equals_fit_on_that_expert() {
+    let data = history();
+    let irl = IrlSettings::default();
+    let f = fit::fit_dataset(&data, &irl).unwrap();
+    let expert = Expert::from_demonstrations("operator", &data, &irl).unwrap();
+    assert!(
+        close(&expert.individual_weights, &f.solution.weights, 1e-12),
+        "{:?} vs {:?}",
+        expert.individual_weights,
+        f.solution.weights
+    );
+    assert!((expert.individual_loss - f.solution.objective).abs() <= 1e-12 * f.solution.objective);
+    for method in [cluster::Method::Em, cluster::Method::Exact] {
+        let settings = ClusterSettings {
+            method,
+            ..ClusterSettings::default()
+        };
+        let c = cluster::cluster(std::slice::from_ref(&expert), 1, &settings).unwrap();
+        assert_eq!(c.clusters.len(), 1);
+        assert!(
+            close(&c.clusters[0].weights, &f.solution.weights, 1e-9),
+            "{method:?}: {:?} vs fit {:?}",
+            c.clusters[0].weights,
+            f.solution.weights
+        );
+        assert!(
+            (c.total_loss - f.solution.objective).abs() <= 1e-9 * f.solution.objective,
+            "{method:?}: loss {} vs fit {}",
+            c.total_loss,
+            f.solution.objective
+        );
+    }
+}
+
+#[test]
+fn the_interval_cost_refuses_settings_it_cannot_honour() {
+    let mut irl = IrlSettings::default();
+    irl.policy = fit::PolicyKind::Softmax;
+    let err = SigmaGirlCostSettings::with_irl(0.9, irl, 0)
+        .validate()
+        .unwrap_err();
+    assert!(
+        matches!(&err, regimewatch::Error::Setting { name, .. } if name == "policy"),
+        "{err}"
+    );
+    let mut irl = IrlSettings::default();
+    irl.girl.method = regimewatch::girl::Method::Girl;
+    let err = SigmaGirlCostSettings::with_irl(0.9, irl, 0)
+        .validate()
+        .unwrap_err();
+    assert!(
+        matches!(&err, regimewatch::Error::Setting { name, .. } if name == "method"),
+        "{err}"
+    );
+    let err = SigmaGirlCostSettings::new(1.5).validate().unwrap_err();
+    assert!(
+        matches!(&err, regimewatch::Error::Setting { name, .. } if name == "gamma"),
+        "{err}"
+    );
+}
