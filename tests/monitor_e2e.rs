@@ -758,7 +758,7 @@ fn como_the_monitor_decides_a_65_year_history_exactly_as_the_batch_search() {
         last["message"]
             .as_str()
             .unwrap()
-            .contains(&format!("→ [{}]", labels.join(", "))),
+            .contains(&format!("change points now {} (were", labels.join(", "))),
         "{last}"
     );
     assert_eq!(

@@ -84,9 +84,9 @@ pub fn change_points_text(labels: &[String], points: &[usize]) -> String {
     }
 }
 
-/// A regime shift in one line (the monitor's event message, logs):
-/// `after 1965: new change at 1964; change points now 1952, 1964 (were 1952); 3 regimes:
-/// 1946–1951 (6 yr) … | …`.
+/// A regime shift in one line (the monitor's event message, after its own
+/// `regime_shift after episode 7 (1953): ` prefix): `new change at 1952; change points now
+/// 1948, 1952 (were 1948); 3 regimes: 1946–1947 (2 yr) … | …`.
 pub fn shift_message(e: &RegimeShift, labels: &[String], names: &[String], unit: &str) -> String {
     let what: Vec<String> = e.changes.iter().map(|c| change_text(c, labels)).collect();
     let regimes: Vec<String> = e
@@ -95,8 +95,7 @@ pub fn shift_message(e: &RegimeShift, labels: &[String], names: &[String], unit:
         .map(|r| regime_text(labels, names, r.start, r.end, r.weights.as_deref(), unit))
         .collect();
     format!(
-        "after {}: {}; change points now {} (were {}); {} regimes: {}",
-        e.label,
+        "{}; change points now {} (were {}); {} regimes: {}",
         what.join("; "),
         change_points_text(labels, &e.new_change_points),
         change_points_text(labels, &e.old_change_points),
