@@ -215,6 +215,9 @@ pub struct FitReport {
     pub bc: Option<BcReport>,
     /// Parameters dropped by the zero filter (names, or indices for precomputed Jacobians).
     pub dropped_params: Vec<String>,
+    /// Confidence intervals of the weights, when asked for ([`crate::uncertainty`]).
+    #[serde(default)]
+    pub uncertainty: Option<crate::uncertainty::WeightIntervals>,
 }
 
 /// The whole pipeline on episodes: BC → Jacobians → filter → Σ-GIRL.
@@ -232,6 +235,7 @@ pub fn fit_episodes(
         solution,
         bc: Some(cj.bc),
         dropped_params: cj.dropped_params,
+        uncertainty: None,
     })
 }
 
@@ -260,6 +264,7 @@ pub fn fit_jacobians(
         features,
         bc: None,
         dropped_params: dropped.iter().map(|u| format!("param {u}")).collect(),
+        uncertainty: None,
     })
 }
 

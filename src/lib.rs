@@ -18,6 +18,7 @@
 //! | clustering | [`cluster`] | MI-Σ-GIRL: experts grouped by intention |
 //! | simulator | [`como`] | the Lake Como pipeline and simulator |
 //! | transport | [`transport`] | iceoryx2 zero-copy streaming of steps and episodes |
+//! | uncertainty | [`uncertainty`] | bootstrap confidence intervals of ω |
 //! | watcher | [`watcher`] | the incremental engine, current regime and events of a stream |
 //! | replay | [`replay`] | a Lake Como history streamed year by year (the main job) |
 //! | monitor | [`engine_sink`] | the watcher as the monitor's episode sink |
@@ -42,6 +43,7 @@ pub mod report;
 pub mod rng;
 pub mod search;
 pub mod transport;
+pub mod uncertainty;
 pub mod watcher;
 
 pub use error::{Error, Result};

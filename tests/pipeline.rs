@@ -106,8 +106,10 @@ fn a_one_expert_clustering_equals_fit_on_that_expert() {
 
 #[test]
 fn the_interval_cost_refuses_settings_it_cannot_honour() {
-    let mut irl = IrlSettings::default();
-    irl.policy = fit::PolicyKind::Softmax;
+    let irl = IrlSettings {
+        policy: fit::PolicyKind::Softmax,
+        ..IrlSettings::default()
+    };
     let err = SigmaGirlCostSettings::with_irl(0.9, irl, 0)
         .validate()
         .unwrap_err();

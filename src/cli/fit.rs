@@ -6,6 +6,7 @@ use anyhow::Context;
 
 use super::args::{DataArgs, IrlArgs};
 use crate::data::jacobians::load_jacobians;
+use crate::uncertainty::{self, BootstrapSettings};
 use crate::{fit, report};
 
 /// Arguments of `regimewatch fit`.
@@ -18,6 +19,15 @@ pub struct FitArgs {
     /// Precomputed per-episode Jacobians, `.npy` of shape (n_episodes, d, q): skips BC.
     #[arg(long, value_name = "FILE.npy", conflicts_with = "data")]
     jacobians: Option<PathBuf>,
+    /// Confidence level of the weight intervals.
+    #[arg(long, default_value_t = 0.9)]
+    confidence: f64,
+    /// Bootstrap replicates over whole episodes for the weight intervals (0: no intervals).
+    #[arg(long, value_name = "B", default_value_t = 200)]
+    bootstrap: usize,
+    /// Seed of the bootstrap resampling.
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
     /// Print exactly one JSON object instead of the table.
     #[arg(long)]
     json: bool,
@@ -26,6 +36,15 @@ pub struct FitArgs {
 /// Runs `regimewatch fit`.
 pub fn run(args: FitArgs) -> anyhow::Result<()> {
     let settings = args.irl.settings()?;
+    let bootstrap = (args.bootstrap > 0).then_some(BootstrapSettings {
+        replicates: args.bootstrap,
+        confidence: args.confidence,
+        seed: args.seed,
+        threads: 0,
+    });
+    if let Some(b) = &bootstrap {
+        b.validate()?;
+    }
     let result = match &args.jacobians {
         Some(path) => {
             let jac =
@@ -36,8 +55,15 @@ pub fn run(args: FitArgs) -> anyhow::Result<()> {
                 .as_deref()
                 .map(|n| n.split(',').map(|s| s.trim().to_string()).collect())
                 .unwrap_or_default();
-            fit::fit_jacobians(&jac, names, &settings)
-                .with_context(|| format!("Σ-GIRL on {}", path.display()))?
+            let mut r = fit::fit_jacobians(&jac, names, &settings)
+                .with_context(|| format!("Σ-GIRL on {}", path.display()))?;
+            if let Some(b) = &bootstrap {
+                r.uncertainty = Some(
+                    uncertainty::bootstrap_jacobians(&jac, &settings, b)
+                        .with_context(|| format!("bootstrap of {}", path.display()))?,
+                );
+            }
+            r
         }
         None => {
             anyhow::ensure!(
@@ -45,7 +71,14 @@ pub fn run(args: FitArgs) -> anyhow::Result<()> {
                 "nothing to fit: pass --data PATH (demonstrations) or --jacobians FILE.npy"
             );
             let data = args.data.load()?;
-            fit::fit_dataset(&data, &settings)?
+            let mut r = fit::fit_dataset(&data, &settings)?;
+            if let Some(b) = &bootstrap {
+                r.uncertainty = Some(
+                    uncertainty::bootstrap_episodes(&data.episodes, data.gamma, &settings, b)
+                        .context("bootstrap of the episodes")?,
+                );
+            }
+            r
         }
     };
     if args.json {

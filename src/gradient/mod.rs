@@ -89,6 +89,31 @@ impl Jacobians {
         &self.data
     }
 
+    /// The Jacobians of the episodes `rows` (in that order, repeats allowed: a bootstrap
+    /// draw), with the same parameters.
+    pub fn select_episodes(&self, rows: &[usize]) -> Result<Jacobians> {
+        if rows.is_empty() {
+            return Err(Error::Invalid("a selection of no episodes".into()));
+        }
+        if let Some(&i) = rows.iter().find(|&&i| i >= self.n) {
+            return Err(Error::Invalid(format!(
+                "episode {i} selected from Jacobians of {} episodes",
+                self.n
+            )));
+        }
+        let mut data = Vec::with_capacity(rows.len() * self.d * self.q);
+        for &i in rows {
+            data.extend_from_slice(self.episode(i));
+        }
+        Ok(Jacobians {
+            n: rows.len(),
+            d: self.d,
+            q: self.q,
+            data,
+            params: self.params.clone(),
+        })
+    }
+
     /// Original indices of the kept parameters.
     pub fn param_indices(&self) -> &[usize] {
         &self.params

@@ -4,7 +4,8 @@
 //! {"weights": [...], "objective": f, "log_likelihood": l | null, "n_episodes": n,
 //!  "n_params": d, "features": [...], "method": "sigma-girl" | "girl",
 //!  "covariance": "ledoit-wolf" | …, "status": "converged" | "iteration-cap",
-//!  "dropped_params": [...], "bc": {...} | null, "diagnostics": {...}}
+//!  "dropped_params": [...], "bc": {...} | null, "diagnostics": {...},
+//!  "weights_ci": [[lo, hi], ...] | null, "uncertainty": {...} | null}
 //! ```
 //!
 //! Non-finite numbers (e.g. an infinite condition number) are written as `null`.
@@ -31,6 +32,8 @@ pub fn to_json(r: &FitReport) -> Value {
         "dropped_params": r.dropped_params,
         "bc": r.bc,
         "diagnostics": s.diagnostics,
+        "weights_ci": r.uncertainty.as_ref().map(|u| &u.intervals),
+        "uncertainty": r.uncertainty,
     })
 }
 
@@ -61,9 +64,31 @@ pub fn to_table(r: &FitReport) -> String {
         s.n_features
     );
     let width = r.features.iter().map(String::len).max().unwrap_or(7).max(7);
-    let _ = writeln!(out, "\n  {:<width$}  weight", "feature");
-    for (name, w) in r.features.iter().zip(&s.weights) {
-        let _ = writeln!(out, "  {name:<width$}  {w:.4}");
+    match &r.uncertainty {
+        None => {
+            let _ = writeln!(out, "\n  {:<width$}  weight", "feature");
+            for (name, w) in r.features.iter().zip(&s.weights) {
+                let _ = writeln!(out, "  {name:<width$}  {w:.4}");
+            }
+        }
+        Some(u) => {
+            let level = format!("{:.0}% interval", 100.0 * u.confidence);
+            let _ = writeln!(out, "\n  {:<width$}  weight  {level}", "feature");
+            for ((name, w), [lo, hi]) in r.features.iter().zip(&s.weights).zip(&u.intervals) {
+                let _ = writeln!(out, "  {name:<width$}  {w:.4}  [{lo:.4}, {hi:.4}]");
+            }
+            let _ = writeln!(
+                out,
+                "  ({} bootstrap replicates over whole episodes, seed {}{})",
+                u.replicates - u.failed,
+                u.seed,
+                if u.failed > 0 {
+                    format!("; {} failed and were left out", u.failed)
+                } else {
+                    String::new()
+                }
+            );
+        }
     }
     let _ = writeln!(out, "\n  objective f(ω*)      {}", num(s.objective));
     match s.log_likelihood {
