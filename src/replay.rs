@@ -26,6 +26,7 @@ use crate::como::{build_dataset, ComoDataset, DailyTable, PipelineSettings};
 use crate::cost::sigma_girl::IntervalSolution;
 use crate::error::{Error, Result};
 use crate::search::{RegimeShift, SegmentResult, Watch};
+use crate::uncertainty::{bootstrap_regimes, BootstrapSettings, WeightIntervals};
 use crate::watcher::{self, Status, WatcherSettings};
 
 /// The shipped 1946–2010 history (simulated; `fixtures/como/daily.csv`), embedded in the binary so
@@ -41,7 +42,7 @@ pub fn fixture_table() -> Result<DailyTable> {
 }
 
 /// Everything a replay is configured by.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, Default)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct ReplaySettings {
     /// Daily table → episodes (γ, feature scaling).
     pub pipeline: PipelineSettings,
@@ -49,6 +50,21 @@ pub struct ReplaySettings {
     /// (the monitor's settings type, so replay and monitor agree). Replay always watches the
     /// penalized optimum.
     pub watcher: WatcherSettings,
+    /// Weight intervals of the selected segmentation's regimes (episode bootstrap within each
+    /// regime); `None`: no intervals.
+    #[serde(default)]
+    pub bootstrap: Option<BootstrapSettings>,
+}
+
+impl Default for ReplaySettings {
+    /// The paper's pipeline and search, with 90% weight intervals from 200 replicates.
+    fn default() -> Self {
+        ReplaySettings {
+            pipeline: PipelineSettings::default(),
+            watcher: WatcherSettings::default(),
+            bootstrap: Some(BootstrapSettings::default()),
+        }
+    }
 }
 
 /// The outcome of a replay.
@@ -68,6 +84,9 @@ pub struct ReplayResult {
     pub events: Vec<RegimeShift>,
     /// The engine's result on the whole history (= the batch search's).
     pub result: SegmentResult<IntervalSolution>,
+    /// Weight intervals of each regime of the selected (penalized) segmentation, in order
+    /// (empty without `settings.bootstrap`).
+    pub regime_intervals: Vec<WeightIntervals>,
 }
 
 impl ReplayResult {
@@ -130,16 +149,30 @@ pub fn replay_dataset(
         .result()
         .cloned()
         .ok_or_else(|| Error::Invalid(format!("{what}: the table has no years to replay")))?;
+    let regime_intervals = match (&settings.bootstrap, selected_regimes(&result)) {
+        (Some(b), Some(regimes)) => {
+            bootstrap_regimes(episodes, data.dataset.gamma, &regimes, &ws.irl, b)?
+        }
+        _ => Vec::new(),
+    };
     Ok(ReplayResult {
         source: what.to_string(),
         settings: ReplaySettings {
             pipeline: settings.pipeline,
             watcher: ws,
+            bootstrap: settings.bootstrap.clone(),
         },
         years: data.years.clone(),
         feature_names: data.dataset.feature_names.clone(),
         statuses,
         events: w.events().to_vec(),
         result,
+        regime_intervals,
     })
+}
+
+/// `(start, end)` of every regime of the selected (penalized) segmentation.
+fn selected_regimes(result: &SegmentResult<IntervalSolution>) -> Option<Vec<(usize, usize)>> {
+    let s = result.penalized.as_ref()?.segmentation.as_ref()?;
+    Some(s.regimes.iter().map(|r| (r.start, r.end)).collect())
 }

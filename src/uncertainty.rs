@@ -126,6 +126,35 @@ pub fn bootstrap_episodes(
     summarize(replicate, settings)
 }
 
+/// Bootstrap intervals of every regime's ω: for each regime `(start, end)` (inclusive episode
+/// positions) the episodes of that regime alone are resampled and refitted, as
+/// [`bootstrap_episodes`] does for one dataset. Replicate streams differ between regimes.
+pub fn bootstrap_regimes(
+    episodes: &[Episode],
+    gamma: f64,
+    regimes: &[(usize, usize)],
+    irl: &IrlSettings,
+    settings: &BootstrapSettings,
+) -> Result<Vec<WeightIntervals>> {
+    regimes
+        .iter()
+        .enumerate()
+        .map(|(j, &(start, end))| {
+            let eps = episodes.get(start..=end).ok_or_else(|| {
+                Error::Invalid(format!(
+                    "regime {start}..={end} outside the {} episodes",
+                    episodes.len()
+                ))
+            })?;
+            let per_regime = BootstrapSettings {
+                seed: settings.seed.wrapping_add(1_000_003 * j as u64),
+                ..settings.clone()
+            };
+            bootstrap_episodes(eps, gamma, irl, &per_regime)
+        })
+        .collect()
+}
+
 /// Bootstrap intervals of ω from precomputed per-episode Jacobians: rows resampled, then the
 /// filter and solver of `irl`.
 pub fn bootstrap_jacobians(

@@ -388,3 +388,58 @@ fn segment_data_on_the_como_table_equals_the_replay() {
     let v: Value = serde_json::from_slice(&out.stdout).unwrap();
     assert_eq!(v, report::segment::to_json(&fixture_replay().result));
 }
+
+/// The weight intervals of the selected regimes: one per regime, inside the simplex's box, and
+/// covering the planted weights of the planted regime that overlaps each most in 4 of the 5
+/// (measured; the 1952–1963 regime mixes two planted regimes and misses).
+#[test]
+fn every_selected_regime_has_weight_intervals_that_mostly_cover_the_planted_weights() {
+    let r = fixture_replay();
+    let seg = r
+        .result
+        .penalized
+        .as_ref()
+        .unwrap()
+        .segmentation
+        .as_ref()
+        .unwrap();
+    assert_eq!(r.regime_intervals.len(), seg.regimes.len());
+    let planted = truth();
+    let planted = planted["regimes"].as_array().unwrap();
+    let mut covered = 0;
+    for (g, u) in seg.regimes.iter().zip(&r.regime_intervals) {
+        assert_eq!(u.intervals.len(), 3);
+        assert!((u.confidence - 0.9).abs() < 1e-12);
+        for &[lo, hi] in &u.intervals {
+            assert!(
+                (0.0..=1.0).contains(&lo) && lo <= hi && hi <= 1.0,
+                "[{lo}, {hi}]"
+            );
+        }
+        let (a, b) = (r.years[g.start], r.years[g.end]);
+        let best = planted
+            .iter()
+            .max_by_key(|p| {
+                let (s, e) = (
+                    p["start_year"].as_i64().unwrap() as i32,
+                    p["end_year"].as_i64().unwrap() as i32,
+                );
+                (e.min(b) - s.max(a) + 1).max(0)
+            })
+            .unwrap();
+        let w: Vec<f64> = best["weights"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|x| x.as_f64().unwrap())
+            .collect();
+        covered += usize::from(u.covers(&w));
+    }
+    assert!(
+        covered >= 4,
+        "{covered} of {} regimes covered",
+        seg.regimes.len()
+    );
+    let summary = report::replay::summary(r);
+    assert!(summary.contains("flood 100% [79–100]"), "{summary}");
+}

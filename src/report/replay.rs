@@ -13,9 +13,11 @@ use std::fmt::Write as _;
 
 use serde_json::{json, Value};
 
-use super::watch::{regime_status, span_text, weights_text};
+use super::watch::{regime_status, span_text};
+use super::weights::named_with_intervals;
 use crate::replay::ReplayResult;
 use crate::search::Segmentation;
+use crate::uncertainty::WeightIntervals;
 use crate::watcher::Status;
 
 /// What one episode of a Como replay is: a year.
@@ -35,16 +37,26 @@ fn regimes_lines(
     out: &mut String,
     s: &Segmentation<crate::cost::sigma_girl::IntervalSolution>,
     r: &ReplayResult,
+    intervals: &[WeightIntervals],
 ) {
     use crate::cost::RegimeSolution;
     let labels: Vec<String> = r.years.iter().map(i32::to_string).collect();
-    for g in &s.regimes {
+    for (j, g) in s.regimes.iter().enumerate() {
+        let ci = intervals.get(j).map(|u| u.intervals.as_slice());
         let _ = writeln!(
             out,
             "  {:<20} {}   (cost {:.4})",
             span_text(&labels, g.start, g.end, UNIT),
-            weights_text(&r.feature_names, g.solution.weights()),
+            named_with_intervals(&r.feature_names, g.solution.weights(), ci),
             g.cost
+        );
+    }
+    if let Some(u) = intervals.first() {
+        let _ = writeln!(
+            out,
+            "  [intervals: {:.0}% episode-bootstrap percentile intervals, {} replicates per regime]",
+            100.0 * u.confidence,
+            u.replicates
         );
     }
 }
@@ -100,7 +112,7 @@ pub fn summary(r: &ReplayResult) -> String {
     match res.penalized.as_ref().and_then(|p| p.segmentation.as_ref()) {
         Some(s) => {
             let _ = writeln!(out, "Selected: k = {} regimes", s.k);
-            regimes_lines(&mut out, s, r);
+            regimes_lines(&mut out, s, r, &r.regime_intervals);
         }
         None => {
             let _ = writeln!(out, "Selected: none (no allowed segmentation)");
@@ -126,7 +138,7 @@ pub fn regimes_of_k(r: &ReplayResult, k: usize) -> Option<String> {
         .as_ref()?;
     let mut out = String::new();
     let _ = writeln!(out, "k = {k}:");
-    regimes_lines(&mut out, s, r);
+    regimes_lines(&mut out, s, r, &[]);
     Some(out)
 }
 
@@ -140,5 +152,11 @@ pub fn to_json(r: &ReplayResult) -> Value {
     v["statuses"] = json!(r.statuses);
     v["source"] = json!(r.source);
     v["settings"] = json!(r.settings);
+    if let Some(regimes) = v["penalized"]["regimes"].as_array_mut() {
+        for (g, u) in regimes.iter_mut().zip(&r.regime_intervals) {
+            g["weights_ci"] = json!(u.intervals);
+            g["uncertainty"] = json!(u);
+        }
+    }
     v
 }
