@@ -228,3 +228,34 @@ impl IrlArgs {
         })
     }
 }
+
+/// Weight intervals by the episode bootstrap (`fit`, `replay`).
+#[derive(Debug, Clone, clap::Args)]
+pub struct BootstrapArgs {
+    /// Confidence level of the weight intervals.
+    #[arg(long, default_value_t = 0.9)]
+    pub confidence: f64,
+    /// Bootstrap replicates over whole episodes for the weight intervals (0: no intervals).
+    #[arg(long, value_name = "B", default_value_t = 200)]
+    pub bootstrap: usize,
+    /// Seed of the bootstrap resampling.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+}
+
+impl BootstrapArgs {
+    /// The bootstrap settings, `None` for `--bootstrap 0`; checked.
+    pub fn settings(&self) -> anyhow::Result<Option<crate::uncertainty::BootstrapSettings>> {
+        if self.bootstrap == 0 {
+            return Ok(None);
+        }
+        let s = crate::uncertainty::BootstrapSettings {
+            replicates: self.bootstrap,
+            confidence: self.confidence,
+            seed: self.seed,
+            threads: 0,
+        };
+        s.validate()?;
+        Ok(Some(s))
+    }
+}

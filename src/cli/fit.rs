@@ -4,9 +4,9 @@ use std::path::PathBuf;
 
 use anyhow::Context;
 
-use super::args::{DataArgs, IrlArgs};
+use super::args::{BootstrapArgs, DataArgs, IrlArgs};
 use crate::data::jacobians::load_jacobians;
-use crate::uncertainty::{self, BootstrapSettings};
+use crate::uncertainty;
 use crate::{fit, report};
 
 /// Arguments of `regimewatch fit`.
@@ -19,15 +19,8 @@ pub struct FitArgs {
     /// Precomputed per-episode Jacobians, `.npy` of shape (n_episodes, d, q): skips BC.
     #[arg(long, value_name = "FILE.npy", conflicts_with = "data")]
     jacobians: Option<PathBuf>,
-    /// Confidence level of the weight intervals.
-    #[arg(long, default_value_t = 0.9)]
-    confidence: f64,
-    /// Bootstrap replicates over whole episodes for the weight intervals (0: no intervals).
-    #[arg(long, value_name = "B", default_value_t = 200)]
-    bootstrap: usize,
-    /// Seed of the bootstrap resampling.
-    #[arg(long, default_value_t = 1)]
-    seed: u64,
+    #[command(flatten)]
+    bootstrap: BootstrapArgs,
     /// Print exactly one JSON object instead of the table.
     #[arg(long)]
     json: bool,
@@ -36,15 +29,7 @@ pub struct FitArgs {
 /// Runs `regimewatch fit`.
 pub fn run(args: FitArgs) -> anyhow::Result<()> {
     let settings = args.irl.settings()?;
-    let bootstrap = (args.bootstrap > 0).then_some(BootstrapSettings {
-        replicates: args.bootstrap,
-        confidence: args.confidence,
-        seed: args.seed,
-        threads: 0,
-    });
-    if let Some(b) = &bootstrap {
-        b.validate()?;
-    }
+    let bootstrap = args.bootstrap.settings()?;
     let result = match &args.jacobians {
         Some(path) => {
             let jac =

@@ -7,6 +7,7 @@ use std::path::PathBuf;
 
 use anyhow::Context;
 
+use super::args::BootstrapArgs;
 use crate::como::features::FEATURE_NAMES;
 use crate::como::{DailyTable, FeatureScaling, PipelineSettings};
 use crate::fit::IrlSettings;
@@ -14,7 +15,6 @@ use crate::girl::CovarianceKind;
 use crate::replay::{self, ReplaySettings};
 use crate::report;
 use crate::search::{EngineSettings, PenaltyMode, SegmentSettings, Watch};
-use crate::uncertainty::BootstrapSettings;
 use crate::watcher::WatcherSettings;
 
 /// Feature scaling, as the command line names it.
@@ -60,15 +60,8 @@ pub struct ReplayArgs {
     /// Reward feature scaling.
     #[arg(long, value_enum, default_value_t = ScalingArg::Raw)]
     feature_scaling: ScalingArg,
-    /// Confidence level of the regimes' weight intervals.
-    #[arg(long, default_value_t = 0.9)]
-    confidence: f64,
-    /// Bootstrap replicates per regime for the weight intervals (0: no intervals).
-    #[arg(long, value_name = "B", default_value_t = 200)]
-    bootstrap: usize,
-    /// Seed of the bootstrap resampling.
-    #[arg(long, default_value_t = 1)]
-    seed: u64,
+    #[command(flatten)]
+    bootstrap: BootstrapArgs,
     /// Directory for the figures (SVG).
     #[arg(long, value_name = "DIR", default_value = "out")]
     out: PathBuf,
@@ -100,17 +93,9 @@ pub fn run(args: ReplayArgs) -> anyhow::Result<()> {
             irl: IrlSettings::default().covariance(args.covariance),
             threads: 0,
         },
-        bootstrap: (args.bootstrap > 0).then_some(BootstrapSettings {
-            replicates: args.bootstrap,
-            confidence: args.confidence,
-            seed: args.seed,
-            threads: 0,
-        }),
+        bootstrap: args.bootstrap.settings()?,
     };
     settings.watcher.validate()?;
-    if let Some(b) = &settings.bootstrap {
-        b.validate()?;
-    }
     let (table, what) = match &args.data {
         Some(path) => (DailyTable::read_csv(path)?, path.display().to_string()),
         None => (replay::fixture_table()?, replay::FIXTURE_NAME.to_string()),
