@@ -31,7 +31,7 @@ impl<S: Clone> CostCache<S> {
     /// An empty cache for regimes of at least `min_len` ≥ 1 episodes.
     pub fn new(min_len: usize) -> Result<Self> {
         if min_len == 0 {
-            return Err(Error::Invalid("min_len must be ≥ 1 episode".into()));
+            return Err(Error::setting("min_len", min_len, "≥ 1 episode"));
         }
         Ok(CostCache {
             min_len,

@@ -49,10 +49,11 @@ pub struct DpTable {
 impl DpTable {
     /// An empty table for up to `max_regimes` ≥ 1 regimes of ≥ `min_len` ≥ 1 episodes.
     pub fn new(max_regimes: usize, min_len: usize) -> Result<Self> {
-        if max_regimes == 0 || min_len == 0 {
-            return Err(Error::Invalid(
-                "max_regimes and min_len must both be ≥ 1".into(),
-            ));
+        if max_regimes == 0 {
+            return Err(Error::setting("max_regimes", max_regimes, "≥ 1"));
+        }
+        if min_len == 0 {
+            return Err(Error::setting("min_len", min_len, "≥ 1 episode"));
         }
         Ok(DpTable {
             max_regimes,

@@ -38,6 +38,27 @@ pub struct EngineSettings {
     pub watch: Watch,
 }
 
+impl EngineSettings {
+    /// Checks every setting is in range ([`SegmentSettings::validate`], and a watched number
+    /// of regimes in 1..=`max_regimes`): [`Error::Setting`] names the first that is not.
+    pub fn validate(&self) -> Result<()> {
+        self.segment.validate()?;
+        if let Watch::Regimes(k) = self.watch {
+            if k == 0 || k > self.segment.max_regimes {
+                return Err(Error::setting(
+                    "watch",
+                    k,
+                    format!(
+                        "a number of regimes in 1..={} (max_regimes)",
+                        self.segment.max_regimes
+                    ),
+                ));
+            }
+        }
+        Ok(())
+    }
+}
+
 impl Default for EngineSettings {
     fn default() -> Self {
         EngineSettings {
@@ -82,20 +103,12 @@ pub struct Engine<C: IncrementalCost> {
 impl<C: IncrementalCost> Engine<C> {
     /// An engine over an empty cost model.
     pub fn new(cost: C, settings: EngineSettings) -> Result<Self> {
-        settings.segment.validate()?;
+        settings.validate()?;
         if cost.episodes() != 0 {
             return Err(Error::Invalid(format!(
                 "the engine starts from an empty cost model; this one already has {} episodes",
                 cost.episodes()
             )));
-        }
-        if let Watch::Regimes(k) = settings.watch {
-            if k == 0 || k > settings.segment.max_regimes {
-                return Err(Error::Invalid(format!(
-                    "watched number of regimes {k} must be in 1..={}",
-                    settings.segment.max_regimes
-                )));
-            }
         }
         let min_len = settings.segment.min_len;
         let op = match settings.segment.penalty {
@@ -122,9 +135,9 @@ impl<C: IncrementalCost> Engine<C> {
         label: impl Into<String>,
     ) -> Result<PushOutcome<C::Solution>> {
         if let Some(why) = &self.failed {
-            return Err(Error::Invalid(format!(
-                "the engine stopped after an earlier failure ({why}); restore a snapshot"
-            )));
+            return Err(Error::EngineStopped {
+                reason: why.clone(),
+            });
         }
         self.cost.push_episode(episode)?;
         let outcome = self.advance(label.into());
@@ -222,15 +235,21 @@ impl<C: IncrementalCost> Engine<C> {
     }
 
     /// Restores an engine from [`Engine::snapshot`] output; `name` names the source in errors.
+    /// A snapshot that cannot be used (see [`snapshot::from_json`], settings out of range,
+    /// tables of different lengths) is an [`Error::Snapshot`].
     pub fn restore(name: &std::path::Path, text: &str) -> Result<Self> {
         let engine: Self = snapshot::from_json(name, text)?;
+        engine
+            .settings
+            .validate()
+            .map_err(|e| snapshot::refused(name, "engine.settings", e.to_string()))?;
         if engine.cost.episodes() != engine.cache.episodes()
             || engine.dp.episodes() != engine.cache.episodes()
             || engine.labels.len() != engine.cache.episodes()
         {
-            return Err(Error::input(
+            return Err(snapshot::refused(
                 name,
-                "field `engine`",
+                "engine",
                 "inconsistent snapshot: cost model, cache, DP and labels cover different numbers of episodes",
             ));
         }

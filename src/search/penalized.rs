@@ -64,13 +64,12 @@ pub struct PenalizedResult<S> {
     pub diagnostics: PenalizedDiagnostics,
 }
 
-fn check_penalty(penalty: f64) -> Result<()> {
+/// β must be finite: [`Error::Setting`] `penalty` otherwise.
+pub(crate) fn check_penalty(penalty: f64) -> Result<()> {
     if penalty.is_finite() {
         Ok(())
     } else {
-        Err(Error::Invalid(format!(
-            "penalty β must be finite, got {penalty}"
-        )))
+        Err(Error::setting("penalty", penalty, "a finite β or `auto`"))
     }
 }
 
@@ -225,15 +224,17 @@ pub fn pelt<C: IntervalCost>(
 ) -> Result<PenalizedResult<C::Solution>> {
     check_penalty(penalty)?;
     if min_len == 0 {
-        return Err(Error::Invalid("min_len must be ≥ 1 episode".into()));
+        return Err(Error::setting("min_len", min_len, "≥ 1 episode"));
     }
     let constant = match pruning {
         Pruning::None => None,
         Pruning::Pelt { constant } if constant.is_finite() && constant >= 0.0 => Some(constant),
         Pruning::Pelt { constant } => {
-            return Err(Error::Invalid(format!(
-                "PELT constant K must be finite and ≥ 0, got {constant}"
-            )))
+            return Err(Error::setting(
+                "pelt_constant",
+                constant,
+                "a finite number ≥ 0",
+            ))
         }
     };
     let t = cost.episodes();

@@ -51,9 +51,7 @@ impl std::str::FromStr for PenaltyMode {
         }
         match s.parse::<f64>() {
             Ok(beta) if beta.is_finite() => Ok(PenaltyMode::Fixed(beta)),
-            _ => Err(Error::Invalid(format!(
-                "--penalty: expected `auto` or a finite number, got `{s}`"
-            ))),
+            _ => Err(Error::setting("penalty", s, "`auto` or a finite number")),
         }
     }
 }

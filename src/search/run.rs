@@ -4,7 +4,7 @@ use serde::{Deserialize, Serialize};
 
 use super::cache::CostCache;
 use super::dynp::DpTable;
-use super::penalized::{OpTable, PenalizedResult};
+use super::penalized::{check_penalty, OpTable, PenalizedResult};
 use super::penalty::{choose_auto, PenaltyChoice, PenaltyMode};
 use super::KSegmentation;
 use crate::cost::IntervalCost;
@@ -32,20 +32,16 @@ impl Default for SegmentSettings {
 }
 
 impl SegmentSettings {
-    /// Checks the settings fit together.
+    /// Checks every setting is in range: [`Error::Setting`] names the first that is not.
     pub fn validate(&self) -> Result<()> {
         if self.max_regimes == 0 {
-            return Err(Error::Invalid("--max-regimes must be ≥ 1".into()));
+            return Err(Error::setting("max_regimes", self.max_regimes, "≥ 1"));
         }
         if self.min_len == 0 {
-            return Err(Error::Invalid("--min-len must be ≥ 1 episode".into()));
+            return Err(Error::setting("min_len", self.min_len, "≥ 1 episode"));
         }
         if let PenaltyMode::Fixed(beta) = self.penalty {
-            if !beta.is_finite() {
-                return Err(Error::Invalid(format!(
-                    "--penalty must be finite, got {beta}"
-                )));
-            }
+            check_penalty(beta)?;
         }
         Ok(())
     }

@@ -42,19 +42,36 @@ pub fn to_json<E: Serialize>(engine: &E) -> Result<String> {
         version: SNAPSHOT_VERSION,
         engine,
     })
-    .map_err(|e| Error::Invalid(format!("cannot serialize the engine snapshot: {e}")))
+    .map_err(|e| Error::Serialize {
+        what: "the engine snapshot".into(),
+        detail: e.to_string(),
+    })
+}
+
+/// A refused snapshot: `name` (a file name) and, when not empty, the field at fault.
+pub(crate) fn refused(name: &std::path::Path, field: &str, detail: impl Into<String>) -> Error {
+    Error::Snapshot {
+        what: if field.is_empty() {
+            name.display().to_string()
+        } else {
+            format!("{}, field `{field}`", name.display())
+        },
+        detail: detail.into(),
+    }
 }
 
 /// Reads a versioned snapshot written by [`to_json`]; `name` (a file name) is used in errors.
+/// A snapshot that does not parse, has another format or version, or whose engine does not
+/// deserialize is an [`Error::Snapshot`].
 pub fn from_json<E: DeserializeOwned>(name: &std::path::Path, text: &str) -> Result<E> {
     let header: Header = serde_json::from_str(text)
-        .map_err(|e| Error::input(name, "", format!("not a JSON snapshot: {e}")))?;
+        .map_err(|e| refused(name, "", format!("not a JSON snapshot: {e}")))?;
     match header.format.as_deref() {
         Some(SNAPSHOT_FORMAT) => {}
         other => {
-            return Err(Error::input(
+            return Err(refused(
                 name,
-                "field `format`",
+                "format",
                 format!("expected \"{SNAPSHOT_FORMAT}\", found {other:?}"),
             ))
         }
@@ -62,9 +79,9 @@ pub fn from_json<E: DeserializeOwned>(name: &std::path::Path, text: &str) -> Res
     match header.version {
         Some(SNAPSHOT_VERSION) => {}
         other => {
-            return Err(Error::input(
+            return Err(refused(
                 name,
-                "field `version`",
+                "version",
                 format!(
                     "snapshot version {other:?} cannot be restored by this build, which reads \
                      version {SNAPSHOT_VERSION}; replay the history instead"
@@ -72,8 +89,8 @@ pub fn from_json<E: DeserializeOwned>(name: &std::path::Path, text: &str) -> Res
             ))
         }
     }
-    let body: Body<E> = serde_json::from_str(text)
-        .map_err(|e| Error::input(name, "field `engine`", e.to_string()))?;
+    let body: Body<E> =
+        serde_json::from_str(text).map_err(|e| refused(name, "engine", e.to_string()))?;
     Ok(body.engine)
 }
 
