@@ -43,6 +43,7 @@ use serde::{Deserialize, Serialize};
 
 use super::loss::{fit_group, GroupCache, WeightedSum};
 use super::Expert;
+use crate::error::{Error, Result};
 use crate::girl::{self, SimplexObjective, SimplexSettings};
 
 /// A cluster that is no expert's most likely one and whose total responsibility Σ_i z_ij is
@@ -107,6 +108,23 @@ pub struct EmSettings {
     pub seed: u64,
 }
 
+impl EmSettings {
+    /// Checks every setting is in range — restarts ≥ 1, λ finite and > 0, tol ≥ 0:
+    /// [`Error::Setting`] names the first that is not.
+    pub fn validate(&self) -> Result<()> {
+        if self.restarts == 0 {
+            return Err(Error::setting("restarts", self.restarts, "≥ 1"));
+        }
+        if !(self.lambda.is_finite() && self.lambda > 0.0) {
+            return Err(Error::setting("lambda", self.lambda, "a finite number > 0"));
+        }
+        if !(self.tol >= 0.0) {
+            return Err(Error::setting("tol", self.tol, "a number ≥ 0"));
+        }
+        Ok(())
+    }
+}
+
 impl Default for EmSettings {
     /// 100 restarts, eq. 11, soft, mixed seeding, 100 iterations, tol 1e-7 (the authors'),
     /// seed 0.
@@ -169,14 +187,15 @@ pub struct EmResult {
 /// Runs EM for k intentions with restarts on `experts` (m ≥ k ≥ 1; checked by the caller).
 ///
 /// `simplex` is the search of every global solve; hard M-steps are group fits answered by
-/// `cache`.
+/// `cache`. Settings out of range ([`EmSettings::validate`]) are an [`Error::Setting`].
 pub fn em(
     experts: &[Expert],
     k: usize,
     s: &EmSettings,
     simplex: &SimplexSettings,
     cache: &mut GroupCache,
-) -> EmResult {
+) -> Result<EmResult> {
+    s.validate()?;
     let mut memo = MStep {
         simplex,
         cache,
@@ -186,7 +205,7 @@ pub fn em(
     let mut by_start: HashMap<Vec<usize>, usize> = HashMap::new();
     let mut runs: Vec<EmRun> = Vec::with_capacity(s.restarts);
     let mut repeated = 0;
-    for r in 0..s.restarts.max(1) {
+    for r in 0..s.restarts {
         let mut rng = ChaCha8Rng::seed_from_u64(s.seed);
         rng.set_stream(r as u64);
         let init = match s.init {
@@ -242,7 +261,7 @@ pub fn em(
             best = r;
         }
     }
-    EmResult {
+    Ok(EmResult {
         scores: runs.iter().map(|r| r.score).collect(),
         converged_restarts: runs.iter().filter(|r| r.converged).count(),
         repeated_restarts: repeated,
@@ -250,7 +269,7 @@ pub fn em(
         mstep_hits: memo.hits,
         best_restart: best,
         best: runs.swap_remove(best),
-    }
+    })
 }
 
 /// EM iterations from intentions `weights` and priors `alpha`.

@@ -50,6 +50,15 @@ pub struct ClusterSettings {
     pub simplex: SimplexSettings,
 }
 
+impl ClusterSettings {
+    /// Checks every setting is in range ([`EmSettings::validate`],
+    /// [`SimplexSettings::validate`]): [`Error::Setting`] names the first that is not.
+    pub fn validate(&self) -> Result<()> {
+        self.em.validate()?;
+        self.simplex.validate()
+    }
+}
+
 /// One intention and the experts assigned to it.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Cluster {
@@ -173,10 +182,11 @@ pub fn cluster_with_cache(
     settings: &ClusterSettings,
     cache: &mut GroupCache,
 ) -> Result<Clustering> {
+    settings.validate()?;
     validate(experts, k)?;
     let m = experts.len();
     let solves_before = cache.solves;
-    let run = em::em(experts, k, &settings.em, &settings.simplex, cache);
+    let run = em::em(experts, k, &settings.em, &settings.simplex, cache)?;
     let em_labels: Vec<usize> = (0..m)
         .map(|i| {
             let row = &run.best.z[i * k..(i + 1) * k];
@@ -277,7 +287,7 @@ pub fn cluster_with_cache(
         clusters,
         total_loss,
         expert_losses,
-        restarts: settings.em.restarts.max(1),
+        restarts: settings.em.restarts,
         em,
         exact: exact_result,
         group_solves: cache.solves - solves_before,
@@ -300,6 +310,7 @@ pub fn loss_curve(
     settings: &ClusterSettings,
     cache: &mut GroupCache,
 ) -> Result<Vec<CurvePoint>> {
+    settings.validate()?;
     validate(experts, max_k)?;
     (1..=max_k)
         .map(|k| {
@@ -324,6 +335,7 @@ pub fn kmeans_baseline(
     simplex: &SimplexSettings,
     cache: &mut GroupCache,
 ) -> Result<Option<KMeansBaseline>> {
+    simplex.validate()?;
     validate(experts, k)?;
     let Some(points) = experts
         .iter()

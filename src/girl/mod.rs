@@ -74,6 +74,12 @@ impl Settings {
         self.simplex = s;
         self
     }
+
+    /// Checks every setting is in range ([`SimplexSettings::validate`]): [`Error::Setting`]
+    /// names the first that is not.
+    pub fn validate(&self) -> Result<()> {
+        self.simplex.validate()
+    }
 }
 
 /// How the solve ended.
@@ -183,6 +189,7 @@ impl Problem {
 
 /// Solves Σ-GIRL or GIRL on per-episode Jacobians.
 pub fn solve(jac: &Jacobians, settings: &Settings) -> Result<Solution> {
+    settings.validate()?;
     let (n, d, q) = (jac.n_episodes(), jac.n_params(), jac.n_features());
     let what = "Jacobians";
     let centred = covariance::centre(jac);

@@ -23,6 +23,7 @@
 //! conditions at the answer: ∇f_k = λ on the support, ∇f_k ≥ λ off it (for a scale-invariant
 //! f, λ = 0 by Euler's theorem).
 
+use crate::error::{Error, Result};
 use serde::{Deserialize, Serialize};
 
 /// A smooth function on (a neighbourhood of) the simplex.
@@ -46,6 +47,23 @@ pub struct SimplexSettings {
     pub tol: f64,
     /// Iteration cap per refinement.
     pub max_iter: usize,
+}
+
+impl SimplexSettings {
+    /// Checks every setting is in range — a grid of ≥ 1 steps, ≥ 1 refinement, tol finite
+    /// and ≥ 0: [`Error::Setting`] names the first that is not.
+    pub fn validate(&self) -> Result<()> {
+        if self.grid == Some(0) {
+            return Err(Error::setting("grid", 0, "≥ 1 (or automatic)"));
+        }
+        if self.max_starts == 0 {
+            return Err(Error::setting("max_starts", 0, "≥ 1"));
+        }
+        if !(self.tol.is_finite() && self.tol >= 0.0) {
+            return Err(Error::setting("tol", self.tol, "a finite number ≥ 0"));
+        }
+        Ok(())
+    }
 }
 
 impl Default for SimplexSettings {
