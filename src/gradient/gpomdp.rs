@@ -31,7 +31,9 @@ pub enum Baseline {
     None,
 }
 
-/// Per-episode G(PO)MDP Jacobians of `policy` on `episodes` with discount `gamma`.
+/// Per-episode G(PO)MDP Jacobians of `policy` on `episodes` with discount `gamma`. An episode
+/// the policy cannot score (another action kind or dimensions, [`Policy::check_episode`]) is an
+/// [`Error::Invalid`] naming it, found before any work is done.
 pub fn gpomdp<P: Policy + ?Sized>(
     episodes: &[Episode],
     policy: &P,
@@ -41,6 +43,13 @@ pub fn gpomdp<P: Policy + ?Sized>(
     let n = episodes.len();
     if n == 0 {
         return Err(Error::Invalid("Jacobians of no episodes".into()));
+    }
+    // Once per episode, before any step is scored: the policy's action kind and dimensions.
+    for (i, e) in episodes.iter().enumerate() {
+        policy.check_episode(e).map_err(|err| match err {
+            Error::Invalid(why) => Error::Invalid(format!("episode {i}: {why}")),
+            other => other,
+        })?;
     }
     let d = policy.n_params();
     let q = episodes[0].n_features();

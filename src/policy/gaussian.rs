@@ -43,6 +43,29 @@ pub struct GaussianBcOptions {
     pub sigma: SigmaRule,
 }
 
+impl GaussianBcOptions {
+    /// Checks every setting is in range — ridge finite and ≥ 0, a fixed σ finite and > 0:
+    /// [`Error::Setting`] names the first that is not.
+    pub fn validate(&self) -> Result<()> {
+        if !(self.ridge.is_finite() && self.ridge >= 0.0) {
+            return Err(Error::setting("ridge", self.ridge, "a finite number ≥ 0"));
+        }
+        if let SigmaRule::Fixed(sigma) = self.sigma {
+            check_sigma(sigma)?;
+        }
+        Ok(())
+    }
+}
+
+/// σ must be finite and > 0: [`Error::Setting`] `sigma` otherwise.
+fn check_sigma(sigma: f64) -> Result<()> {
+    if sigma > 0.0 && sigma.is_finite() {
+        Ok(())
+    } else {
+        Err(Error::setting("sigma", sigma, "σ > 0"))
+    }
+}
+
 impl Default for GaussianBcOptions {
     fn default() -> Self {
         GaussianBcOptions {
@@ -170,9 +193,7 @@ impl LinearGaussian {
                 (state_dim + 1) * action_dim
             )));
         }
-        if !(sigma > 0.0 && sigma.is_finite()) {
-            return Err(Error::Invalid(format!("σ = {sigma}, expected σ > 0")));
-        }
+        check_sigma(sigma)?;
         Ok(LinearGaussian {
             state_dim,
             action_dim,
@@ -181,7 +202,7 @@ impl LinearGaussian {
         })
     }
 
-    /// BC on episodes (continuous actions).
+    /// BC on episodes (continuous actions, one state and action dimension).
     pub fn fit(episodes: &[Episode], opts: &GaussianBcOptions) -> Result<(Self, BcReport)> {
         let first = episodes
             .first()
@@ -190,18 +211,30 @@ impl LinearGaussian {
             Actions::Continuous { dim, .. } => GaussianStats::zeros(first.state_dim(), *dim),
             Actions::Discrete { .. } => {
                 return Err(Error::Invalid(
-                    "the Gaussian policy needs continuous actions (use --policy softmax)".into(),
+                    "the Gaussian policy needs continuous actions; these are discrete (clone \
+                     the softmax policy instead)"
+                        .into(),
                 ))
             }
         };
-        for e in episodes {
-            st.add(&GaussianStats::of_episode(e).expect("continuous"));
+        for (i, e) in episodes.iter().enumerate() {
+            let es = GaussianStats::of_episode(e)
+                .filter(|es| es.state_dim == st.state_dim && es.action_dim == st.action_dim)
+                .ok_or_else(|| {
+                    Error::Invalid(format!(
+                        "episode {i} does not have the continuous actions and dimensions of \
+                         episode 0 (ds = {}, da = {})",
+                        st.state_dim, st.action_dim
+                    ))
+                })?;
+            st.add(&es);
         }
         Self::from_stats(&st, opts)
     }
 
     /// BC from sufficient statistics: θ = (XᵀX + λI)⁻¹XᵀA.
     pub fn from_stats(st: &GaussianStats, opts: &GaussianBcOptions) -> Result<(Self, BcReport)> {
+        opts.validate()?;
         let (ds, da) = (st.state_dim, st.action_dim);
         let dx = ds + 1;
         if st.n == 0 {
@@ -305,6 +338,25 @@ impl Policy for LinearGaussian {
         (self.state_dim + 1) * self.action_dim
     }
 
+    fn check_episode(&self, episode: &Episode) -> Result<()> {
+        match episode.actions() {
+            Actions::Continuous { dim, .. }
+                if *dim == self.action_dim && episode.state_dim() == self.state_dim =>
+            {
+                Ok(())
+            }
+            Actions::Continuous { dim, .. } => Err(Error::Invalid(format!(
+                "the Gaussian policy has ds = {}, da = {}; the episode has ds = {}, da = {dim}",
+                self.state_dim,
+                self.action_dim,
+                episode.state_dim()
+            ))),
+            Actions::Discrete { .. } => Err(Error::Invalid(
+                "the Gaussian policy scores continuous actions; the episode's are discrete".into(),
+            )),
+        }
+    }
+
     fn score(&self, episode: &Episode, t: usize, out: &mut [f64]) {
         let (ds, da) = (self.state_dim, self.action_dim);
         let s = episode.state(t);
@@ -319,8 +371,9 @@ impl Policy for LinearGaussian {
             &mut resid_vec
         };
         self.mean(s, r);
-        for j in 0..da {
-            r[j] = (a[j] - r[j]) * inv;
+        // `a` has da entries for a checked episode (zip: no index panic for an unchecked one).
+        for (rj, aj) in r.iter_mut().zip(a) {
+            *rj = (aj - *rj) * inv;
         }
         for i in 0..ds {
             for j in 0..da {

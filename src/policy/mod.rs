@@ -13,17 +13,29 @@ pub mod softmax;
 use serde::{Deserialize, Serialize};
 
 use crate::data::Episode;
+use crate::error::Result;
 
 pub use gaussian::{GaussianBcOptions, GaussianStats, LinearGaussian, SigmaRule};
 pub use softmax::{ClassWeights, LinearSoftmax, SoftmaxBcOptions};
 
 /// A differentiable stochastic policy π_θ with d parameters.
+///
+/// A policy scores only episodes of its own action kind and dimensions. [`Policy::check_episode`]
+/// says whether an episode is one (an [`crate::Error::Invalid`] naming the mismatch if not);
+/// callers check once per episode, before the per-step loop (as [`crate::gradient::gpomdp`]
+/// does), so the per-step [`Policy::score`] and [`Policy::log_prob`] stay branch-free. Given an
+/// episode that fails the check they do not panic on the action kind, but their values are
+/// meaningless.
 pub trait Policy {
     /// Number of parameters d.
     fn n_params(&self) -> usize;
-    /// ∇θ log π_θ(a_t|s_t) at step `t` of `episode`, written into `out` (length d).
+    /// Checks that `episode` has this policy's action kind (continuous or discrete), state
+    /// dimension and action dimension (or number of actions).
+    fn check_episode(&self, episode: &Episode) -> Result<()>;
+    /// ∇θ log π_θ(a_t|s_t) at step `t` of `episode`, written into `out` (length d). `episode`
+    /// must pass [`Policy::check_episode`].
     fn score(&self, episode: &Episode, t: usize, out: &mut [f64]);
-    /// log π_θ(a_t|s_t) at step `t` of `episode`.
+    /// log π_θ(a_t|s_t) at step `t` of `episode` (which must pass [`Policy::check_episode`]).
     fn log_prob(&self, episode: &Episode, t: usize) -> f64;
     /// A name for each parameter (for reports of filtered parameters).
     fn param_names(&self, state_names: &[String]) -> Vec<String>;

@@ -49,6 +49,34 @@ pub struct SoftmaxBcOptions {
     pub tol: f64,
 }
 
+impl SoftmaxBcOptions {
+    /// Checks every setting is in range — L2 strength finite and > 0, at least one Newton
+    /// iteration, tol finite and ≥ 0, given class weights finite and ≥ 0: [`Error::Setting`]
+    /// names the first that is not. (That there is one weight per action depends on the data
+    /// and is checked by [`LinearSoftmax::fit`].)
+    pub fn validate(&self) -> Result<()> {
+        if !(self.l2.is_finite() && self.l2 > 0.0) {
+            return Err(Error::setting("l2", self.l2, "a finite number > 0"));
+        }
+        if self.max_iter == 0 {
+            return Err(Error::setting("max_iter", self.max_iter, "≥ 1"));
+        }
+        if !(self.tol.is_finite() && self.tol >= 0.0) {
+            return Err(Error::setting("tol", self.tol, "a finite number ≥ 0"));
+        }
+        if let ClassWeights::Given(w) = &self.class_weights {
+            if w.iter().any(|x| !(x.is_finite() && *x >= 0.0)) {
+                return Err(Error::setting(
+                    "class_weights",
+                    format!("{w:?}"),
+                    "finite nonnegative numbers",
+                ));
+            }
+        }
+        Ok(())
+    }
+}
+
 impl Default for SoftmaxBcOptions {
     fn default() -> Self {
         SoftmaxBcOptions {
@@ -86,6 +114,27 @@ impl LinearSoftmax {
         })
     }
 
+    /// Why `episode` cannot be scored by this policy (`None` when it can).
+    fn mismatch(&self, episode: &Episode) -> Option<String> {
+        match episode.actions() {
+            Actions::Discrete { n_actions, .. }
+                if *n_actions == self.n_actions && episode.state_dim() == self.state_dim =>
+            {
+                None
+            }
+            Actions::Discrete { n_actions, .. } => Some(format!(
+                "the softmax policy has ds = {}, K = {} actions; the episode has ds = {}, \
+                 K = {n_actions}",
+                self.state_dim,
+                self.n_actions,
+                episode.state_dim()
+            )),
+            Actions::Continuous { .. } => Some(
+                "the softmax policy scores discrete actions; the episode's are continuous".into(),
+            ),
+        }
+    }
+
     /// π(·|s) into `out` (length K), computed stably.
     pub fn probabilities(&self, s: &[f64], out: &mut [f64]) {
         let dx = self.state_dim + 1;
@@ -108,6 +157,7 @@ impl LinearSoftmax {
 
     /// BC by regularised Newton (see the module docs).
     pub fn fit(episodes: &[Episode], opts: &SoftmaxBcOptions) -> Result<(Self, BcReport)> {
+        opts.validate()?;
         let first = episodes
             .first()
             .ok_or_else(|| Error::Invalid("behavioural cloning on no episodes".into()))?;
@@ -115,23 +165,27 @@ impl LinearSoftmax {
             Actions::Discrete { n_actions, .. } => *n_actions,
             Actions::Continuous { .. } => {
                 return Err(Error::Invalid(
-                    "the softmax policy needs discrete actions (use --policy gaussian)".into(),
+                    "the softmax policy needs discrete actions; these are continuous (clone \
+                     the Gaussian policy instead)"
+                        .into(),
                 ))
             }
         };
-        if !(opts.l2 > 0.0) {
-            return Err(Error::Invalid(format!(
-                "softmax L2 strength {} must be > 0",
-                opts.l2
-            )));
-        }
         let ds = first.state_dim();
         let dx = ds + 1;
         let d = k * dx;
+        // Every episode is checked once against the shape of episode 0, so the loops below
+        // (and the Newton iterations) only see discrete actions in 0..k.
+        let shape = LinearSoftmax::new(ds, k, vec![0.0; d])?;
         let mut counts = vec![0usize; k];
-        for e in episodes {
-            for t in 0..e.len() {
-                counts[e.discrete_action(t).expect("discrete")] += 1;
+        for (i, e) in episodes.iter().enumerate() {
+            if let Some(why) = shape.mismatch(e) {
+                return Err(Error::Invalid(format!("episode {i}: {why}")));
+            }
+            if let Actions::Discrete { values, .. } = e.actions() {
+                for &a in values {
+                    counts[a] += 1;
+                }
             }
         }
         let n_steps: usize = counts.iter().sum();
@@ -177,7 +231,10 @@ impl LinearSoftmax {
                 }
                 for e in episodes {
                     for t in 0..e.len() {
-                        let a = e.discrete_action(t).expect("discrete");
+                        // Checked above: every episode has discrete actions in 0..k.
+                        let Some(a) = e.discrete_action(t) else {
+                            continue;
+                        };
                         let w = cw[a];
                         if w == 0.0 {
                             continue;
@@ -279,7 +336,9 @@ impl LinearSoftmax {
         let mut ll = 0.0;
         for e in episodes {
             for t in 0..e.len() {
-                let a = e.discrete_action(t).expect("discrete");
+                let Some(a) = e.discrete_action(t) else {
+                    continue;
+                };
                 x[..ds].copy_from_slice(e.state(t));
                 pol.probabilities(e.state(t), &mut p);
                 ll += p[a].max(1e-300).ln();
@@ -324,13 +383,20 @@ impl Policy for LinearSoftmax {
         self.n_actions * (self.state_dim + 1)
     }
 
+    fn check_episode(&self, episode: &Episode) -> Result<()> {
+        match self.mismatch(episode) {
+            None => Ok(()),
+            Some(why) => Err(Error::Invalid(why)),
+        }
+    }
+
     fn score(&self, episode: &Episode, t: usize, out: &mut [f64]) {
         let dx = self.state_dim + 1;
         let k = self.n_actions;
         let s = episode.state(t);
-        let a = episode
-            .discrete_action(t)
-            .expect("softmax policy needs discrete actions");
+        // A checked episode has a discrete action here; an unchecked continuous one scores as
+        // if no action matched (meaningless, but no panic).
+        let a = episode.discrete_action(t).unwrap_or(usize::MAX);
         let mut pbuf = [0.0f64; 16];
         let mut pvec;
         let p: &mut [f64] = if k <= 16 {
@@ -353,8 +419,11 @@ impl Policy for LinearSoftmax {
     fn log_prob(&self, episode: &Episode, t: usize) -> f64 {
         let mut p = vec![0.0; self.n_actions];
         self.probabilities(episode.state(t), &mut p);
-        let a = episode.discrete_action(t).expect("discrete");
-        p[a].max(1e-300).ln()
+        // NaN for an episode that fails `check_episode` (no panic on the action kind).
+        match episode.discrete_action(t).and_then(|a| p.get(a)) {
+            Some(pa) => pa.max(1e-300).ln(),
+            None => f64::NAN,
+        }
     }
 
     fn param_names(&self, state_names: &[String]) -> Vec<String> {
