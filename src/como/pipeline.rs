@@ -43,6 +43,16 @@ pub struct PipelineSettings {
     pub feature_scaling: FeatureScaling,
 }
 
+impl PipelineSettings {
+    /// Checks every setting is in range (0 < gamma ≤ 1): [`Error::Setting`] otherwise.
+    pub fn validate(&self) -> Result<()> {
+        if !(self.gamma > 0.0 && self.gamma <= 1.0) {
+            return Err(Error::setting("gamma", self.gamma, "0 < gamma ≤ 1"));
+        }
+        Ok(())
+    }
+}
+
 impl Default for PipelineSettings {
     fn default() -> Self {
         PipelineSettings {
@@ -129,12 +139,7 @@ pub fn build_dataset(
     what: &str,
     settings: PipelineSettings,
 ) -> Result<ComoDataset> {
-    if !(settings.gamma > 0.0 && settings.gamma <= 1.0) {
-        return Err(Error::Invalid(format!(
-            "discount gamma = {}, expected 0 < gamma ≤ 1",
-            settings.gamma
-        )));
-    }
+    settings.validate()?;
     let table = table.merge_leap_days();
     let rows = table.rows();
     let demand_max = rows.iter().map(|r| r.demand).fold(0.0, f64::max);

@@ -147,10 +147,11 @@ impl Schedule {
         s.validated(&path.display().to_string())
     }
 
-    /// Parses a regime given as `YEAR:wD,wF,wL` (the CLI's `--regime`).
+    /// Parses a regime given as `YEAR:wD,wF,wL`; text of another form is an
+    /// [`Error::Setting`] `regime`.
     pub fn parse_regime(text: &str) -> Result<Regime> {
-        let bad = |detail: String| Error::input("--regime", text, detail);
-        let expected = "expected YEAR:wD,wF,wL, e.g. 1946:0.05,0.70,0.25";
+        let bad = |detail: String| Error::setting("regime", text, detail);
+        let expected = "YEAR:wD,wF,wL, e.g. 1946:0.05,0.70,0.25";
         let (year, weights) = text.split_once(':').ok_or_else(|| bad(expected.into()))?;
         let start_year = year
             .trim()

@@ -35,6 +35,34 @@ pub struct SimulationSettings {
     pub optimiser: OptimiserSettings,
 }
 
+impl SimulationSettings {
+    /// Checks every setting is in range — years ≥ 1, σ finite and > 0, at least one training
+    /// run and year per run: [`Error::Setting`] names the first that is not.
+    pub fn validate(&self) -> Result<()> {
+        if self.years == 0 {
+            return Err(Error::setting("years", self.years, "at least one year"));
+        }
+        if !(self.sigma > 0.0 && self.sigma.is_finite()) {
+            return Err(Error::setting("sigma", self.sigma, "σ > 0"));
+        }
+        if self.optimiser.chains == 0 {
+            return Err(Error::setting(
+                "chains",
+                0,
+                "≥ 1 (the policy-gradient ascent needs at least one training year)",
+            ));
+        }
+        if self.optimiser.years_per_chain == 0 {
+            return Err(Error::setting(
+                "years_per_chain",
+                0,
+                "≥ 1 (the policy-gradient ascent needs at least one training year)",
+            ));
+        }
+        Ok(())
+    }
+}
+
 impl Default for SimulationSettings {
     fn default() -> Self {
         SimulationSettings {
@@ -235,22 +263,7 @@ pub fn simulate(
     settings: &SimulationSettings,
     progress: impl FnMut(usize, &OptimiserReport),
 ) -> Result<Simulation> {
-    if settings.years == 0 {
-        return Err(Error::Invalid(
-            "--years 0: expected at least one year".into(),
-        ));
-    }
-    if !(settings.sigma > 0.0 && settings.sigma.is_finite()) {
-        return Err(Error::Invalid(format!(
-            "--sigma {}: expected σ > 0",
-            settings.sigma
-        )));
-    }
-    if settings.optimiser.chains == 0 || settings.optimiser.years_per_chain == 0 {
-        return Err(Error::Invalid(
-            "the policy-gradient ascent needs at least one training year".into(),
-        ));
-    }
+    settings.validate()?;
     schedule.check_covers("schedule", settings.start_year, settings.years)?;
     let world = World::default();
     let optimised = optimise_regimes(&world, schedule, settings, progress)?;

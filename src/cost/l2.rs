@@ -44,9 +44,7 @@ impl L2Cost {
     /// An empty signal of `dim` ≥ 1 components per episode.
     pub fn new(dim: usize) -> Result<Self> {
         if dim == 0 {
-            return Err(Error::Invalid(
-                "L2 cost: signal dimension must be ≥ 1".into(),
-            ));
+            return Err(Error::setting("dim", dim, "a signal dimension ≥ 1"));
         }
         Ok(L2Cost {
             dim,

@@ -44,9 +44,7 @@ pub(crate) fn fixed_runs(
     rows: &dyn Fn(usize, usize) -> String,
 ) -> Result<Vec<Run>> {
     if len == 0 {
-        return Err(Error::Invalid(
-            "episode length 0 (expected L ≥ 1)".to_string(),
-        ));
+        return Err(Error::setting("episode_len", len, "L ≥ 1"));
     }
     let full = n / len;
     let left = n - full * len;
@@ -83,9 +81,7 @@ pub(crate) fn check_run_lengths(
     rows: &dyn Fn(usize, usize) -> String,
 ) -> Result<()> {
     if len == 0 {
-        return Err(Error::Invalid(
-            "episode length 0 (expected L ≥ 1)".to_string(),
-        ));
+        return Err(Error::setting("episode_len", len, "L ≥ 1"));
     }
     match runs.iter().find(|r| r.end - r.start != len) {
         Some(r) => Err(Error::input(

@@ -399,7 +399,11 @@ impl Roles {
             match cols {
                 Columns::Names(list) => {
                     if list.is_empty() {
-                        return Err(Error::Invalid(format!("an empty list of {role} columns")));
+                        return Err(Error::setting(
+                            format!("csv.{role}s"),
+                            "[]",
+                            format!("at least one {role} column"),
+                        ));
                     }
                     list.iter().map(|n| find(n, role)).collect()
                 }

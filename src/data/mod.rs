@@ -24,6 +24,7 @@ pub use options::{ActionKind, Columns, CsvColumns, LoadOptions};
 /// Loads a dataset from `path`: a folder in the `.npy` layout ([`folder::load_folder`]) or a
 /// `.csv` file ([`csv::load_csv`]). See `docs/formats.md`.
 pub fn load(path: &Path, opts: &LoadOptions) -> Result<Dataset> {
+    opts.validate()?;
     if path.is_dir() {
         return folder::load_folder(path, opts);
     }
@@ -353,9 +354,7 @@ impl Dataset {
             }
         }
         if !(gamma > 0.0 && gamma <= 1.0) {
-            return Err(Error::Invalid(format!(
-                "discount gamma = {gamma}, expected 0 < gamma ≤ 1"
-            )));
+            return Err(Error::setting("gamma", gamma, "0 < gamma ≤ 1"));
         }
         let feature_names = fill_names(what, "feature", feature_names, q, "phi")?;
         let state_names = fill_names(what, "state", state_names, ds, "s")?;

@@ -106,6 +106,35 @@ impl Default for LoadOptions {
 }
 
 impl LoadOptions {
+    /// Checks every setting is in range — 0 < gamma ≤ 1, an episode length L ≥ 1:
+    /// [`crate::Error::Setting`] names the first that is not.
+    pub fn validate(&self) -> crate::error::Result<()> {
+        if !(self.gamma > 0.0 && self.gamma <= 1.0) {
+            return Err(crate::error::Error::setting(
+                "gamma",
+                self.gamma,
+                "0 < gamma ≤ 1",
+            ));
+        }
+        if self.episode_len == Some(0) {
+            return Err(crate::error::Error::setting("episode_len", 0, "L ≥ 1"));
+        }
+        for (name, role, cols) in [
+            ("csv.states", "state", &self.csv.states),
+            ("csv.actions", "action", &self.csv.actions),
+            ("csv.features", "feature", &self.csv.features),
+        ] {
+            if matches!(cols, Columns::Names(list) if list.is_empty()) {
+                return Err(crate::error::Error::setting(
+                    name,
+                    "[]",
+                    format!("at least one {role} column"),
+                ));
+            }
+        }
+        Ok(())
+    }
+
     /// Default options with discount `gamma`.
     pub fn with_gamma(gamma: f64) -> Self {
         LoadOptions {

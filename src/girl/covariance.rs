@@ -205,7 +205,7 @@ pub fn estimate(
     if n < 2 {
         return Err(Error::Degenerate(format!(
             "{what}: one episode has no covariance; the {} estimate needs at least 2 episodes \
-             (use --covariance identity, or more episodes)",
+             (use the identity covariance, or more episodes)",
             kind.name()
         )));
     }
@@ -220,7 +220,7 @@ pub fn estimate(
     if !(m > 0.0) {
         return Err(Error::Degenerate(format!(
             "{what}: the {n} episodes' Jacobians are identical, so their covariance is zero \
-             (use --covariance identity)"
+             (use the identity covariance)"
         )));
     }
     match kind {
@@ -228,7 +228,7 @@ pub fn estimate(
             if n - 1 < d {
                 return Err(Error::Degenerate(format!(
                     "{what}: the sample covariance of {n} episodes has rank ≤ {} < d = {d}, so \
-                     (ω⊗I)ᵀS(ω⊗I) is singular for every ω (use --covariance ledoit-wolf)",
+                     (ω⊗I)ᵀS(ω⊗I) is singular for every ω (use the ledoit-wolf covariance)",
                     n - 1
                 )));
             }

@@ -60,7 +60,7 @@ pub fn solve_girl_qp(gram: &[f64], q: usize) -> Result<QpSolution> {
         .tol_gap_rel(1e-12)
         .tol_feas(1e-12)
         .build()
-        .map_err(|e| Error::Invalid(format!("clarabel settings: {e}")))?;
+        .map_err(|e| Error::Degenerate(format!("GIRL QP solver settings: {e}")))?;
     let mut solver = DefaultSolver::new(&p, &c, &a, &b, &cones, settings)
         .map_err(|e| Error::Degenerate(format!("GIRL QP setup: {e}")))?;
     solver.solve();

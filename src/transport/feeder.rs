@@ -11,6 +11,7 @@ use serde::{Deserialize, Serialize};
 
 use super::decl::StreamDecl;
 use super::events::EventSubscriber;
+use super::node::check_service;
 use super::node::{cleanup_dead_nodes, create_node};
 use super::payload::{encode_label, LABEL_BYTES};
 use super::publisher::{FlowControl, PublishError, PublishStats, StreamPublisher};
@@ -41,6 +42,25 @@ pub struct FeedSettings {
     pub ack_timeout: Duration,
     /// Test hook: abort the process (as a crash would) after publishing this many steps.
     pub crash_after_steps: Option<u64>,
+}
+
+impl FeedSettings {
+    /// Checks every setting is in range — a valid service name, a rate finite and > 0:
+    /// [`Error::Setting`] names the first that is not. (That `from_seq` is within the data is
+    /// checked by [`feed`].)
+    pub fn validate(&self) -> Result<()> {
+        check_service(&self.service)?;
+        if let Some(r) = self.rate {
+            if !(r > 0.0 && r.is_finite()) {
+                return Err(Error::setting(
+                    "rate",
+                    r,
+                    "a positive number of samples per second",
+                ));
+            }
+        }
+        Ok(())
+    }
 }
 
 /// How a feed ended.
@@ -114,18 +134,12 @@ pub fn feed(
         .map(|l| encode_label(l))
         .collect::<Result<Vec<[u8; LABEL_BYTES]>>>()?;
     let total: u64 = dataset.n_steps() as u64;
+    settings.validate()?;
     if settings.from_seq > total {
         return Err(Error::Invalid(format!(
-            "--from-seq {} is past the end of the data ({total} steps, seq 0..{total})",
+            "the first seq {} is past the end of the data ({total} steps, seq 0..{total})",
             settings.from_seq
         )));
-    }
-    if let Some(r) = settings.rate {
-        if !(r > 0.0 && r.is_finite()) {
-            return Err(Error::Invalid(format!(
-                "--rate {r}: expected a positive number of samples per second"
-            )));
-        }
     }
     let max_len = dataset.episodes.iter().map(Episode::len).max().unwrap_or(1);
     let decl = StreamDecl::of(dataset);
@@ -154,7 +168,7 @@ pub fn feed(
             ));
         }
         return Err(Error::Transport(format!(
-            "no subscriber on '{}' after {:.1} s (expected {}): start the monitor first, or pass --subscribers 0",
+            "no subscriber on '{}' after {:.1} s (expected {}): start the monitor first, or wait for 0 subscribers",
             settings.service,
             settings.wait_timeout.as_secs_f64(),
             settings.subscribers
@@ -194,7 +208,7 @@ pub fn feed(
         let first_t = settings.from_seq.saturating_sub(seq) as usize;
         if first_t > 0 {
             notes.push(format!(
-                "--from-seq {} is step {first_t} of episode {e} (which starts at seq {seq}): consumers drop that partial episode; --from-seq {seq} would resend it whole",
+                "seq {} is step {first_t} of episode {e} (which starts at seq {seq}): consumers drop that partial episode; starting from seq {seq} would resend it whole",
                 settings.from_seq
             ));
         }

@@ -24,9 +24,11 @@ pub fn config() -> Result<Config> {
     match std::env::var("REGIMEWATCH_IOX2_CONFIG") {
         Ok(path) if !path.is_empty() => {
             let file = FilePath::new(path.as_bytes()).map_err(|e| {
-                Error::Invalid(format!(
-                    "REGIMEWATCH_IOX2_CONFIG={path}: not a file path ({e:?})"
-                ))
+                Error::setting(
+                    "REGIMEWATCH_IOX2_CONFIG",
+                    &path,
+                    format!("a file path ({e:?})"),
+                )
             })?;
             Config::from_file(&file)
                 .map_err(|e| Error::Transport(format!("cannot read iceoryx2 config {path}: {e:?}")))
@@ -66,12 +68,22 @@ pub fn cleanup_dead_nodes() -> Result<usize> {
     Ok(cleaned)
 }
 
-/// Turns a service name into an iceoryx2 [`ServiceName`], with a clear error.
+/// Turns a service name into an iceoryx2 [`ServiceName`], with a clear error
+/// ([`Error::Setting`] `service`).
 pub fn service_name(name: &str) -> Result<ServiceName> {
     ServiceName::new(name).map_err(|e| {
-        Error::Invalid(format!(
-            "service name {name:?} is not valid for iceoryx2 ({e:?}; 1 to {} bytes)",
-            ServiceName::max_len()
-        ))
+        Error::setting(
+            "service",
+            format!("{name:?}"),
+            format!(
+                "a name iceoryx2 accepts ({e:?}; 1 to {} bytes)",
+                ServiceName::max_len()
+            ),
+        )
     })
+}
+
+/// Checks that `name` is a valid service name ([`service_name`]) without keeping it.
+pub fn check_service(name: &str) -> Result<()> {
+    service_name(name).map(drop)
 }

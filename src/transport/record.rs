@@ -103,7 +103,7 @@ impl Record {
             format!("stream open: {}; sink {sink}", decl.describe())
         } else {
             format!(
-                "stream open: {}; sink {sink}; resumed from the snapshot after {episodes} episode(s): the next step expected is seq {resume_seq} (restart the producer with --from-seq {resume_seq} or earlier)",
+                "stream open: {}; sink {sink}; resumed from the snapshot after {episodes} episode(s): the next step expected is seq {resume_seq} (restart the producer from seq {resume_seq} or earlier)",
                 decl.describe()
             )
         };
@@ -195,7 +195,7 @@ impl Record {
             }
             StreamReport::AwaitingRewind { resume_seq, got_seq } => (
                 "awaiting_rewind",
-                format!("HELD BACK: the producer sent seq {got_seq} but this monitor resumed at seq {resume_seq}; samples beyond it are ignored until the producer restarts with --from-seq {resume_seq} (or earlier)"),
+                format!("HELD BACK: the producer sent seq {got_seq} but this monitor resumed at seq {resume_seq}; samples beyond it are ignored until the producer restarts from seq {resume_seq} (or earlier)"),
             ),
             StreamReport::StreamEnd { next_seq } => (
                 "stream_end",

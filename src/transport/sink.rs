@@ -150,12 +150,17 @@ impl EpisodeSink for CountingSink {
     }
 
     fn snapshot(&self) -> Result<serde_json::Value> {
-        serde_json::to_value(self).map_err(|e| Error::Invalid(format!("counting sink state: {e}")))
+        serde_json::to_value(self).map_err(|e| Error::Serialize {
+            what: "the counting sink state".into(),
+            detail: e.to_string(),
+        })
     }
 
     fn restore(&mut self, state: serde_json::Value) -> Result<()> {
-        *self = serde_json::from_value(state)
-            .map_err(|e| Error::Invalid(format!("counting sink snapshot does not parse: {e}")))?;
+        *self = serde_json::from_value(state).map_err(|e| Error::Snapshot {
+            what: "counting sink snapshot".into(),
+            detail: format!("does not parse: {e}"),
+        })?;
         Ok(())
     }
 

@@ -65,33 +65,27 @@ pub fn load(dir: &Path, service: &str) -> Result<Option<StreamSnapshot>> {
             ))
         }
     };
-    let snap: StreamSnapshot = serde_json::from_str(&text).map_err(|e| {
-        Error::input(
-            &path,
-            format!("line {}", e.line()),
-            format!("not a stream snapshot: {e}"),
-        )
+    let snap: StreamSnapshot = serde_json::from_str(&text).map_err(|e| Error::Snapshot {
+        what: format!("{}, line {}", path.display(), e.line()),
+        detail: format!("not a stream snapshot: {e}"),
     })?;
     if snap.format != SNAPSHOT_FORMAT || snap.service != service {
-        return Err(Error::input(
-            &path,
-            "",
-            format!(
+        return Err(Error::Snapshot {
+            what: path.display().to_string(),
+            detail: format!(
                 "snapshot format {} of service '{}', expected format {SNAPSHOT_FORMAT} of '{service}'",
                 snap.format, snap.service
             ),
-        ));
+        });
     }
     Ok(Some(snap))
 }
 
 /// Writes the snapshot of its service atomically.
 pub fn save(dir: &Path, snap: &StreamSnapshot) -> Result<()> {
-    let bytes = serde_json::to_vec(snap).map_err(|e| {
-        Error::Invalid(format!(
-            "cannot serialize the snapshot of {}: {e}",
-            snap.service
-        ))
+    let bytes = serde_json::to_vec(snap).map_err(|e| Error::Serialize {
+        what: format!("the snapshot of {}", snap.service),
+        detail: e.to_string(),
     })?;
     write_atomic(&snapshot_path(dir, &snap.service), &bytes)
 }
