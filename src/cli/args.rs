@@ -194,7 +194,6 @@ impl IrlArgs {
                 .sigma
                 .parse()
                 .with_context(|| format!("--sigma {}: expected a number or `ml`", self.sigma))?;
-            anyhow::ensure!(s > 0.0 && s.is_finite(), "--sigma {s}: expected σ > 0");
             SigmaRule::Fixed(s)
         };
         let class_weights = match self.class_weights.as_str() {
@@ -209,7 +208,7 @@ impl IrlArgs {
                     })?,
             ),
         };
-        Ok(FitSettings {
+        let settings = FitSettings {
             policy: self.policy,
             gaussian: GaussianBcOptions {
                 ridge: self.ridge,
@@ -224,6 +223,12 @@ impl IrlArgs {
             girl: girl::Settings::default()
                 .method(self.method)
                 .covariance(self.covariance),
-        })
+        };
+        // The library owns the ranges; checked here so a bad flag fails before any fit runs.
+        // (The softmax options are checked when a softmax policy is cloned, so that e.g.
+        // `--l2` does not matter to a Gaussian fit.)
+        settings.gaussian.validate()?;
+        settings.girl.validate()?;
+        Ok(settings)
     }
 }

@@ -143,15 +143,6 @@ pub fn run(a: ClusterArgs) -> anyhow::Result<()> {
             bail!("--max-clusters {kk}: expected 1 ≤ K ≤ {m} (the number of experts)");
         }
     }
-    if a.restarts == 0 {
-        bail!("--restarts 0: expected at least 1");
-    }
-    if !(a.lambda > 0.0 && a.lambda.is_finite()) {
-        bail!("--lambda {}: expected a finite number > 0", a.lambda);
-    }
-    if !(a.tol >= 0.0) {
-        bail!("--tol {}: expected a number ≥ 0", a.tol);
-    }
     let settings = ClusterSettings {
         method: if a.exact {
             cluster::Method::Exact
@@ -170,6 +161,9 @@ pub fn run(a: ClusterArgs) -> anyhow::Result<()> {
         },
         ..ClusterSettings::default()
     };
+    // The library owns the ranges (restarts ≥ 1, λ > 0, tol ≥ 0); checked before any expert
+    // loads. Errors name the flag through `cli::flag_of`.
+    settings.validate()?;
     let mut bc = BcOptions {
         filter_tol: a.filter_tol,
         ..BcOptions::default()

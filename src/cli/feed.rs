@@ -58,7 +58,6 @@ pub struct FeedArgs {
 /// Runs `regimewatch feed`.
 pub fn run(args: FeedArgs) -> anyhow::Result<()> {
     let shutdown = Shutdown::on_signals()?;
-    let dataset = load(&args)?;
     if !(args.wait_timeout >= 0.0 && args.wait_timeout.is_finite()) {
         anyhow::bail!(
             "--wait-timeout {}: expected a non-negative number of seconds",
@@ -76,6 +75,9 @@ pub fn run(args: FeedArgs) -> anyhow::Result<()> {
         ack_timeout: Duration::from_secs_f64(args.ack_timeout.max(0.0)),
         crash_after_steps: args.crash_after_steps,
     };
+    // Checked before the data loads (errors name the flag through `cli::flag_of`).
+    settings.validate()?;
+    let dataset = load(&args)?;
     let outcome = feed(&dataset, &settings, &shutdown)
         .with_context(|| format!("feeding on '{}'", args.service))?;
     print_outcome(&outcome, args.json);

@@ -59,8 +59,132 @@ pub fn main() -> ExitCode {
     match result {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
-            eprintln!("error: {e:#}");
+            eprintln!("error: {}", render_error(&e));
             ExitCode::FAILURE
         }
+    }
+}
+
+/// The flag through which the CLI sets the library setting `name` (the `name` of
+/// [`crate::Error::Setting`]); `None` for settings no flag sets. The one place where the
+/// library's names meet the CLI's spelling.
+pub fn flag_of(setting: &str) -> Option<&'static str> {
+    Some(match setting {
+        // segment, monitor (search and engine settings)
+        "max_regimes" => "--max-regimes",
+        "min_len" => "--min-len",
+        "penalty" => "--penalty",
+        "watch" => "--watch",
+        // data loading
+        "gamma" => "--gamma",
+        "episode_len" => "--episode-len",
+        "csv.states" => "--state-cols",
+        "csv.actions" => "--action-cols",
+        "csv.features" => "--feature-cols",
+        // behavioural cloning
+        "sigma" => "--sigma",
+        "ridge" => "--ridge",
+        "l2" => "--l2",
+        "class_weights" => "--class-weights",
+        // cluster (EM)
+        "restarts" => "--restarts",
+        "lambda" => "--lambda",
+        "tol" => "--tol",
+        "max_iter" => "--max-iter",
+        // simulate
+        "years" => "--years",
+        "chains" => "--chains",
+        "years_per_chain" => "--years-per-chain",
+        "regime" => "--regime",
+        // feed, monitor
+        "rate" => "--rate",
+        "service" => "--service",
+        _ => return None,
+    })
+}
+
+/// An error chain as `{:#}` prints it (causes joined by `: `), except that a bad setting a
+/// flag sets reads `--flag VALUE: expected …`.
+pub fn render_error(e: &anyhow::Error) -> String {
+    e.chain()
+        .map(|cause| match cause.downcast_ref::<crate::Error>() {
+            Some(crate::Error::Setting {
+                name,
+                value,
+                expected,
+            }) => match flag_of(name) {
+                Some(flag) => format!("{flag} {value}: expected {expected}"),
+                None => cause.to_string(),
+            },
+            _ => cause.to_string(),
+        })
+        .collect::<Vec<_>>()
+        .join(": ")
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use anyhow::Context as _;
+
+    #[test]
+    fn a_bad_setting_prints_as_its_flag() {
+        let e = Err::<(), _>(crate::Error::setting("max_regimes", 0, "≥ 1"))
+            .context("segmenting costs.npy")
+            .unwrap_err();
+        assert_eq!(
+            render_error(&e),
+            "segmenting costs.npy: --max-regimes 0: expected ≥ 1"
+        );
+        // A setting no flag sets keeps the library's text; other errors print as `{:#}`.
+        let e = anyhow::Error::from(crate::Error::setting("max_starts", 0, "≥ 1"));
+        assert_eq!(render_error(&e), format!("{e:#}"));
+        assert!(render_error(&e).contains("setting max_starts = 0"));
+        let e = anyhow::Error::from(crate::Error::Invalid("x".into())).context("y");
+        assert_eq!(render_error(&e), format!("{e:#}"));
+    }
+
+    #[test]
+    fn every_flag_of_the_table_is_a_flag_of_some_command() {
+        use clap::CommandFactory as _;
+        let cli = Cli::command();
+        let flags: std::collections::HashSet<String> = cli
+            .get_subcommands()
+            .flat_map(|c| c.get_arguments().filter_map(|a| a.get_long()))
+            .map(|l| format!("--{l}"))
+            .collect();
+        let names = [
+            "max_regimes",
+            "min_len",
+            "penalty",
+            "watch",
+            "gamma",
+            "episode_len",
+            "csv.states",
+            "csv.actions",
+            "csv.features",
+            "sigma",
+            "ridge",
+            "l2",
+            "class_weights",
+            "restarts",
+            "lambda",
+            "tol",
+            "max_iter",
+            "years",
+            "chains",
+            "years_per_chain",
+            "regime",
+            "rate",
+            "service",
+        ];
+        for name in names {
+            let flag = flag_of(name).unwrap_or_else(|| panic!("{name} has no flag"));
+            assert!(
+                flags.contains(flag),
+                "{name} → {flag}, which no command has"
+            );
+        }
+        assert_eq!(flag_of("no_such_setting"), None);
     }
 }

@@ -50,7 +50,7 @@ impl EngineArgs {
                 _ => anyhow::bail!("--watch {w}: expected `penalized` or `k=N` (e.g. k=4)"),
             },
         };
-        Ok(NsSinkSettings {
+        let settings = NsSinkSettings {
             engine: EngineSettings {
                 segment: SegmentSettings {
                     max_regimes: self.max_regimes,
@@ -61,7 +61,10 @@ impl EngineArgs {
             },
             covariance: self.covariance,
             threads: 0,
-        })
+        };
+        // Checked before any stream opens (errors name the flag through `cli::flag_of`).
+        settings.engine.validate()?;
+        Ok(settings)
     }
 
     /// One line naming the settings, for reports.

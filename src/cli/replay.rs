@@ -85,6 +85,7 @@ pub fn run(args: ReplayArgs) -> anyhow::Result<()> {
         threads: 0,
     };
     settings.segment.validate()?;
+    settings.pipeline.validate()?;
     let (table, what) = match &args.data {
         Some(path) => (DailyTable::read_csv(path)?, path.display().to_string()),
         None => (replay::fixture_table()?, replay::FIXTURE_NAME.to_string()),

@@ -57,6 +57,8 @@ pub fn run(args: SegmentArgs) -> anyhow::Result<()> {
         min_len: args.min_len,
         penalty: args.penalty.parse::<PenaltyMode>()?,
     };
+    // Checked before any data loads (errors name the flag through `cli::flag_of`).
+    settings.validate()?;
     match (&args.costs, &args.data.data) {
         (Some(path), _) => {
             let cost = MatrixCost::from_npy(path)?;
