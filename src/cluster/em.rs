@@ -549,6 +549,49 @@ fn kmeanspp_start(experts: &[Expert], k: usize, rng: &mut ChaCha8Rng) -> Vec<usi
 mod tests {
     use super::*;
 
+    fn setting_name(e: Error) -> String {
+        match e {
+            Error::Setting { name, .. } => name,
+            other => panic!("expected Error::Setting, got {other:?}"),
+        }
+    }
+
+    #[test]
+    fn em_refuses_settings_out_of_range() {
+        let ok = EmSettings::default();
+        assert!(ok.validate().is_ok());
+        let zero = EmSettings {
+            restarts: 0,
+            ..ok.clone()
+        };
+        assert_eq!(setting_name(zero.validate().unwrap_err()), "restarts");
+        for lambda in [0.0, -0.5, f64::NAN, f64::INFINITY] {
+            let s = EmSettings {
+                lambda,
+                ..ok.clone()
+            };
+            assert_eq!(
+                setting_name(s.validate().unwrap_err()),
+                "lambda",
+                "λ = {lambda}"
+            );
+        }
+        let s = EmSettings {
+            tol: f64::NAN,
+            ..ok.clone()
+        };
+        assert_eq!(setting_name(s.validate().unwrap_err()), "tol");
+        // em() itself cannot run zero restarts.
+        let e = em(
+            &[],
+            1,
+            &zero,
+            &SimplexSettings::default(),
+            &mut GroupCache::new(),
+        );
+        assert_eq!(setting_name(e.unwrap_err()), "restarts");
+    }
+
     #[test]
     fn lse_is_stable_for_large_and_infinite_entries() {
         assert!((lse(&[1000.0, 1000.0]) - (1000.0 + 2f64.ln())).abs() < 1e-12);

@@ -170,7 +170,8 @@ pub fn validate(experts: &[Expert], k: usize) -> Result<()> {
     Ok(())
 }
 
-/// Clusters `experts` into k intentions.
+/// Clusters `experts` into k intentions. Settings out of range ([`ClusterSettings::validate`])
+/// are an [`Error::Setting`], checked before anything else.
 pub fn cluster(experts: &[Expert], k: usize, settings: &ClusterSettings) -> Result<Clustering> {
     cluster_with_cache(experts, k, settings, &mut GroupCache::new())
 }
@@ -374,4 +375,44 @@ pub fn kmeans_baseline(
             .collect(),
         total_loss,
     }))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn every_clustering_entry_point_checks_the_settings_first() {
+        let mut settings = ClusterSettings::default();
+        settings.em.restarts = 0;
+        let name = |e: Error| match e {
+            Error::Setting { name, value, .. } => (name, value),
+            other => panic!("expected Error::Setting, got {other:?}"),
+        };
+        // Even before the experts are looked at (there are none here).
+        assert_eq!(
+            name(cluster(&[], 1, &settings).unwrap_err()),
+            ("restarts".into(), "0".into())
+        );
+        assert_eq!(
+            name(loss_curve(&[], 1, &settings, &mut GroupCache::new()).unwrap_err()).0,
+            "restarts"
+        );
+        let mut settings = ClusterSettings::default();
+        settings.em.lambda = 0.0;
+        assert_eq!(name(cluster(&[], 1, &settings).unwrap_err()).0, "lambda");
+        let simplex = SimplexSettings {
+            max_starts: 0,
+            ..SimplexSettings::default()
+        };
+        assert_eq!(
+            name(kmeans_baseline(&[], 1, 0, &simplex, &mut GroupCache::new()).unwrap_err()).0,
+            "max_starts"
+        );
+        // Valid settings reach the checks of the experts.
+        assert!(matches!(
+            cluster(&[], 1, &ClusterSettings::default()),
+            Err(Error::Invalid(_))
+        ));
+    }
 }

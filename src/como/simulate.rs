@@ -319,3 +319,57 @@ pub fn simulate(
     };
     Ok(Simulation { table, truth })
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn setting_name(s: &SimulationSettings) -> String {
+        match s.validate().unwrap_err() {
+            Error::Setting { name, .. } => name,
+            other => panic!("expected Error::Setting, got {other:?}"),
+        }
+    }
+
+    #[test]
+    fn simulation_settings_out_of_range_are_setting_errors() {
+        assert!(SimulationSettings::default().validate().is_ok());
+        let mut s = SimulationSettings {
+            years: 0,
+            ..SimulationSettings::default()
+        };
+        assert_eq!(setting_name(&s), "years");
+        s = SimulationSettings {
+            sigma: 0.0,
+            ..SimulationSettings::default()
+        };
+        assert_eq!(setting_name(&s), "sigma");
+        s = SimulationSettings::default();
+        s.optimiser.chains = 0;
+        assert_eq!(setting_name(&s), "chains");
+        s = SimulationSettings::default();
+        s.optimiser.years_per_chain = 0;
+        assert_eq!(setting_name(&s), "years_per_chain");
+        // The entry point checks before any work.
+        let e = simulate(
+            &Schedule::paper(),
+            &SimulationSettings {
+                years: 0,
+                ..SimulationSettings::default()
+            },
+            |_, _| {},
+        )
+        .unwrap_err();
+        assert!(
+            matches!(e, Error::Setting { ref name, .. } if name == "years"),
+            "{e:?}"
+        );
+        // A regime that does not parse names the `regime` setting.
+        match Schedule::parse_regime("1946:0.5").unwrap_err() {
+            Error::Setting { name, value, .. } => {
+                assert_eq!((name.as_str(), value.as_str()), ("regime", "1946:0.5"))
+            }
+            other => panic!("expected Error::Setting, got {other:?}"),
+        }
+    }
+}

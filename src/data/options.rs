@@ -167,3 +167,41 @@ impl LoadOptions {
         self
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::error::Error;
+
+    fn setting_name(o: &LoadOptions) -> String {
+        match o.validate().unwrap_err() {
+            Error::Setting { name, .. } => name,
+            other => panic!("expected Error::Setting, got {other:?}"),
+        }
+    }
+
+    #[test]
+    fn load_options_out_of_range_are_setting_errors() {
+        assert!(LoadOptions::default().validate().is_ok());
+        for gamma in [0.0, 1.5, f64::NAN] {
+            assert_eq!(setting_name(&LoadOptions::with_gamma(gamma)), "gamma");
+        }
+        assert_eq!(
+            setting_name(&LoadOptions::default().episode_len(0)),
+            "episode_len"
+        );
+        let mut o = LoadOptions::default();
+        o.csv.actions = Columns::Names(Vec::new());
+        assert_eq!(setting_name(&o), "csv.actions");
+        // data::load checks them before touching the path.
+        let e = crate::data::load(
+            std::path::Path::new("/nonexistent/regimewatch"),
+            &LoadOptions::with_gamma(2.0),
+        )
+        .unwrap_err();
+        assert!(
+            matches!(e, Error::Setting { ref name, .. } if name == "gamma"),
+            "{e:?}"
+        );
+    }
+}

@@ -559,6 +559,40 @@ fn refine<F: SimplexObjective + ?Sized>(f: &F, w0: &[f64], settings: &SimplexSet
 mod tests {
     use super::*;
 
+    #[test]
+    fn simplex_settings_out_of_range_are_setting_errors() {
+        assert!(SimplexSettings::default().validate().is_ok());
+        let cases = [
+            (
+                SimplexSettings {
+                    grid: Some(0),
+                    ..SimplexSettings::default()
+                },
+                "grid",
+            ),
+            (
+                SimplexSettings {
+                    max_starts: 0,
+                    ..SimplexSettings::default()
+                },
+                "max_starts",
+            ),
+            (
+                SimplexSettings {
+                    tol: -1.0,
+                    ..SimplexSettings::default()
+                },
+                "tol",
+            ),
+        ];
+        for (s, want) in cases {
+            match s.validate().unwrap_err() {
+                Error::Setting { name, .. } => assert_eq!(name, want),
+                other => panic!("expected Error::Setting, got {other:?}"),
+            }
+        }
+    }
+
     /// f(ω) = ‖ω − c‖² restricted to the simplex (convex; the projection of c).
     struct Dist(Vec<f64>);
     impl SimplexObjective for Dist {

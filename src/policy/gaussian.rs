@@ -409,6 +409,82 @@ impl Policy for LinearGaussian {
 mod tests {
     use super::*;
 
+    fn discrete_episode() -> Episode {
+        Episode::new(
+            "d",
+            2,
+            vec![0.0, 1.0, 1.0, 0.0],
+            Actions::Discrete {
+                n_actions: 2,
+                values: vec![0, 1],
+            },
+            1,
+            vec![0.0, 1.0],
+        )
+        .unwrap()
+    }
+
+    fn setting_name(e: Error) -> String {
+        match e {
+            Error::Setting { name, .. } => name,
+            other => panic!("expected Error::Setting, got {other:?}"),
+        }
+    }
+
+    #[test]
+    fn bc_options_out_of_range_are_setting_errors() {
+        assert!(GaussianBcOptions::default().validate().is_ok());
+        let ridge = GaussianBcOptions {
+            ridge: -1.0,
+            ..GaussianBcOptions::default()
+        };
+        assert_eq!(setting_name(ridge.validate().unwrap_err()), "ridge");
+        for s in [0.0, -1.0, f64::NAN, f64::INFINITY] {
+            let sigma = GaussianBcOptions {
+                sigma: SigmaRule::Fixed(s),
+                ..GaussianBcOptions::default()
+            };
+            assert_eq!(setting_name(sigma.validate().unwrap_err()), "sigma");
+        }
+        assert_eq!(
+            setting_name(LinearGaussian::new(1, 1, vec![0.0, 0.0], 0.0).unwrap_err()),
+            "sigma"
+        );
+        // BC checks its options before anything else.
+        let bad = GaussianBcOptions {
+            sigma: SigmaRule::Fixed(0.0),
+            ..GaussianBcOptions::default()
+        };
+        let st = GaussianStats::zeros(1, 1);
+        assert_eq!(
+            setting_name(LinearGaussian::from_stats(&st, &bad).unwrap_err()),
+            "sigma"
+        );
+    }
+
+    #[test]
+    fn a_discrete_episode_is_an_error_not_a_panic() {
+        let policy = LinearGaussian::new(2, 1, vec![0.0; 3], 1.0).unwrap();
+        let e = discrete_episode();
+        assert!(matches!(policy.check_episode(&e), Err(Error::Invalid(_))));
+        match crate::gradient::gpomdp(std::slice::from_ref(&e), &policy, 0.9, Default::default()) {
+            Err(Error::Invalid(why)) => assert!(why.starts_with("episode 0:"), "{why}"),
+            other => panic!("expected Error::Invalid, got {other:?}"),
+        }
+        assert!(matches!(
+            LinearGaussian::fit(&[e], &GaussianBcOptions::default()),
+            Err(Error::Invalid(_))
+        ));
+        // Another state dimension is refused the same way.
+        let wide = LinearGaussian::new(3, 1, vec![0.0; 4], 1.0).unwrap();
+        let continuous = episode(&[[0.0, 1.0]], &[0.5]);
+        assert!(matches!(
+            wide.check_episode(&continuous),
+            Err(Error::Invalid(_))
+        ));
+        assert!(policy.check_episode(&continuous).is_ok());
+    }
+
     fn episode(xs: &[[f64; 2]], a: &[f64]) -> Episode {
         Episode::new(
             "t",

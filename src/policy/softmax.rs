@@ -443,6 +443,118 @@ mod tests {
     use super::*;
     use rand::{RngExt, SeedableRng};
 
+    fn discrete(n_actions: usize, values: Vec<usize>) -> Episode {
+        let n = values.len();
+        Episode::new(
+            "d",
+            1,
+            (0..n).map(|t| t as f64).collect(),
+            Actions::Discrete { n_actions, values },
+            1,
+            vec![1.0; n],
+        )
+        .unwrap()
+    }
+
+    fn continuous() -> Episode {
+        Episode::new(
+            "c",
+            1,
+            vec![0.0, 1.0],
+            Actions::Continuous {
+                dim: 1,
+                values: vec![0.5, -0.5],
+            },
+            1,
+            vec![1.0, 1.0],
+        )
+        .unwrap()
+    }
+
+    #[test]
+    fn bc_options_out_of_range_are_setting_errors() {
+        assert!(SoftmaxBcOptions::default().validate().is_ok());
+        let cases = [
+            (
+                SoftmaxBcOptions {
+                    l2: 0.0,
+                    ..Default::default()
+                },
+                "l2",
+            ),
+            (
+                SoftmaxBcOptions {
+                    l2: f64::INFINITY,
+                    ..Default::default()
+                },
+                "l2",
+            ),
+            (
+                SoftmaxBcOptions {
+                    max_iter: 0,
+                    ..Default::default()
+                },
+                "max_iter",
+            ),
+            (
+                SoftmaxBcOptions {
+                    tol: f64::NAN,
+                    ..Default::default()
+                },
+                "tol",
+            ),
+            (
+                SoftmaxBcOptions {
+                    class_weights: ClassWeights::Given(vec![1.0, -1.0]),
+                    ..Default::default()
+                },
+                "class_weights",
+            ),
+        ];
+        for (opts, want) in cases {
+            for e in [
+                opts.validate().unwrap_err(),
+                LinearSoftmax::fit(&[discrete(2, vec![0, 1])], &opts).unwrap_err(),
+            ] {
+                match e {
+                    Error::Setting { name, .. } => assert_eq!(name, want),
+                    other => panic!("expected Error::Setting, got {other:?}"),
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn episodes_of_another_kind_or_shape_are_errors_not_panics() {
+        let policy = LinearSoftmax::new(1, 2, vec![0.0; 4]).unwrap();
+        assert!(policy.check_episode(&discrete(2, vec![0, 1])).is_ok());
+        assert!(matches!(
+            policy.check_episode(&continuous()),
+            Err(Error::Invalid(_))
+        ));
+        assert!(matches!(
+            policy.check_episode(&discrete(3, vec![2])),
+            Err(Error::Invalid(_))
+        ));
+        let eps = [discrete(2, vec![0, 1]), continuous()];
+        match crate::gradient::gpomdp(&eps, &policy, 0.9, Default::default()) {
+            Err(Error::Invalid(why)) => assert!(why.starts_with("episode 1:"), "{why}"),
+            other => panic!("expected Error::Invalid, got {other:?}"),
+        }
+        let opts = SoftmaxBcOptions::default();
+        assert!(matches!(
+            LinearSoftmax::fit(&[continuous()], &opts),
+            Err(Error::Invalid(_))
+        ));
+        // A later episode of another kind or number of actions, too.
+        for later in [continuous(), discrete(3, vec![2])] {
+            match LinearSoftmax::fit(&[discrete(2, vec![0, 1]), later], &opts) {
+                Err(Error::Invalid(why)) => assert!(why.starts_with("episode 1:"), "{why}"),
+                other => panic!("expected Error::Invalid, got {other:?}"),
+            }
+        }
+    }
+
     #[test]
     fn newton_recovers_a_softmax_policy_from_its_samples() {
         // True θ for 3 actions on 1 state dim: logits (0, 2s, −1 − s).

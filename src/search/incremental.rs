@@ -47,9 +47,9 @@ impl EngineSettings {
             if k == 0 || k > self.segment.max_regimes {
                 return Err(Error::setting(
                     "watch",
-                    k,
+                    format!("k={k}"),
                     format!(
-                        "a number of regimes in 1..={} (max_regimes)",
+                        "k in 1..={}, at most the largest number of regimes",
                         self.segment.max_regimes
                     ),
                 ));
@@ -254,5 +254,131 @@ impl<C: IncrementalCost> Engine<C> {
             ));
         }
         Ok(engine)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::cost::l2::{L2Cost, SegmentMean};
+    use crate::cost::{IntervalCost, IntervalFit};
+
+    /// The L2 cost, except that every interval ending at or after `fail_at` fails to fit.
+    #[derive(Debug, Clone, Serialize, Deserialize)]
+    struct FailsAt {
+        inner: L2Cost,
+        fail_at: usize,
+    }
+
+    impl IntervalCost for FailsAt {
+        type Solution = SegmentMean;
+        fn episodes(&self) -> usize {
+            self.inner.episodes()
+        }
+        fn fit(&self, u: usize, v: usize) -> Result<IntervalFit<SegmentMean>> {
+            if v >= self.fail_at {
+                return Err(Error::Degenerate("no fit past the test's limit".into()));
+            }
+            self.inner.fit(u, v)
+        }
+    }
+
+    impl IncrementalCost for FailsAt {
+        type Episode = Vec<f64>;
+        fn push_episode(&mut self, row: Vec<f64>) -> Result<()> {
+            self.inner.push_episode(row)
+        }
+    }
+
+    fn setting_name(e: Error) -> String {
+        match e {
+            Error::Setting { name, .. } => name,
+            other => panic!("expected Error::Setting, got {other:?}"),
+        }
+    }
+
+    #[test]
+    fn a_push_after_a_failed_push_is_engine_stopped() {
+        let cost = FailsAt {
+            inner: L2Cost::new(1).unwrap(),
+            fail_at: 3,
+        };
+        let mut engine = Engine::new(cost, EngineSettings::default()).unwrap();
+        for t in 0..3 {
+            engine.push(vec![t as f64], t.to_string()).unwrap();
+        }
+        let first = engine.push(vec![3.0], "3").unwrap_err();
+        assert!(matches!(first, Error::Degenerate(_)), "{first:?}");
+        match engine.push(vec![4.0], "4").unwrap_err() {
+            Error::EngineStopped { reason } => {
+                assert!(reason.contains("no fit past the test's limit"), "{reason}")
+            }
+            other => panic!("expected Error::EngineStopped, got {other:?}"),
+        }
+    }
+
+    #[test]
+    fn bad_engine_settings_are_setting_errors_naming_the_field() {
+        let cost = || L2Cost::new(1).unwrap();
+        let mut s = EngineSettings::default();
+        s.segment.max_regimes = 0;
+        assert_eq!(
+            setting_name(Engine::new(cost(), s).unwrap_err()),
+            "max_regimes"
+        );
+        let mut s = EngineSettings::default();
+        s.segment.min_len = 0;
+        assert_eq!(setting_name(Engine::new(cost(), s).unwrap_err()), "min_len");
+        let mut s = EngineSettings::default();
+        s.segment.penalty = PenaltyMode::Fixed(f64::INFINITY);
+        assert_eq!(setting_name(Engine::new(cost(), s).unwrap_err()), "penalty");
+        for k in [0, 11] {
+            let s = EngineSettings {
+                watch: Watch::Regimes(k),
+                ..EngineSettings::default()
+            };
+            match Engine::new(cost(), s).unwrap_err() {
+                Error::Setting { name, value, .. } => {
+                    assert_eq!((name.as_str(), value), ("watch", format!("k={k}")))
+                }
+                other => panic!("expected Error::Setting, got {other:?}"),
+            }
+        }
+    }
+
+    #[test]
+    fn refused_snapshots_are_snapshot_errors() {
+        let name = std::path::Path::new("engine.json");
+        let restore = |text: &str| Engine::<L2Cost>::restore(name, text).unwrap_err();
+        let what_of = |e: Error| match e {
+            Error::Snapshot { what, .. } => what,
+            other => panic!("expected Error::Snapshot, got {other:?}"),
+        };
+        assert_eq!(what_of(restore("not json")), "engine.json");
+        assert_eq!(
+            what_of(restore(r#"{"format": "other", "version": 1}"#)),
+            "engine.json, field `format`"
+        );
+        assert_eq!(
+            what_of(restore(
+                r#"{"format": "regimewatch-engine-snapshot", "version": 99}"#
+            )),
+            "engine.json, field `version`"
+        );
+        // A real snapshot whose settings were edited out of range.
+        let mut engine = Engine::new(L2Cost::new(1).unwrap(), EngineSettings::default()).unwrap();
+        engine.push(vec![1.0], "a").unwrap();
+        let text = engine
+            .snapshot()
+            .unwrap()
+            .replace("\"max_regimes\":10", "\"max_regimes\":0");
+        assert!(text.contains("\"max_regimes\":0"), "{text}");
+        assert_eq!(
+            what_of(restore(&text)),
+            "engine.json, field `engine.settings`"
+        );
+        // And the untouched snapshot still restores.
+        let ok = Engine::<L2Cost>::restore(name, &engine.snapshot().unwrap()).unwrap();
+        assert_eq!(ok.episodes(), 1);
     }
 }

@@ -149,3 +149,55 @@ pub(crate) fn summarize<S: Clone>(
         },
     })
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn setting(e: Error) -> (String, String) {
+        match e {
+            Error::Setting { name, value, .. } => (name, value),
+            other => panic!("expected Error::Setting, got {other:?}"),
+        }
+    }
+
+    #[test]
+    fn bad_segment_settings_name_the_library_field_not_a_flag() {
+        let s = SegmentSettings {
+            max_regimes: 0,
+            ..SegmentSettings::default()
+        };
+        let e = s.validate().unwrap_err();
+        assert!(!e.to_string().contains("--"), "{e}");
+        assert_eq!(setting(e), ("max_regimes".into(), "0".into()));
+        let s = SegmentSettings {
+            min_len: 0,
+            ..SegmentSettings::default()
+        };
+        assert_eq!(
+            setting(s.validate().unwrap_err()),
+            ("min_len".into(), "0".into())
+        );
+        let s = SegmentSettings {
+            penalty: PenaltyMode::Fixed(f64::NAN),
+            ..SegmentSettings::default()
+        };
+        assert_eq!(setting(s.validate().unwrap_err()).0, "penalty");
+        assert!(SegmentSettings::default().validate().is_ok());
+        // A penalty that does not parse is a setting too.
+        assert_eq!(
+            setting("abc".parse::<PenaltyMode>().unwrap_err()),
+            ("penalty".into(), "abc".into())
+        );
+        // The batch entry point checks first.
+        let cost = crate::cost::l2::L2Cost::new(1).unwrap();
+        let s = SegmentSettings {
+            max_regimes: 0,
+            ..SegmentSettings::default()
+        };
+        assert_eq!(
+            setting(run_segment(&cost, &s).unwrap_err()).0,
+            "max_regimes"
+        );
+    }
+}

@@ -367,3 +367,45 @@ fn outcome(
         notes,
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn settings() -> FeedSettings {
+        FeedSettings {
+            service: "regimewatch-test".into(),
+            per_episode: false,
+            rate: None,
+            from_seq: 0,
+            flow: FlowControl::Block,
+            subscribers: 0,
+            wait_timeout: Duration::from_secs(1),
+            ack_timeout: Duration::from_secs(1),
+            crash_after_steps: None,
+        }
+    }
+
+    #[test]
+    fn feed_settings_out_of_range_are_setting_errors() {
+        assert!(settings().validate().is_ok());
+        for rate in [0.0, -1.0, f64::NAN, f64::INFINITY] {
+            let s = FeedSettings {
+                rate: Some(rate),
+                ..settings()
+            };
+            match s.validate().unwrap_err() {
+                Error::Setting { name, .. } => assert_eq!(name, "rate"),
+                other => panic!("expected Error::Setting, got {other:?}"),
+            }
+        }
+        let s = FeedSettings {
+            service: String::new(),
+            ..settings()
+        };
+        match s.validate().unwrap_err() {
+            Error::Setting { name, .. } => assert_eq!(name, "service"),
+            other => panic!("expected Error::Setting, got {other:?}"),
+        }
+    }
+}

@@ -186,3 +186,22 @@ impl SinkFactory for CountingSinkFactory {
         Ok(Box::new(CountingSink::default()))
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_counting_sink_refuses_a_snapshot_that_does_not_parse() {
+        let mut sink = CountingSink::default();
+        let state = sink.snapshot().unwrap();
+        assert!(sink.restore(state).is_ok());
+        match sink.restore(serde_json::json!("not a sink")).unwrap_err() {
+            Error::Snapshot { what, detail } => {
+                assert_eq!(what, "counting sink snapshot");
+                assert!(detail.starts_with("does not parse"), "{detail}");
+            }
+            other => panic!("expected Error::Snapshot, got {other:?}"),
+        }
+    }
+}
