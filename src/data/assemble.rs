@@ -44,7 +44,11 @@ pub(crate) fn fixed_runs(
     rows: &dyn Fn(usize, usize) -> String,
 ) -> Result<Vec<Run>> {
     if len == 0 {
-        return Err(Error::setting("episode_len", len, "L ≥ 1"));
+        return Err(Error::setting(
+            "episode_len",
+            len,
+            "an episode length L ≥ 1 (episode length 0 holds no step)",
+        ));
     }
     let full = n / len;
     let left = n - full * len;
@@ -81,7 +85,11 @@ pub(crate) fn check_run_lengths(
     rows: &dyn Fn(usize, usize) -> String,
 ) -> Result<()> {
     if len == 0 {
-        return Err(Error::setting("episode_len", len, "L ≥ 1"));
+        return Err(Error::setting(
+            "episode_len",
+            len,
+            "an episode length L ≥ 1 (episode length 0 holds no step)",
+        ));
     }
     match runs.iter().find(|r| r.end - r.start != len) {
         Some(r) => Err(Error::input(

@@ -19,8 +19,10 @@ use super::npy::float_index;
 use super::{ActionKind, Columns, Dataset, LoadOptions};
 use crate::error::{Error, Result};
 
-/// Loads a dataset from a CSV file.
+/// Loads a dataset from a CSV file. Options out of range ([`LoadOptions::validate`]) are an
+/// [`crate::Error::Setting`], found before the file is read.
 pub fn load_csv(path: &Path, opts: &LoadOptions) -> Result<Dataset> {
+    opts.validate()?;
     let bytes = fs::read(path).map_err(|e| Error::io(format!("reading {}", path.display()), e))?;
     let mut rdr = ::csv::ReaderBuilder::new()
         .has_headers(false)

@@ -20,8 +20,10 @@ use crate::error::{Error, Result};
 const LAYOUT: &str =
     "expected states.npy, actions.npy and reward_features.npy (or rewards.npy), optionally episodes.npy";
 
-/// Loads a dataset from a folder in the `.npy` layout.
+/// Loads a dataset from a folder in the `.npy` layout. Options out of range
+/// ([`LoadOptions::validate`]) are an [`crate::Error::Setting`], found before any file is read.
 pub fn load_folder(dir: &Path, opts: &LoadOptions) -> Result<Dataset> {
+    opts.validate()?;
     let states_path = dir.join("states.npy");
     let actions_path = dir.join("actions.npy");
     let features_path = feature_file(dir)?;

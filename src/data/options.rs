@@ -117,7 +117,11 @@ impl LoadOptions {
             ));
         }
         if self.episode_len == Some(0) {
-            return Err(crate::error::Error::setting("episode_len", 0, "L ≥ 1"));
+            return Err(crate::error::Error::setting(
+                "episode_len",
+                0,
+                "an episode length L ≥ 1 (episode length 0 holds no step)",
+            ));
         }
         for (name, role, cols) in [
             ("csv.states", "state", &self.csv.states),
