@@ -99,6 +99,8 @@ pub fn flag_of(setting: &str) -> Option<&'static str> {
         // feed, monitor
         "rate" => "--rate",
         "service" => "--service",
+        // MonitorSettings::services (each `--service` adds one)
+        "services" => "--service",
         _ => return None,
     })
 }
@@ -177,6 +179,7 @@ mod tests {
             "regime",
             "rate",
             "service",
+            "services",
         ];
         for name in names {
             let flag = flag_of(name).unwrap_or_else(|| panic!("{name} has no flag"));
