@@ -90,7 +90,6 @@ pub fn flag_of(setting: &str) -> Option<&'static str> {
         "restarts" => "--restarts",
         "lambda" => "--lambda",
         "tol" => "--tol",
-        "max_iter" => "--max-iter",
         // simulate
         "years" => "--years",
         "chains" => "--chains",
@@ -172,7 +171,6 @@ mod tests {
             "restarts",
             "lambda",
             "tol",
-            "max_iter",
             "years",
             "chains",
             "years_per_chain",
