@@ -177,22 +177,30 @@ impl EpisodeSink for NsSink {
             gamma: self.gamma,
             engine: self.watcher.snapshot()?,
         })
-        .map_err(|e| Error::Invalid(format!("NS-Σ-GIRL sink state: {e}")))
+        .map_err(|e| Error::Serialize {
+            what: "NS-Σ-GIRL sink state".into(),
+            detail: e.to_string(),
+        })
     }
 
     fn restore(&mut self, state: Value) -> Result<()> {
         let name = format!("the NS-Σ-GIRL snapshot of stream '{}'", self.service);
-        let state: SinkState = serde_json::from_value(state)
-            .map_err(|e| Error::Invalid(format!("{name} does not parse: {e}")))?;
+        let state: SinkState = serde_json::from_value(state).map_err(|e| Error::Snapshot {
+            what: name.clone(),
+            detail: format!("does not parse: {e}"),
+        })?;
         if !state.settings.same_results_as(&self.settings) || state.gamma != self.gamma {
-            return Err(Error::Invalid(format!(
-                "{name} was made with other settings ({}, gamma {}) than this monitor's ({}, \
-                 gamma {}): restart with the same settings, or use another state directory",
-                describe(&state.settings),
-                state.gamma,
-                describe(&self.settings),
-                self.gamma
-            )));
+            return Err(Error::Snapshot {
+                what: name,
+                detail: format!(
+                    "made with other settings ({}, gamma {}) than this monitor's ({}, gamma {}): \
+                     restart with the same settings, or use another state directory",
+                    describe(&state.settings),
+                    state.gamma,
+                    describe(&self.settings),
+                    self.gamma
+                ),
+            });
         }
         self.watcher = Watcher::restore(Path::new(&name), &state.engine)?;
         Ok(())
@@ -403,7 +411,9 @@ mod tests {
         let mut other = fixed();
         other.engine.segment.max_regimes = 5;
         let mut s2 = NsSink::new("s", other, gamma).unwrap();
-        let err = s2.restore(state.clone()).unwrap_err().to_string();
+        let err = s2.restore(state.clone()).unwrap_err();
+        assert!(matches!(err, Error::Snapshot { .. }), "{err:?}");
+        let err = err.to_string();
         assert!(
             err.contains("other settings") && err.contains("K = 10") && err.contains("K = 5"),
             "{err}"

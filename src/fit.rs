@@ -26,7 +26,7 @@ use crate::error::{Error, Result};
 use crate::girl::{self, Solution};
 use crate::gradient::{gpomdp, Baseline, Jacobians};
 use crate::policy::{
-    BcReport, GaussianBcOptions, LinearGaussian, LinearSoftmax, Policy, SigmaRule, SoftmaxBcOptions,
+    BcReport, GaussianBcOptions, LinearGaussian, LinearSoftmax, Policy, SoftmaxBcOptions,
 };
 
 /// Which policy class BC fits.
@@ -123,7 +123,9 @@ impl IrlSettings {
         self
     }
 
-    /// Checks every value (a setting out of range is [`Error::Setting`] with its name).
+    /// Checks every value (a setting out of range is [`Error::Setting`] with its name). The
+    /// softmax options are checked when a softmax policy is cloned, so that they do not matter
+    /// to a Gaussian fit.
     pub fn validate(&self) -> Result<()> {
         if !(self.filter_tol >= 0.0 && self.filter_tol.is_finite()) {
             return Err(Error::setting(
@@ -132,22 +134,8 @@ impl IrlSettings {
                 "a finite number ≥ 0",
             ));
         }
-        if !(self.gaussian.ridge >= 0.0 && self.gaussian.ridge.is_finite()) {
-            return Err(Error::setting(
-                "ridge",
-                self.gaussian.ridge,
-                "a finite number ≥ 0",
-            ));
-        }
-        if let SigmaRule::Fixed(s) = self.gaussian.sigma {
-            if !(s > 0.0 && s.is_finite()) {
-                return Err(Error::setting("sigma", s, "σ > 0 (or the ML rule)"));
-            }
-        }
-        if !(self.softmax.l2 > 0.0 && self.softmax.l2.is_finite()) {
-            return Err(Error::setting("l2", self.softmax.l2, "a finite number > 0"));
-        }
-        Ok(())
+        self.gaussian.validate()?;
+        self.girl.validate()
     }
 }
 

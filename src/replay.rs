@@ -67,6 +67,17 @@ impl Default for ReplaySettings {
     }
 }
 
+impl ReplaySettings {
+    /// Checks the pipeline, the watcher and the bootstrap settings.
+    pub fn validate(&self) -> Result<()> {
+        self.pipeline.validate()?;
+        self.watcher.validate()?;
+        self.bootstrap
+            .as_ref()
+            .map_or(Ok(()), BootstrapSettings::validate)
+    }
+}
+
 /// The outcome of a replay.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[non_exhaustive]
@@ -124,6 +135,7 @@ pub fn replay_dataset(
     settings: &ReplaySettings,
     mut on_year: impl FnMut(&watcher::Update),
 ) -> Result<ReplayResult> {
+    settings.validate()?;
     let episodes = &data.dataset.episodes;
     if episodes.len() != data.years.len() {
         return Err(Error::Invalid(format!(

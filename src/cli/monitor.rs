@@ -52,7 +52,7 @@ impl EngineArgs {
                 _ => anyhow::bail!("--watch {w}: expected `penalized` or `k=N` (e.g. k=4)"),
             },
         };
-        Ok(WatcherSettings {
+        let settings = WatcherSettings {
             engine: EngineSettings {
                 segment: SegmentSettings {
                     max_regimes: self.max_regimes,
@@ -63,7 +63,10 @@ impl EngineArgs {
             },
             irl: IrlSettings::default().covariance(self.covariance),
             threads: 0,
-        })
+        };
+        // Checked before any stream opens (errors name the flag through `cli::flag_of`).
+        settings.validate()?;
+        Ok(settings)
     }
 
     /// One line naming the settings, for reports.

@@ -95,7 +95,7 @@ pub fn run(args: ReplayArgs) -> anyhow::Result<()> {
         },
         bootstrap: args.bootstrap.settings()?,
     };
-    settings.watcher.validate()?;
+    settings.validate()?;
     let (table, what) = match &args.data {
         Some(path) => (DailyTable::read_csv(path)?, path.display().to_string()),
         None => (replay::fixture_table()?, replay::FIXTURE_NAME.to_string()),

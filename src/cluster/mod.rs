@@ -50,6 +50,15 @@ pub struct ClusterSettings {
     pub simplex: SimplexSettings,
 }
 
+impl ClusterSettings {
+    /// Checks every setting is in range ([`EmSettings::validate`],
+    /// [`SimplexSettings::validate`]): [`Error::Setting`] names the first that is not.
+    pub fn validate(&self) -> Result<()> {
+        self.em.validate()?;
+        self.simplex.validate()
+    }
+}
+
 /// One intention and the experts assigned to it.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Cluster {
@@ -161,7 +170,8 @@ pub fn validate(experts: &[Expert], k: usize) -> Result<()> {
     Ok(())
 }
 
-/// Clusters `experts` into k intentions.
+/// Clusters `experts` into k intentions. Settings out of range ([`ClusterSettings::validate`])
+/// are an [`Error::Setting`], checked before anything else.
 pub fn cluster(experts: &[Expert], k: usize, settings: &ClusterSettings) -> Result<Clustering> {
     cluster_with_cache(experts, k, settings, &mut GroupCache::new())
 }
@@ -173,10 +183,11 @@ pub fn cluster_with_cache(
     settings: &ClusterSettings,
     cache: &mut GroupCache,
 ) -> Result<Clustering> {
+    settings.validate()?;
     validate(experts, k)?;
     let m = experts.len();
     let solves_before = cache.solves;
-    let run = em::em(experts, k, &settings.em, &settings.simplex, cache);
+    let run = em::em(experts, k, &settings.em, &settings.simplex, cache)?;
     let em_labels: Vec<usize> = (0..m)
         .map(|i| {
             let row = &run.best.z[i * k..(i + 1) * k];
@@ -277,7 +288,7 @@ pub fn cluster_with_cache(
         clusters,
         total_loss,
         expert_losses,
-        restarts: settings.em.restarts.max(1),
+        restarts: settings.em.restarts,
         em,
         exact: exact_result,
         group_solves: cache.solves - solves_before,
@@ -300,6 +311,7 @@ pub fn loss_curve(
     settings: &ClusterSettings,
     cache: &mut GroupCache,
 ) -> Result<Vec<CurvePoint>> {
+    settings.validate()?;
     validate(experts, max_k)?;
     (1..=max_k)
         .map(|k| {
@@ -324,6 +336,7 @@ pub fn kmeans_baseline(
     simplex: &SimplexSettings,
     cache: &mut GroupCache,
 ) -> Result<Option<KMeansBaseline>> {
+    simplex.validate()?;
     validate(experts, k)?;
     let Some(points) = experts
         .iter()
@@ -362,4 +375,44 @@ pub fn kmeans_baseline(
             .collect(),
         total_loss,
     }))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn every_clustering_entry_point_checks_the_settings_first() {
+        let mut settings = ClusterSettings::default();
+        settings.em.restarts = 0;
+        let name = |e: Error| match e {
+            Error::Setting { name, value, .. } => (name, value),
+            other => panic!("expected Error::Setting, got {other:?}"),
+        };
+        // Even before the experts are looked at (there are none here).
+        assert_eq!(
+            name(cluster(&[], 1, &settings).unwrap_err()),
+            ("restarts".into(), "0".into())
+        );
+        assert_eq!(
+            name(loss_curve(&[], 1, &settings, &mut GroupCache::new()).unwrap_err()).0,
+            "restarts"
+        );
+        let mut settings = ClusterSettings::default();
+        settings.em.lambda = 0.0;
+        assert_eq!(name(cluster(&[], 1, &settings).unwrap_err()).0, "lambda");
+        let simplex = SimplexSettings {
+            max_starts: 0,
+            ..SimplexSettings::default()
+        };
+        assert_eq!(
+            name(kmeans_baseline(&[], 1, 0, &simplex, &mut GroupCache::new()).unwrap_err()).0,
+            "max_starts"
+        );
+        // Valid settings reach the checks of the experts.
+        assert!(matches!(
+            cluster(&[], 1, &ClusterSettings::default()),
+            Err(Error::Invalid(_))
+        ));
+    }
 }

@@ -156,6 +156,7 @@ impl SigmaGirlCost {
 
     /// A history of the given episodes.
     pub fn with_episodes(settings: SigmaGirlCostSettings, episodes: Vec<Episode>) -> Result<Self> {
+        settings.validate()?;
         let mut c = Self::new(settings);
         for e in episodes {
             c.push_episode(e)?;

@@ -44,8 +44,10 @@ pub(crate) fn fixed_runs(
     rows: &dyn Fn(usize, usize) -> String,
 ) -> Result<Vec<Run>> {
     if len == 0 {
-        return Err(Error::Invalid(
-            "episode length 0 (expected L ≥ 1)".to_string(),
+        return Err(Error::setting(
+            "episode_len",
+            len,
+            "an episode length L ≥ 1 (episode length 0 holds no step)",
         ));
     }
     let full = n / len;
@@ -83,8 +85,10 @@ pub(crate) fn check_run_lengths(
     rows: &dyn Fn(usize, usize) -> String,
 ) -> Result<()> {
     if len == 0 {
-        return Err(Error::Invalid(
-            "episode length 0 (expected L ≥ 1)".to_string(),
+        return Err(Error::setting(
+            "episode_len",
+            len,
+            "an episode length L ≥ 1 (episode length 0 holds no step)",
         ));
     }
     match runs.iter().find(|r| r.end - r.start != len) {

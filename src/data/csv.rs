@@ -19,8 +19,10 @@ use super::npy::float_index;
 use super::{ActionKind, Columns, Dataset, LoadOptions};
 use crate::error::{Error, Result};
 
-/// Loads a dataset from a CSV file.
+/// Loads a dataset from a CSV file. Options out of range ([`LoadOptions::validate`]) are an
+/// [`crate::Error::Setting`], found before the file is read.
 pub fn load_csv(path: &Path, opts: &LoadOptions) -> Result<Dataset> {
+    opts.validate()?;
     let bytes = fs::read(path).map_err(|e| Error::io(format!("reading {}", path.display()), e))?;
     let mut rdr = ::csv::ReaderBuilder::new()
         .has_headers(false)
@@ -399,7 +401,11 @@ impl Roles {
             match cols {
                 Columns::Names(list) => {
                     if list.is_empty() {
-                        return Err(Error::Invalid(format!("an empty list of {role} columns")));
+                        return Err(Error::setting(
+                            format!("csv.{role}s"),
+                            "[]",
+                            format!("at least one {role} column"),
+                        ));
                     }
                     list.iter().map(|n| find(n, role)).collect()
                 }

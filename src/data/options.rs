@@ -106,6 +106,39 @@ impl Default for LoadOptions {
 }
 
 impl LoadOptions {
+    /// Checks every setting is in range — 0 < gamma ≤ 1, an episode length L ≥ 1:
+    /// [`crate::Error::Setting`] names the first that is not.
+    pub fn validate(&self) -> crate::error::Result<()> {
+        if !(self.gamma > 0.0 && self.gamma <= 1.0) {
+            return Err(crate::error::Error::setting(
+                "gamma",
+                self.gamma,
+                "0 < gamma ≤ 1",
+            ));
+        }
+        if self.episode_len == Some(0) {
+            return Err(crate::error::Error::setting(
+                "episode_len",
+                0,
+                "an episode length L ≥ 1 (episode length 0 holds no step)",
+            ));
+        }
+        for (name, role, cols) in [
+            ("csv.states", "state", &self.csv.states),
+            ("csv.actions", "action", &self.csv.actions),
+            ("csv.features", "feature", &self.csv.features),
+        ] {
+            if matches!(cols, Columns::Names(list) if list.is_empty()) {
+                return Err(crate::error::Error::setting(
+                    name,
+                    "[]",
+                    format!("at least one {role} column"),
+                ));
+            }
+        }
+        Ok(())
+    }
+
     /// Default options with discount `gamma`.
     pub fn with_gamma(gamma: f64) -> Self {
         LoadOptions {
@@ -136,5 +169,43 @@ impl LoadOptions {
     pub fn actions(mut self, kind: ActionKind) -> Self {
         self.actions = kind;
         self
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::error::Error;
+
+    fn setting_name(o: &LoadOptions) -> String {
+        match o.validate().unwrap_err() {
+            Error::Setting { name, .. } => name,
+            other => panic!("expected Error::Setting, got {other:?}"),
+        }
+    }
+
+    #[test]
+    fn load_options_out_of_range_are_setting_errors() {
+        assert!(LoadOptions::default().validate().is_ok());
+        for gamma in [0.0, 1.5, f64::NAN] {
+            assert_eq!(setting_name(&LoadOptions::with_gamma(gamma)), "gamma");
+        }
+        assert_eq!(
+            setting_name(&LoadOptions::default().episode_len(0)),
+            "episode_len"
+        );
+        let mut o = LoadOptions::default();
+        o.csv.actions = Columns::Names(Vec::new());
+        assert_eq!(setting_name(&o), "csv.actions");
+        // data::load checks them before touching the path.
+        let e = crate::data::load(
+            std::path::Path::new("/nonexistent/regimewatch"),
+            &LoadOptions::with_gamma(2.0),
+        )
+        .unwrap_err();
+        assert!(
+            matches!(e, Error::Setting { ref name, .. } if name == "gamma"),
+            "{e:?}"
+        );
     }
 }

@@ -74,6 +74,12 @@ impl Settings {
         self.simplex = s;
         self
     }
+
+    /// Checks every setting is in range ([`SimplexSettings::validate`]): [`Error::Setting`]
+    /// names the first that is not.
+    pub fn validate(&self) -> Result<()> {
+        self.simplex.validate()
+    }
 }
 
 /// How the solve ended.
@@ -196,6 +202,7 @@ pub fn solve_with_problem(
     jac: &Jacobians,
     settings: &Settings,
 ) -> Result<(Solution, Option<Problem>)> {
+    settings.validate()?;
     let (n, d, q) = (jac.n_episodes(), jac.n_params(), jac.n_features());
     let what = "Jacobians";
     let centred = covariance::centre(jac);

@@ -43,6 +43,29 @@ pub struct GaussianBcOptions {
     pub sigma: SigmaRule,
 }
 
+impl GaussianBcOptions {
+    /// Checks every setting is in range — ridge finite and ≥ 0, a fixed σ finite and > 0:
+    /// [`Error::Setting`] names the first that is not.
+    pub fn validate(&self) -> Result<()> {
+        if !(self.ridge.is_finite() && self.ridge >= 0.0) {
+            return Err(Error::setting("ridge", self.ridge, "a finite number ≥ 0"));
+        }
+        if let SigmaRule::Fixed(sigma) = self.sigma {
+            check_sigma(sigma)?;
+        }
+        Ok(())
+    }
+}
+
+/// σ must be finite and > 0: [`Error::Setting`] `sigma` otherwise.
+fn check_sigma(sigma: f64) -> Result<()> {
+    if sigma > 0.0 && sigma.is_finite() {
+        Ok(())
+    } else {
+        Err(Error::setting("sigma", sigma, "σ > 0"))
+    }
+}
+
 impl Default for GaussianBcOptions {
     fn default() -> Self {
         GaussianBcOptions {
@@ -170,9 +193,7 @@ impl LinearGaussian {
                 (state_dim + 1) * action_dim
             )));
         }
-        if !(sigma > 0.0 && sigma.is_finite()) {
-            return Err(Error::Invalid(format!("σ = {sigma}, expected σ > 0")));
-        }
+        check_sigma(sigma)?;
         Ok(LinearGaussian {
             state_dim,
             action_dim,
@@ -181,7 +202,7 @@ impl LinearGaussian {
         })
     }
 
-    /// BC on episodes (continuous actions).
+    /// BC on episodes (continuous actions, one state and action dimension).
     pub fn fit(episodes: &[Episode], opts: &GaussianBcOptions) -> Result<(Self, BcReport)> {
         let first = episodes
             .first()
@@ -190,18 +211,30 @@ impl LinearGaussian {
             Actions::Continuous { dim, .. } => GaussianStats::zeros(first.state_dim(), *dim),
             Actions::Discrete { .. } => {
                 return Err(Error::Invalid(
-                    "the Gaussian policy needs continuous actions (use --policy softmax)".into(),
+                    "the Gaussian policy needs continuous actions; these are discrete (clone \
+                     the softmax policy instead)"
+                        .into(),
                 ))
             }
         };
-        for e in episodes {
-            st.add(&GaussianStats::of_episode(e).expect("continuous"));
+        for (i, e) in episodes.iter().enumerate() {
+            let es = GaussianStats::of_episode(e)
+                .filter(|es| es.state_dim == st.state_dim && es.action_dim == st.action_dim)
+                .ok_or_else(|| {
+                    Error::Invalid(format!(
+                        "episode {i} does not have the continuous actions and dimensions of \
+                         episode 0 (ds = {}, da = {})",
+                        st.state_dim, st.action_dim
+                    ))
+                })?;
+            st.add(&es);
         }
         Self::from_stats(&st, opts)
     }
 
     /// BC from sufficient statistics: θ = (XᵀX + λI)⁻¹XᵀA.
     pub fn from_stats(st: &GaussianStats, opts: &GaussianBcOptions) -> Result<(Self, BcReport)> {
+        opts.validate()?;
         let (ds, da) = (st.state_dim, st.action_dim);
         let dx = ds + 1;
         if st.n == 0 {
@@ -305,6 +338,25 @@ impl Policy for LinearGaussian {
         (self.state_dim + 1) * self.action_dim
     }
 
+    fn check_episode(&self, episode: &Episode) -> Result<()> {
+        match episode.actions() {
+            Actions::Continuous { dim, .. }
+                if *dim == self.action_dim && episode.state_dim() == self.state_dim =>
+            {
+                Ok(())
+            }
+            Actions::Continuous { dim, .. } => Err(Error::Invalid(format!(
+                "the Gaussian policy has ds = {}, da = {}; the episode has ds = {}, da = {dim}",
+                self.state_dim,
+                self.action_dim,
+                episode.state_dim()
+            ))),
+            Actions::Discrete { .. } => Err(Error::Invalid(
+                "the Gaussian policy scores continuous actions; the episode's are discrete".into(),
+            )),
+        }
+    }
+
     fn score(&self, episode: &Episode, t: usize, out: &mut [f64]) {
         let (ds, da) = (self.state_dim, self.action_dim);
         let s = episode.state(t);
@@ -319,8 +371,9 @@ impl Policy for LinearGaussian {
             &mut resid_vec
         };
         self.mean(s, r);
-        for j in 0..da {
-            r[j] = (a[j] - r[j]) * inv;
+        // `a` has da entries for a checked episode (zip: no index panic for an unchecked one).
+        for (rj, aj) in r.iter_mut().zip(a) {
+            *rj = (aj - *rj) * inv;
         }
         for i in 0..ds {
             for j in 0..da {
@@ -355,6 +408,82 @@ impl Policy for LinearGaussian {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    fn discrete_episode() -> Episode {
+        Episode::new(
+            "d",
+            2,
+            vec![0.0, 1.0, 1.0, 0.0],
+            Actions::Discrete {
+                n_actions: 2,
+                values: vec![0, 1],
+            },
+            1,
+            vec![0.0, 1.0],
+        )
+        .unwrap()
+    }
+
+    fn setting_name(e: Error) -> String {
+        match e {
+            Error::Setting { name, .. } => name,
+            other => panic!("expected Error::Setting, got {other:?}"),
+        }
+    }
+
+    #[test]
+    fn bc_options_out_of_range_are_setting_errors() {
+        assert!(GaussianBcOptions::default().validate().is_ok());
+        let ridge = GaussianBcOptions {
+            ridge: -1.0,
+            ..GaussianBcOptions::default()
+        };
+        assert_eq!(setting_name(ridge.validate().unwrap_err()), "ridge");
+        for s in [0.0, -1.0, f64::NAN, f64::INFINITY] {
+            let sigma = GaussianBcOptions {
+                sigma: SigmaRule::Fixed(s),
+                ..GaussianBcOptions::default()
+            };
+            assert_eq!(setting_name(sigma.validate().unwrap_err()), "sigma");
+        }
+        assert_eq!(
+            setting_name(LinearGaussian::new(1, 1, vec![0.0, 0.0], 0.0).unwrap_err()),
+            "sigma"
+        );
+        // BC checks its options before anything else.
+        let bad = GaussianBcOptions {
+            sigma: SigmaRule::Fixed(0.0),
+            ..GaussianBcOptions::default()
+        };
+        let st = GaussianStats::zeros(1, 1);
+        assert_eq!(
+            setting_name(LinearGaussian::from_stats(&st, &bad).unwrap_err()),
+            "sigma"
+        );
+    }
+
+    #[test]
+    fn a_discrete_episode_is_an_error_not_a_panic() {
+        let policy = LinearGaussian::new(2, 1, vec![0.0; 3], 1.0).unwrap();
+        let e = discrete_episode();
+        assert!(matches!(policy.check_episode(&e), Err(Error::Invalid(_))));
+        match crate::gradient::gpomdp(std::slice::from_ref(&e), &policy, 0.9, Default::default()) {
+            Err(Error::Invalid(why)) => assert!(why.starts_with("episode 0:"), "{why}"),
+            other => panic!("expected Error::Invalid, got {other:?}"),
+        }
+        assert!(matches!(
+            LinearGaussian::fit(&[e], &GaussianBcOptions::default()),
+            Err(Error::Invalid(_))
+        ));
+        // Another state dimension is refused the same way.
+        let wide = LinearGaussian::new(3, 1, vec![0.0; 4], 1.0).unwrap();
+        let continuous = episode(&[[0.0, 1.0]], &[0.5]);
+        assert!(matches!(
+            wide.check_episode(&continuous),
+            Err(Error::Invalid(_))
+        ));
+        assert!(policy.check_episode(&continuous).is_ok());
+    }
 
     fn episode(xs: &[[f64; 2]], a: &[f64]) -> Episode {
         Episode::new(

@@ -106,7 +106,7 @@ pub fn to_table<S: RegimeSolution>(result: &SegmentResult<S>, labels: &[String])
                 iv.upper.map_or("+inf".into(), |x| format!("{x:.6e}")),
             ),
             (Some(knee), None) => {
-                format!("automatic: knee at k = {knee}, but no β selects it (raise --max-regimes)")
+                format!("automatic: knee at k = {knee}, but no β selects it (allow more regimes)")
             }
             _ => "given".into(),
         };

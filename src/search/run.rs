@@ -4,7 +4,7 @@ use serde::{Deserialize, Serialize};
 
 use super::cache::CostCache;
 use super::dynp::DpTable;
-use super::penalized::{OpTable, PenalizedResult};
+use super::penalized::{check_penalty, OpTable, PenalizedResult};
 use super::penalty::{choose_auto, PenaltyChoice, PenaltyMode};
 use super::KSegmentation;
 use crate::cost::IntervalCost;
@@ -32,20 +32,16 @@ impl Default for SegmentSettings {
 }
 
 impl SegmentSettings {
-    /// Checks the settings fit together.
+    /// Checks every setting is in range: [`Error::Setting`] names the first that is not.
     pub fn validate(&self) -> Result<()> {
         if self.max_regimes == 0 {
-            return Err(Error::Invalid("--max-regimes must be ≥ 1".into()));
+            return Err(Error::setting("max_regimes", self.max_regimes, "≥ 1"));
         }
         if self.min_len == 0 {
-            return Err(Error::Invalid("--min-len must be ≥ 1 episode".into()));
+            return Err(Error::setting("min_len", self.min_len, "≥ 1 episode"));
         }
         if let PenaltyMode::Fixed(beta) = self.penalty {
-            if !beta.is_finite() {
-                return Err(Error::Invalid(format!(
-                    "--penalty must be finite, got {beta}"
-                )));
-            }
+            check_penalty(beta)?;
         }
         Ok(())
     }
@@ -152,4 +148,56 @@ pub(crate) fn summarize<S: Clone>(
             penalized_searches: searches,
         },
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn setting(e: Error) -> (String, String) {
+        match e {
+            Error::Setting { name, value, .. } => (name, value),
+            other => panic!("expected Error::Setting, got {other:?}"),
+        }
+    }
+
+    #[test]
+    fn bad_segment_settings_name_the_library_field_not_a_flag() {
+        let s = SegmentSettings {
+            max_regimes: 0,
+            ..SegmentSettings::default()
+        };
+        let e = s.validate().unwrap_err();
+        assert!(!e.to_string().contains("--"), "{e}");
+        assert_eq!(setting(e), ("max_regimes".into(), "0".into()));
+        let s = SegmentSettings {
+            min_len: 0,
+            ..SegmentSettings::default()
+        };
+        assert_eq!(
+            setting(s.validate().unwrap_err()),
+            ("min_len".into(), "0".into())
+        );
+        let s = SegmentSettings {
+            penalty: PenaltyMode::Fixed(f64::NAN),
+            ..SegmentSettings::default()
+        };
+        assert_eq!(setting(s.validate().unwrap_err()).0, "penalty");
+        assert!(SegmentSettings::default().validate().is_ok());
+        // A penalty that does not parse is a setting too.
+        assert_eq!(
+            setting("abc".parse::<PenaltyMode>().unwrap_err()),
+            ("penalty".into(), "abc".into())
+        );
+        // The batch entry point checks first.
+        let cost = crate::cost::l2::L2Cost::new(1).unwrap();
+        let s = SegmentSettings {
+            max_regimes: 0,
+            ..SegmentSettings::default()
+        };
+        assert_eq!(
+            setting(run_segment(&cost, &s).unwrap_err()).0,
+            "max_regimes"
+        );
+    }
 }

@@ -150,12 +150,17 @@ impl EpisodeSink for CountingSink {
     }
 
     fn snapshot(&self) -> Result<serde_json::Value> {
-        serde_json::to_value(self).map_err(|e| Error::Invalid(format!("counting sink state: {e}")))
+        serde_json::to_value(self).map_err(|e| Error::Serialize {
+            what: "the counting sink state".into(),
+            detail: e.to_string(),
+        })
     }
 
     fn restore(&mut self, state: serde_json::Value) -> Result<()> {
-        *self = serde_json::from_value(state)
-            .map_err(|e| Error::Invalid(format!("counting sink snapshot does not parse: {e}")))?;
+        *self = serde_json::from_value(state).map_err(|e| Error::Snapshot {
+            what: "counting sink snapshot".into(),
+            detail: format!("does not parse: {e}"),
+        })?;
         Ok(())
     }
 
@@ -179,5 +184,24 @@ impl SinkFactory for CountingSinkFactory {
 
     fn create(&self, _stream: &StreamInfo) -> Result<Box<dyn EpisodeSink>> {
         Ok(Box::new(CountingSink::default()))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_counting_sink_refuses_a_snapshot_that_does_not_parse() {
+        let mut sink = CountingSink::default();
+        let state = sink.snapshot().unwrap();
+        assert!(sink.restore(state).is_ok());
+        match sink.restore(serde_json::json!("not a sink")).unwrap_err() {
+            Error::Snapshot { what, detail } => {
+                assert_eq!(what, "counting sink snapshot");
+                assert!(detail.starts_with("does not parse"), "{detail}");
+            }
+            other => panic!("expected Error::Snapshot, got {other:?}"),
+        }
     }
 }
