@@ -767,8 +767,16 @@ fn como_the_monitor_decides_a_65_year_history_exactly_as_the_batch_search() {
     );
 
     // `regimewatch replay` of the same table: the same segmentation and the same events
+    // (without the weight intervals, which only replay computes)
     let out = Command::new(BIN)
-        .args(["replay", "--json", "--no-figures", "--data"])
+        .args([
+            "replay",
+            "--json",
+            "--no-figures",
+            "--bootstrap",
+            "0",
+            "--data",
+        ])
         .arg(&table)
         .output()
         .unwrap();

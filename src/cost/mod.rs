@@ -18,14 +18,17 @@
 //! the lengths it accepts.
 //!
 //! Implementations: [`sigma_girl::SigmaGirlCost`] (NS-Σ-GIRL's cost: BC, Jacobians and
-//! Σ-GIRL on the interval), [`matrix::MatrixCost`] (a precomputed (T, T) `.npy` matrix) and
-//! [`l2::L2Cost`] (Gaussian-mean / L2 cost, the test cost).
+//! Σ-GIRL on the interval), [`behaviour::BehaviourCost`] (the negative maximised likelihood of
+//! the interval's actions under one linear-Gaussian policy: did the behaviour change?),
+//! [`matrix::MatrixCost`] (a precomputed (T, T) `.npy` matrix) and [`l2::L2Cost`]
+//! (Gaussian-mean / L2 cost, the test cost).
 
 use serde::de::DeserializeOwned;
 use serde::{Deserialize, Serialize};
 
 use crate::error::Result;
 
+pub mod behaviour;
 pub mod l2;
 pub mod matrix;
 pub mod sigma_girl;
