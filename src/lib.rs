@@ -34,6 +34,7 @@ pub mod girl;
 pub mod gradient;
 pub mod linalg;
 pub mod lqg;
+pub mod parallel;
 pub mod policy;
 pub mod replay;
 pub mod report;

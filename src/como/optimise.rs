@@ -97,15 +97,6 @@ impl Default for OptimiserSettings {
     }
 }
 
-impl OptimiserSettings {
-    fn threads(&self) -> usize {
-        match self.threads {
-            0 => std::thread::available_parallelism().map_or(1, |n| n.get()),
-            t => t,
-        }
-    }
-}
-
 /// The common random numbers of a set of training (or check) years.
 #[derive(Clone, Debug)]
 pub struct TrainingYears {
@@ -342,7 +333,8 @@ fn stencil_points(theta: &[f64; N_PARAMS], h: f64, hessian: bool) -> Vec<[f64; N
     pts
 }
 
-/// Per-run feature sums at every point, computed on `threads` workers (points interleaved).
+/// Per-run feature sums at every point, computed on `threads` workers (0 = all cores; points
+/// interleaved, see [`crate::parallel::map`]).
 fn evaluate_points(
     world: &World,
     sigma: f64,
@@ -351,36 +343,13 @@ fn evaluate_points(
     points: &[[f64; N_PARAMS]],
     threads: usize,
 ) -> Vec<(Vec<[f64; Q]>, f64)> {
-    let eval = |p: &[f64; N_PARAMS]| {
-        let op = Operator { theta: *p, sigma };
+    crate::parallel::map(points.len(), threads, |i| {
+        let op = Operator {
+            theta: points[i],
+            sigma,
+        };
         years.feature_sums(world, &op, gamma)
-    };
-    let threads = threads.clamp(1, points.len().max(1));
-    if threads == 1 {
-        return points.iter().map(eval).collect();
-    }
-    let mut out: Vec<Option<(Vec<[f64; Q]>, f64)>> = vec![None; points.len()];
-    std::thread::scope(|s| {
-        let handles: Vec<_> = (0..threads)
-            .map(|k| {
-                let eval = &eval;
-                s.spawn(move || {
-                    (k..points.len())
-                        .step_by(threads)
-                        .map(|i| (i, eval(&points[i])))
-                        .collect::<Vec<_>>()
-                })
-            })
-            .collect();
-        for h in handles {
-            for (i, r) in h.join().expect("evaluation worker panicked") {
-                out[i] = Some(r);
-            }
-        }
-    });
-    out.into_iter()
-        .map(|x| x.expect("every point evaluated"))
-        .collect()
+    })
 }
 
 fn dot(a: &[f64; Q], w: &[f64; Q]) -> f64 {
@@ -407,7 +376,7 @@ pub fn stencil(
         years,
         settings.gamma,
         &pts,
-        settings.threads(),
+        settings.threads,
     );
     let total = |i: usize| -> [f64; Q] {
         let mut s = [0.0; Q];

@@ -161,13 +161,6 @@ impl SigmaGirlCost {
             },
         }
     }
-
-    fn threads(&self) -> usize {
-        match self.settings.threads {
-            0 => std::thread::available_parallelism().map_or(1, |n| n.get()),
-            t => t,
-        }
-    }
 }
 
 impl IntervalCost for SigmaGirlCost {
@@ -237,38 +230,11 @@ impl IntervalCost for SigmaGirlCost {
 
     fn fit_column(&self, v: usize, min_len: usize) -> Result<Vec<IntervalFit<IntervalSolution>>> {
         let count = (v + 2).saturating_sub(min_len.max(1));
-        let threads = self.threads().min(count.max(1));
-        if threads <= 1 {
-            return (0..count).map(|u| self.fit(u, v)).collect();
-        }
-        // Interleave u over threads so long and short intervals are shared evenly.
-        let mut parts: Vec<Vec<(usize, Result<IntervalFit<IntervalSolution>>)>> = Vec::new();
-        std::thread::scope(|s| {
-            let handles: Vec<_> = (0..threads)
-                .map(|k| {
-                    s.spawn(move || {
-                        (k..count)
-                            .step_by(threads)
-                            .map(|u| (u, self.fit(u, v)))
-                            .collect::<Vec<_>>()
-                    })
-                })
-                .collect();
-            for h in handles {
-                parts.push(h.join().expect("interval cost worker panicked"));
-            }
-        });
-        let mut out: Vec<Option<IntervalFit<IntervalSolution>>> =
-            (0..count).map(|_| None).collect();
-        for part in parts {
-            for (u, r) in part {
-                out[u] = Some(r?);
-            }
-        }
-        Ok(out
+        // Interleaved over the workers, so long and short intervals are shared evenly; the first
+        // error in u order is returned, whatever the thread count.
+        crate::parallel::map(count, self.settings.threads, |u| self.fit(u, v))
             .into_iter()
-            .map(|x| x.expect("every u computed"))
-            .collect())
+            .collect()
     }
 }
 
