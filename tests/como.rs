@@ -9,13 +9,13 @@ use regimewatch::como::features::{deficit, drought, flood, states};
 use regimewatch::como::hydrology::{Lake, SECONDS_PER_DAY};
 use regimewatch::como::operator::Operator;
 use regimewatch::como::optimise::{initial_theta, OptimiserSettings};
-use regimewatch::como::random::{Random, Stream};
 use regimewatch::como::schedule::Schedule;
 use regimewatch::como::simulate::{simulate, simulate_history, SimulationSettings};
 use regimewatch::como::world::{World, DAYS};
 use regimewatch::como::{
     build_dataset, CsvPrecision, DailyRecord, DailyTable, FeatureScaling, PipelineSettings,
 };
+use regimewatch::rng::{Random, Stream};
 
 fn mean_std(x: &[f64]) -> (f64, f64) {
     let n = x.len() as f64;

@@ -20,7 +20,7 @@
 //! loss Σ_i min_j L_ij, as the authors keep the restart of least loss. The best score wins
 //! (ties: the earlier restart).
 //!
-//! Initialisation, per restart (its own ChaCha8 stream `seed`, stream r):
+//! Initialisation, per restart ([`crate::rng::stream`] r of `seed`):
 //! `kmeans++` — ω_1 the individual ω̂_i of a uniformly drawn expert, each further ω_j the ω̂_i of
 //! an expert drawn with probability ∝ D(i)², D(i) the L2 distance from ω̂_i to the nearest chosen
 //! ω; `random` — the ω̂_i of k distinct experts drawn uniformly; `random-assignment` — the
@@ -37,13 +37,12 @@
 
 use std::collections::HashMap;
 
-use rand::{RngExt, SeedableRng};
-use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
 use super::loss::{fit_group, GroupCache, WeightedSum};
 use super::Expert;
 use crate::girl::{self, SimplexObjective, SimplexSettings};
+use crate::rng::{self, Rng};
 
 /// A cluster that is no expert's most likely one and whose total responsibility Σ_i z_ij is
 /// below this (in experts) is re-seeded: under eq. 11 a losing component's prior α_j decays
@@ -187,8 +186,7 @@ pub fn em(
     let mut runs: Vec<EmRun> = Vec::with_capacity(s.restarts);
     let mut repeated = 0;
     for r in 0..s.restarts.max(1) {
-        let mut rng = ChaCha8Rng::seed_from_u64(s.seed);
-        rng.set_stream(r as u64);
+        let mut rng = rng::stream(s.seed, r as u64);
         let init = match s.init {
             Init::Mixed if r % 2 == 0 => Init::KmeansPlusPlus,
             Init::Mixed => Init::Random,
@@ -216,7 +214,7 @@ pub fn em(
             let mut z = vec![0.0; m * k];
             for i in 0..m {
                 let row = &mut z[i * k..(i + 1) * k];
-                row.iter_mut().for_each(|x| *x = rng.random::<f64>());
+                row.iter_mut().for_each(|x| *x = rng::uniform(&mut rng));
                 let sum: f64 = row.iter().sum();
                 if sum > 0.0 {
                     row.iter_mut().for_each(|x| *x /= sum);
@@ -507,18 +505,18 @@ impl MStep<'_> {
 }
 
 /// k distinct experts drawn uniformly.
-fn random_start(m: usize, k: usize, rng: &mut ChaCha8Rng) -> Vec<usize> {
+fn random_start(m: usize, k: usize, rng: &mut Rng) -> Vec<usize> {
     let mut pool: Vec<usize> = (0..m).collect();
     let mut out = Vec::with_capacity(k);
     for _ in 0..k.min(m) {
-        let t = rng.random_range(0..pool.len());
+        let t = rng::index(rng, pool.len());
         out.push(pool.swap_remove(t));
     }
     out
 }
 
 /// k-means++ on the individual ω̂_i (D² sampling; distinct experts).
-fn kmeanspp_start(experts: &[Expert], k: usize, rng: &mut ChaCha8Rng) -> Vec<usize> {
+fn kmeanspp_start(experts: &[Expert], k: usize, rng: &mut Rng) -> Vec<usize> {
     let points: Vec<&[f64]> = experts
         .iter()
         .map(|e| e.individual_weights.as_slice())

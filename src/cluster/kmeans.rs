@@ -6,9 +6,9 @@
 //! A centroid left with no points is moved to the point farthest from its centroid. `n_init`
 //! seeded k-means++ starts; the least inertia Σ_i ‖x_i − c_{r_i}‖² wins (ties: earlier start).
 
-use rand::{RngExt, SeedableRng};
-use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
+
+use crate::rng::{self, Rng};
 
 /// A k-means clustering.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -30,18 +30,18 @@ fn dist2(a: &[f64], b: &[f64]) -> f64 {
 /// k-means++ seeding: k distinct point indices, the first uniform, each next drawn with
 /// probability ∝ D(x)², the squared distance to the nearest chosen point (uniform among the
 /// unchosen when every D is 0).
-pub fn plus_plus(points: &[&[f64]], k: usize, rng: &mut ChaCha8Rng) -> Vec<usize> {
+pub fn plus_plus(points: &[&[f64]], k: usize, rng: &mut Rng) -> Vec<usize> {
     let n = points.len();
     let k = k.min(n);
     if k == 0 {
         return Vec::new();
     }
-    let mut chosen = vec![rng.random_range(0..n)];
+    let mut chosen = vec![rng::index(rng, n)];
     let mut d2: Vec<f64> = points.iter().map(|p| dist2(p, points[chosen[0]])).collect();
     while chosen.len() < k {
         let total: f64 = (0..n).filter(|i| !chosen.contains(i)).map(|i| d2[i]).sum();
         let next = if total > 0.0 {
-            let mut u = rng.random::<f64>() * total;
+            let mut u = rng::uniform(rng) * total;
             let mut pick = None;
             for i in (0..n).filter(|i| !chosen.contains(i)) {
                 if d2[i] > 0.0 {
@@ -55,7 +55,7 @@ pub fn plus_plus(points: &[&[f64]], k: usize, rng: &mut ChaCha8Rng) -> Vec<usize
             pick.expect("a point with positive distance")
         } else {
             let free: Vec<usize> = (0..n).filter(|i| !chosen.contains(i)).collect();
-            free[rng.random_range(0..free.len())]
+            free[rng::index(rng, free.len())]
         };
         chosen.push(next);
         for i in 0..n {
@@ -70,8 +70,7 @@ pub fn kmeans(points: &[Vec<f64>], k: usize, n_init: usize, seed: u64, max_iter:
     let refs: Vec<&[f64]> = points.iter().map(Vec::as_slice).collect();
     let mut best: Option<KMeans> = None;
     for r in 0..n_init.max(1) {
-        let mut rng = ChaCha8Rng::seed_from_u64(seed);
-        rng.set_stream(r as u64);
+        let mut rng = rng::stream(seed, r as u64);
         let seeds = plus_plus(&refs, k, &mut rng);
         let run = lloyd(
             &refs,
@@ -168,7 +167,7 @@ mod tests {
     fn plus_plus_picks_distinct_points_even_when_they_coincide() {
         let pts = [vec![1.0], vec![1.0], vec![1.0]];
         let refs: Vec<&[f64]> = pts.iter().map(Vec::as_slice).collect();
-        let mut rng = ChaCha8Rng::seed_from_u64(1);
+        let mut rng = rng::seeded(1);
         let mut s = plus_plus(&refs, 3, &mut rng);
         s.sort_unstable();
         assert_eq!(s, vec![0, 1, 2]);

@@ -8,7 +8,6 @@
 //! | [`hydrology`] | storage ↔ level, the release function, the mass balance (eq. 15) |
 //! | [`inflow`] | the stochastic cyclostationary inflow |
 //! | [`demand`] | the fixed annual demand curve |
-//! | [`random`] | seeded uniforms and normals (ChaCha8 streams, Box–Muller) |
 //! | [`operator`] | the simulated operator: a linear-Gaussian policy on the scaled state |
 //! | [`world`] | lake, inflow, demand and operator day by day |
 //! | [`optimise`] | θ*(ω): quasi-Newton ascent on common random numbers, finite-difference Jacobians |
@@ -23,7 +22,6 @@ pub mod inflow;
 pub mod operator;
 pub mod optimise;
 pub mod pipeline;
-pub mod random;
 pub mod recover;
 pub mod schedule;
 pub mod simulate;

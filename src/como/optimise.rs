@@ -41,12 +41,12 @@ use serde::{Deserialize, Serialize};
 
 use super::features::FEATURE_NAMES;
 use super::operator::{Operator, N_PARAMS, STATE_DIM};
-use super::random::{Random, Stream};
 use super::world::{Carry, World, DAYS};
 use crate::data::{Actions, Episode};
 use crate::error::Result;
 use crate::gradient::{gpomdp, Baseline};
 use crate::policy::LinearGaussian;
+use crate::rng::{Random, Stream};
 
 /// Number of features.
 const Q: usize = 3;

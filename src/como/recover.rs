@@ -15,7 +15,6 @@ use serde::{Deserialize, Serialize};
 use super::operator::{Operator, STATE_DIM};
 use super::optimise::TrainingYears;
 use super::pipeline::{build_dataset, PipelineSettings};
-use super::random::Stream;
 use super::schedule::{Regime, Schedule};
 use super::simulate::{simulate_history, SimulationSettings};
 use super::world::World;
@@ -24,6 +23,7 @@ use crate::fit::{cloned_jacobians, FitSettings};
 use crate::girl::{self, CovarianceKind, SimplexObjective};
 use crate::gradient::{gpomdp, Baseline};
 use crate::policy::LinearGaussian;
+use crate::rng::Stream;
 
 /// One row of the recoverability table.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]

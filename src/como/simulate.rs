@@ -15,11 +15,11 @@ use serde::{Deserialize, Serialize};
 
 use super::operator::{Operator, N_PARAMS};
 use super::optimise::{initial_theta, optimise, OptimiserReport, OptimiserSettings, TrainingYears};
-use super::random::{Random, Stream};
 use super::schedule::Schedule;
 use super::table::DailyTable;
 use super::world::{record, Carry, World, DAYS};
 use crate::error::{Error, Result};
+use crate::rng::{Random, Stream};
 
 /// Settings of a simulation.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]

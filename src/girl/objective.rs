@@ -520,12 +520,12 @@ mod tests {
     use super::*;
     use crate::girl::covariance::{self, CovarianceKind};
     use crate::gradient::Jacobians;
-    use rand::{RngExt, SeedableRng};
+    use crate::rng;
 
     fn random_jacobians(n: usize, d: usize, q: usize, seed: u64) -> Jacobians {
-        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+        let mut r = rng::seeded(seed);
         let data: Vec<f64> = (0..n * d * q)
-            .map(|_| rng.random::<f64>() * 2.0 - 1.0)
+            .map(|_| rng::uniform(&mut r) * 2.0 - 1.0)
             .collect();
         Jacobians::new("test", n, d, q, data).unwrap()
     }

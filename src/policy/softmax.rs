@@ -372,20 +372,20 @@ impl Policy for LinearSoftmax {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use rand::{RngExt, SeedableRng};
+    use crate::rng;
 
     #[test]
     fn newton_recovers_a_softmax_policy_from_its_samples() {
         // True θ for 3 actions on 1 state dim: logits (0, 2s, −1 − s).
         let truth = LinearSoftmax::new(1, 3, vec![0.0, 0.0, 2.0, 0.0, -1.0, -1.0]).unwrap();
-        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
+        let mut r = rng::seeded(3);
         let mut states = Vec::new();
         let mut actions = Vec::new();
         let mut p = [0.0; 3];
         for _ in 0..20000 {
-            let s = rng.random::<f64>() * 4.0 - 2.0;
+            let s = rng::uniform(&mut r) * 4.0 - 2.0;
             truth.probabilities(&[s], &mut p);
-            let u = rng.random::<f64>();
+            let u = rng::uniform(&mut r);
             let a = if u < p[0] {
                 0
             } else if u < p[0] + p[1] {
