@@ -154,13 +154,41 @@ fn npy_reads_f4_i4_and_big_endian() {
 }
 
 #[test]
-fn npy_rejects_fortran_order_matrices() {
+fn npy_reads_fortran_order_matrices_in_c_order() {
     let dir = tmp("npy-fortran");
     let p = dir.join("m.npy");
-    let bytes: Vec<u8> = [1.0f64; 6].iter().flat_map(|x| x.to_le_bytes()).collect();
+    // The (2, 3) matrix [[1, 2, 3], [4, 5, 6]] stored column by column.
+    let bytes: Vec<u8> = [1.0f64, 4.0, 2.0, 5.0, 3.0, 6.0]
+        .iter()
+        .flat_map(|x| x.to_le_bytes())
+        .collect();
     raw_npy(&p, "<f8", true, &[2, 3], &bytes);
-    let err = err_text(read_array(&p));
-    assert_has(&err, &["m.npy", "Fortran order", "expected C order"]);
+    assert_eq!(
+        read_f64(&p).unwrap(),
+        (vec![2, 3], vec![1.0, 2.0, 3.0, 4.0, 5.0, 6.0])
+    );
+    // The same matrix in C order reads the same.
+    let c = dir.join("c.npy");
+    write_f64(&c, &[2, 3], &[1.0, 2.0, 3.0, 4.0, 5.0, 6.0]).unwrap();
+    assert_eq!(read_array(&c).unwrap(), read_array(&p).unwrap());
+    // Integers too, and the element named in an error is the C-order one: (1, 0) holds -2.
+    let bytes: Vec<u8> = [0i64, -2, 1, 3]
+        .iter()
+        .flat_map(|x| x.to_le_bytes())
+        .collect();
+    raw_npy(&p, "<i8", true, &[2, 2], &bytes);
+    let a = read_array(&p).unwrap();
+    assert_eq!(a.values, NpyValues::Int(vec![0, 1, -2, 3]));
+    assert_has(
+        &err_text(a.to_indices(&p)),
+        &["m.npy", "row 1, column 0", "value -2 is negative"],
+    );
+    // A truncated Fortran-ordered file is still refused before anything is read.
+    raw_npy(&p, "<f8", true, &[2, 3], &[0u8; 40]);
+    assert_has(
+        &err_text(read_array(&p)),
+        &["m.npy", "40 data bytes (expected 48"],
+    );
 }
 
 #[test]

@@ -1,7 +1,7 @@
 //! A precomputed interval-cost matrix as a cost.
 //!
 //! File format: a NumPy `.npy` array of shape (T, T), dtype `<f8`/`>f8` or `<f4`/`>f4`, C or
-//! Fortran order. Entry [u][v] with u ≤ v is C(u, v), the cost of episodes u..=v; entries below
+//! Fortran order (read by [`crate::data::npy`], which transposes Fortran order to C order). Entry [u][v] with u ≤ v is C(u, v), the cost of episodes u..=v; entries below
 //! the diagonal are ignored; `+inf` means "not allowed". NaN and `-inf` on or above the diagonal
 //! are errors naming the entry.
 
@@ -86,13 +86,11 @@ impl MatrixCost {
         Self::from_row_major(name, t, &flat)
     }
 
-    /// Reads a (T, T) `.npy` file of f64 or f32.
+    /// Reads a (T, T) `.npy` file of f64 or f32, C or Fortran order (through
+    /// [`crate::data::npy::read_array`], the crate's one `.npy` reader).
     pub fn from_npy(path: &Path) -> Result<Self> {
-        let bytes =
-            std::fs::read(path).map_err(|e| Error::io(format!("reading {}", path.display()), e))?;
-        let npy = npyz::NpyFile::new(&bytes[..])
-            .map_err(|e| Error::input(path, "header", format!("not a valid .npy file: {e}")))?;
-        let shape = npy.shape().to_vec();
+        let npy = crate::data::npy::read_array(path)?;
+        let shape = npy.shape.clone();
         if shape.len() != 2 || shape[0] != shape[1] {
             return Err(Error::input(
                 path,
@@ -100,41 +98,15 @@ impl MatrixCost {
                 format!("expected a square (T, T) matrix, found shape {shape:?}"),
             ));
         }
-        let t = shape[0] as usize;
-        let order = npy.order();
-        let dtype = npy.dtype();
-        let raw: Vec<f64> = match npy.try_data::<f64>() {
-            Ok(reader) => reader
-                .collect::<std::io::Result<Vec<f64>>>()
-                .map_err(|e| Error::input(path, "data", format!("truncated or unreadable: {e}")))?,
-            Err(npy) => match npy.try_data::<f32>() {
-                Ok(reader) => reader
-                    .map(|x| x.map(f64::from))
-                    .collect::<std::io::Result<Vec<f64>>>()
-                    .map_err(|e| {
-                        Error::input(path, "data", format!("truncated or unreadable: {e}"))
-                    })?,
-                Err(_) => {
-                    return Err(Error::input(
-                        path,
-                        "dtype",
-                        format!("expected float64 or float32, found {dtype:?}"),
-                    ))
-                }
-            },
-        };
-        let row_major = match order {
-            npyz::Order::C => raw,
-            npyz::Order::Fortran => {
-                let mut out = vec![0.0; t * t];
-                for u in 0..t {
-                    for v in 0..t {
-                        out[u * t + v] = raw[v * t + u];
-                    }
-                }
-                out
-            }
-        };
+        if npy.is_integer() {
+            return Err(Error::input(
+                path,
+                "dtype",
+                format!("expected float64 or float32, found {}", npy.dtype),
+            ));
+        }
+        let t = shape[0];
+        let row_major = npy.into_f64(path)?;
         Self::from_row_major(path, t, &row_major)
     }
 }
@@ -255,6 +227,58 @@ mod tests {
         write_npy(&pn, &[2, 2], &[0.5f64, f64::NAN, 0.0, 1.0]);
         let err = MatrixCost::from_npy(&pn).unwrap_err();
         assert!(err.to_string().contains("nan.npy, entry [0][1]"), "{err}");
+        std::fs::remove_dir_all(&dir).ok();
+    }
+
+    /// Writes a (2, 2) `<f8` matrix by hand in the given order.
+    fn raw_matrix(path: &Path, descr: &str, fortran: bool, data: &[u8]) {
+        let order = if fortran { "True" } else { "False" };
+        let mut header =
+            format!("{{'descr': '{descr}', 'fortran_order': {order}, 'shape': (2, 2), }}");
+        while (10 + header.len() + 1) % 64 != 0 {
+            header.push(' ');
+        }
+        header.push('\n');
+        let mut out = b"\x93NUMPY\x01\x00".to_vec();
+        out.extend_from_slice(&(header.len() as u16).to_le_bytes());
+        out.extend_from_slice(header.as_bytes());
+        out.extend_from_slice(data);
+        std::fs::write(path, out).unwrap();
+    }
+
+    #[test]
+    fn npy_c_and_fortran_order_read_the_same_matrix_and_bad_dtypes_are_named() {
+        let dir = std::env::temp_dir().join(format!("rw-matrix-order-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let le = |v: &[f64]| v.iter().flat_map(|x| x.to_le_bytes()).collect::<Vec<u8>>();
+        // C(0,0) = 1, C(0,1) = 2, C(1,1) = 4; below the diagonal 9 (ignored).
+        let pc = dir.join("c.npy");
+        raw_matrix(&pc, "<f8", false, &le(&[1.0, 2.0, 9.0, 4.0]));
+        let pf = dir.join("f.npy");
+        raw_matrix(&pf, "<f8", true, &le(&[1.0, 9.0, 2.0, 4.0]));
+        let c = MatrixCost::from_npy(&pc).unwrap();
+        assert_eq!(c, MatrixCost::from_npy(&pf).unwrap());
+        assert_eq!(c.fit(0, 1).unwrap().cost, 2.0);
+        assert_eq!(c.fit(1, 1).unwrap().cost, 4.0);
+        // Integer and complex dtypes: the file, the dtype and what was expected.
+        let pi = dir.join("int.npy");
+        raw_matrix(&pi, "<i8", false, &[0u8; 32]);
+        let err = MatrixCost::from_npy(&pi).unwrap_err().to_string();
+        assert!(
+            err.contains("int.npy")
+                && err.contains("<i8")
+                && err.contains("expected float64 or float32"),
+            "{err}"
+        );
+        let px = dir.join("complex.npy");
+        raw_matrix(&px, "<c16", false, &[0u8; 64]);
+        let err = MatrixCost::from_npy(&px).unwrap_err().to_string();
+        assert!(
+            err.contains("complex.npy")
+                && err.contains("unsupported dtype <c16")
+                && err.contains("expected"),
+            "{err}"
+        );
         std::fs::remove_dir_all(&dir).ok();
     }
 }

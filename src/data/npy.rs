@@ -1,9 +1,12 @@
-//! `.npy` arrays: read numeric arrays of any shape, write `f64` / `i64` arrays.
+//! `.npy` arrays: read numeric arrays of any shape, write `f64` / `i64` arrays. The crate's only
+//! `.npy` reader: the dataset folders, the Jacobians and the cost matrices all read through
+//! [`read_array`] / [`read_f64`].
 //!
 //! Accepted dtypes: floats `f4`, `f8` and integers `i1`, `i2`, `i4`, `i8`, `u1`, `u2`, `u4`,
-//! `u8`, little- or big-endian, C order (Fortran order only for 0-d and 1-d arrays, where it
-//! is the same layout). Object (pickled) arrays, structured dtypes, strings, complex numbers and
-//! Fortran-ordered matrices are rejected with an error that names the file and says why.
+//! `u8`, little- or big-endian, C or Fortran order. A Fortran-ordered array is transposed to C
+//! order on reading, so callers always see row-major values (for 0-d and 1-d arrays the two
+//! layouts are the same). Object (pickled) arrays, structured dtypes, strings and complex numbers
+//! are rejected with an error that names the file and says what was expected.
 //!
 //! The reader parses the header with npyz, then reads the data bytes in one `read` and decodes
 //! them in one pass (no per-value allocation). Values are not checked for finiteness here
@@ -209,16 +212,6 @@ pub fn read_array(path: &Path) -> Result<NpyArray> {
         .map(|&n| usize::try_from(n))
         .collect::<Result<_, _>>()
         .map_err(|_| Error::input(path, "shape", "a dimension does not fit in memory"))?;
-    if header.order() == Order::Fortran && shape.len() > 1 {
-        return Err(Error::input(
-            path,
-            "header",
-            format!(
-                "array of shape {} is stored in Fortran order (expected C order; re-save with np.ascontiguousarray)",
-                shape_text(&shape)
-            ),
-        ));
-    }
     let expected = shape
         .iter()
         .try_fold(size, |a, &b| a.checked_mul(b))
@@ -239,6 +232,9 @@ pub fn read_array(path: &Path) -> Result<NpyArray> {
     }
     let mut bytes = vec![0u8; expected];
     reader.read_exact(&mut bytes).map_err(io_err)?;
+    if header.order() == Order::Fortran && shape.len() > 1 {
+        bytes = fortran_to_c(&bytes, size, &shape);
+    }
     let big = type_str.endianness() == Endianness::Big;
     let values = decode(&bytes, kind, big).map_err(|k| {
         Error::input(
@@ -252,6 +248,37 @@ pub fn read_array(path: &Path) -> Result<NpyArray> {
         dtype: type_str.to_string(),
         values,
     })
+}
+
+/// The elements (`size` bytes each) of a Fortran-ordered (column-major) array of `shape`,
+/// rearranged in C (row-major) order.
+fn fortran_to_c(bytes: &[u8], size: usize, shape: &[usize]) -> Vec<u8> {
+    let n = bytes.len() / size.max(1);
+    let mut out = Vec::with_capacity(bytes.len());
+    if n == 0 {
+        return out;
+    }
+    // Fortran strides (in elements): the first index varies fastest.
+    let mut stride = vec![1usize; shape.len()];
+    for j in 1..shape.len() {
+        stride[j] = stride[j - 1] * shape[j - 1];
+    }
+    // An odometer over the C-order multi-index, carrying its Fortran offset along.
+    let mut idx = vec![0usize; shape.len()];
+    let mut off = 0usize;
+    for _ in 0..n {
+        out.extend_from_slice(&bytes[off * size..(off + 1) * size]);
+        for j in (0..shape.len()).rev() {
+            idx[j] += 1;
+            off += stride[j];
+            if idx[j] < shape[j] {
+                break;
+            }
+            off -= stride[j] * shape[j];
+            idx[j] = 0;
+        }
+    }
+    out
 }
 
 /// One pass over the raw bytes; `Err(k)` when element `k` (a `u8`) exceeds `i64::MAX`.
@@ -355,6 +382,37 @@ mod tests {
         assert_eq!(float_index(-1.0), None);
         assert_eq!(float_index(1.5), None);
         assert_eq!(float_index(f64::NAN), None);
+    }
+
+    #[test]
+    fn fortran_order_is_transposed_to_c_order() {
+        // (2, 3) with C values 0..6: column-major storage is 0 3 1 4 2 5.
+        let f: Vec<u8> = [0u8, 3, 1, 4, 2, 5].to_vec();
+        assert_eq!(fortran_to_c(&f, 1, &[2, 3]), vec![0, 1, 2, 3, 4, 5]);
+        // (2, 3, 2): C index (i, j, k) = 6i + 2j + k at Fortran offset i + 2j + 6k.
+        let mut f = vec![0u8; 12];
+        for i in 0..2 {
+            for j in 0..3 {
+                for k in 0..2 {
+                    f[i + 2 * j + 6 * k] = (6 * i + 2 * j + k) as u8;
+                }
+            }
+        }
+        assert_eq!(
+            fortran_to_c(&f, 1, &[2, 3, 2]),
+            (0..12).collect::<Vec<u8>>()
+        );
+        // Multi-byte elements move whole.
+        let f: Vec<u8> = [1u16, 3, 2, 4]
+            .iter()
+            .flat_map(|x| x.to_le_bytes())
+            .collect();
+        let c: Vec<u8> = [1u16, 2, 3, 4]
+            .iter()
+            .flat_map(|x| x.to_le_bytes())
+            .collect();
+        assert_eq!(fortran_to_c(&f, 2, &[2, 2]), c);
+        assert!(fortran_to_c(&[], 8, &[0, 3]).is_empty());
     }
 
     #[test]
