@@ -1,9 +1,10 @@
 //! A precomputed interval-cost matrix as a cost.
 //!
 //! File format: a NumPy `.npy` array of shape (T, T), dtype `<f8`/`>f8` or `<f4`/`>f4`, C or
-//! Fortran order (read by [`crate::data::npy`], which transposes Fortran order to C order). Entry [u][v] with u ≤ v is C(u, v), the cost of episodes u..=v; entries below
-//! the diagonal are ignored; `+inf` means "not allowed". NaN and `-inf` on or above the diagonal
-//! are errors naming the entry.
+//! Fortran order (read by [`crate::data::npy`], which transposes Fortran order to C order).
+//! Entry [u][v] with u ≤ v is C(u, v), the cost of episodes u..=v; entries below the diagonal
+//! are ignored; `+inf` means "not allowed". NaN and `-inf` on or above the diagonal are errors
+//! naming the entry.
 
 use std::path::Path;
 

@@ -51,7 +51,7 @@ impl TrainingYears {
     }
 
     /// The same years in episodic mode, every episode starting from the 1 January state that
-    /// `op` reaches when it runs the years in sequence (see [`optimise`]).
+    /// `op` reaches when it runs the years in sequence (see [`optimise`](super::optimise)).
     pub fn with_starts_of(&self, world: &World, op: &Operator) -> Self {
         let d_max = world.demand_max();
         let mut starts = Vec::with_capacity(self.n_episodes());

@@ -1,0 +1,42 @@
+//! How a monitor runs, and the checks made before anything starts.
+
+use std::path::PathBuf;
+
+use crate::error::{Error, Result};
+
+/// How a monitor runs.
+#[derive(Clone, Debug, Default)]
+pub struct MonitorSettings {
+    /// The streams (iceoryx2 service names).
+    pub services: Vec<String>,
+    /// Where snapshots go; `None` keeps no state.
+    pub state_dir: Option<PathBuf>,
+    /// Stop once every stream has sent its end-of-stream marker (and all is decided).
+    pub until_end: bool,
+    /// Republish records on `NAME/events`.
+    pub publish_events: bool,
+    /// Record latencies (for `bench latency`).
+    pub measure: bool,
+}
+
+impl MonitorSettings {
+    /// At least one service, none twice; creates the state dir.
+    pub(super) fn validate(&self) -> Result<()> {
+        if self.services.is_empty() {
+            return Err(Error::Invalid(
+                "the monitor needs at least one --service".into(),
+            ));
+        }
+        for (i, s) in self.services.iter().enumerate() {
+            if self.services[..i].contains(s) {
+                return Err(Error::Invalid(format!("--service {s} is given twice")));
+            }
+        }
+        if let Some(dir) = &self.state_dir {
+            std::fs::create_dir_all(dir).map_err(|e| {
+                Error::io(format!("cannot create the state dir {}", dir.display()), e)
+            })?;
+        }
+        Ok(())
+    }
+}

@@ -1,0 +1,229 @@
+//! The solver thread: one sink per stream, fed the completed episodes in order; after each
+//! decision the stream's snapshot goes to the state dir, then its records are printed and
+//! republished on `NAME/events`.
+
+use std::sync::Arc;
+use std::thread;
+use std::time::{Duration, Instant};
+
+use crossbeam_channel::Receiver;
+use hdrhistogram::Histogram;
+
+use super::{histogram, MonitorSettings, StreamOutcome, Work};
+use crate::error::{Error, Result};
+use crate::transport::events::EventPublisher;
+use crate::transport::node::create_node;
+use crate::transport::payload::now_ns;
+use crate::transport::reassembly::CompletedEpisode;
+use crate::transport::record::{Output, Record};
+use crate::transport::sink::{EpisodeMeta, EpisodeSink, SinkFactory, StreamInfo};
+use crate::transport::state::{self, StreamSnapshot, SNAPSHOT_FORMAT};
+
+struct SolverStream {
+    info: StreamInfo,
+    sink: Box<dyn EpisodeSink>,
+    events: Option<EventPublisher>,
+    next_seq: u64,
+    last_episode: Option<u64>,
+    failure: Option<String>,
+}
+
+/// The streams' outcomes, the decision and the sink-time histograms.
+type SolverResult = Result<(Vec<StreamOutcome>, Histogram<u64>, Histogram<u64>)>;
+
+/// The solver thread: decides each episode, snapshots, prints and republishes.
+pub(super) fn solve(
+    settings: MonitorSettings,
+    factory: Arc<dyn SinkFactory>,
+    mut output: Output,
+    rx: Receiver<Work>,
+) -> SolverResult {
+    let node = if settings.publish_events {
+        Some(create_node("regimewatch-monitor-events")?)
+    } else {
+        None
+    };
+    let n = settings.services.len();
+    let mut streams: Vec<Option<SolverStream>> = (0..n).map(|_| None).collect();
+    let mut outcomes: Vec<Option<StreamOutcome>> = vec![None; n];
+    let mut hist = histogram();
+    let mut sink_hist = histogram();
+    let emit = |output: &mut Output, events: &Option<EventPublisher>, r: &Record| {
+        output.emit(r);
+        if let Some(p) = events {
+            let _ = p.publish(r.to_json().to_string().as_bytes());
+        }
+    };
+    for work in rx.iter() {
+        match work {
+            Work::Record(r) => {
+                let events = streams
+                    .iter()
+                    .flatten()
+                    .find(|s| s.info.service == r.stream)
+                    .and_then(|s| s.events.as_ref());
+                output.emit(&r);
+                if let Some(p) = events {
+                    let _ = p.publish(r.to_json().to_string().as_bytes());
+                }
+            }
+            Work::Opened {
+                idx,
+                info,
+                resume_seq,
+                snapshot,
+            } => {
+                let mut sink = factory.create(&info)?;
+                let mut episodes = 0;
+                let mut last_episode = None;
+                if let Some(snap) = snapshot {
+                    if snap.sink != factory.name() {
+                        return Err(Error::Invalid(format!(
+                            "the snapshot of '{}' was made by sink '{}', this monitor runs sink '{}': use another --state-dir",
+                            info.service, snap.sink, factory.name()
+                        )));
+                    }
+                    sink.restore(snap.sink_state)?;
+                    episodes = snap.counters.episodes;
+                    last_episode = snap.last_episode;
+                }
+                let events = match &node {
+                    Some(node) => Some(EventPublisher::new(node, &info.service)?),
+                    None => None,
+                };
+                let r = Record::opened(
+                    &info.service,
+                    &info.decl,
+                    resume_seq,
+                    episodes,
+                    factory.name(),
+                );
+                emit(&mut output, &events, &r);
+                streams[idx] = Some(SolverStream {
+                    info,
+                    sink,
+                    events,
+                    next_seq: resume_seq,
+                    last_episode,
+                    failure: None,
+                });
+            }
+            Work::Report { idx, report } => {
+                if let Some(s) = &streams[idx] {
+                    emit(
+                        &mut output,
+                        &s.events,
+                        &Record::report(&s.info.service, &report),
+                    );
+                }
+            }
+            Work::Episode { idx, ep, counters } => {
+                let Some(s) = streams[idx].as_mut() else {
+                    continue;
+                };
+                if s.failure.is_some() {
+                    continue;
+                }
+                let CompletedEpisode {
+                    index,
+                    label,
+                    first_seq,
+                    next_seq,
+                    end_ts_ns,
+                    episode,
+                } = ep;
+                let meta = EpisodeMeta {
+                    index,
+                    label,
+                    first_seq,
+                };
+                let steps = episode.len();
+                let started = Instant::now();
+                let decided = s.sink.on_episode(&meta, episode);
+                let _ = sink_hist.record((started.elapsed().as_nanos() as u64).max(1));
+                let events = match decided {
+                    Ok(events) => events,
+                    Err(e) => {
+                        let r = Record::sink_failed(&s.info.service, &meta, &e.to_string());
+                        emit(&mut output, &s.events, &r);
+                        s.failure = Some(format!("sink error on episode {index}: {e}"));
+                        continue;
+                    }
+                };
+                s.next_seq = next_seq;
+                s.last_episode = Some(index);
+                if let Some(dir) = &settings.state_dir {
+                    let snap = StreamSnapshot {
+                        format: SNAPSHOT_FORMAT,
+                        service: s.info.service.clone(),
+                        decl: s.info.decl,
+                        next_seq: s.next_seq,
+                        last_episode: s.last_episode,
+                        counters,
+                        sink: factory.name().to_string(),
+                        sink_state: s.sink.snapshot()?,
+                    };
+                    state::save(dir, &snap)?;
+                }
+                let decision_ns = now_ns().saturating_sub(end_ts_ns).max(1);
+                let _ = hist.record(decision_ns);
+                for e in &events {
+                    emit(
+                        &mut output,
+                        &s.events,
+                        &Record::sink_event(&s.info.service, &meta, e),
+                    );
+                }
+                let r = Record::episode(
+                    &s.info.service,
+                    &meta,
+                    next_seq,
+                    steps,
+                    decision_ns,
+                    rx.len(),
+                    &counters,
+                )
+                .with_status(s.sink.status().as_ref());
+                emit(&mut output, &s.events, &r);
+            }
+            Work::Closing {
+                idx,
+                counters,
+                failure,
+            } => {
+                let name = &settings.services[idx];
+                let (resume_seq, summary, line, failure, events) = match &streams[idx] {
+                    Some(s) => (
+                        s.next_seq,
+                        s.sink.summary(),
+                        s.sink.summary_line(),
+                        failure.or_else(|| s.failure.clone()),
+                        s.events.as_ref(),
+                    ),
+                    None => (0, serde_json::Value::Null, "none".into(), failure, None),
+                };
+                let r = Record::summary(name, &counters, resume_seq, &summary, &line);
+                output.emit(&r);
+                if let Some(p) = events {
+                    let _ = p.publish(r.to_json().to_string().as_bytes());
+                }
+                outcomes[idx] = Some(StreamOutcome {
+                    service: name.clone(),
+                    counters,
+                    resume_seq,
+                    sink_summary: summary,
+                    failure,
+                });
+            }
+        }
+    }
+    if streams.iter().flatten().any(|s| s.events.is_some()) {
+        // A subscriber that has not polled since the last records would lose them with the
+        // publisher: give readers of NAME/events a moment before the publishers go.
+        thread::sleep(EVENTS_LINGER);
+    }
+    Ok((outcomes.into_iter().flatten().collect(), hist, sink_hist))
+}
+
+/// How long the monitor keeps its events publishers after the last record.
+pub const EVENTS_LINGER: Duration = Duration::from_millis(200);
