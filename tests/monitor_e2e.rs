@@ -1,14 +1,20 @@
 //! `feed` and `monitor` as processes (the built binary) over iceoryx2: every episode arrives
 //! intact, crashes and restarts lose nothing and process nothing twice, faults are reported.
-//! The transport tests use the counting sink; the product tests (`como_*`) feed Lake Como
-//! daily tables to the NS-Σ-GIRL sink and compare the monitor's final segmentation with the
-//! batch search on the same table (`run_segment` on the Σ-GIRL cost) and, on the 65-year
-//! history, with `regimewatch replay` of the table (segmentation and every event).
+//!
+//! Each fault scenario (SIGKILL and restart, a producer dying mid-episode, a sequence gap, many
+//! streams) is written once, as a function of the [`Sink`] the monitor runs, and run on both:
+//! `--sink count` on small synthetic `.npy` datasets (the transport: the counting sink lists every
+//! episode it saw with its digest), and `--sink ns-girl` on simulated Lake Como tables (the
+//! product: the monitor's final segmentation must equal the batch search on the same episodes,
+//! `run_segment` on the Σ-GIRL cost). `for_both_sinks!` makes one `#[test]` per scenario and sink
+//! (`SCENARIO::count`, `SCENARIO::ns_girl`). The 65-year history is also compared with
+//! `regimewatch replay` of the table (segmentation and every event).
 //!
 //! Every test uses its own service names (pid + counter), bounds every wait, kills what it
 //! started, and removes dead processes' shared memory at the end.
 
 use std::io::{BufRead, BufReader};
+use std::ops::Range;
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Output, Stdio};
 use std::sync::atomic::{AtomicUsize, Ordering};
@@ -394,138 +400,147 @@ fn every_episode_arrives_intact_per_step_and_per_episode() {
     cleanup();
 }
 
-#[test]
-fn a_sigkilled_monitor_resumes_from_its_snapshot_without_losing_or_repeating_an_episode() {
-    let dir = Scratch::new("restart");
-    let state = dir.0.join("state");
-    let state_s = state.to_str().unwrap();
-    let d = dataset(2, 10, 2);
-    let (data, d) = write_dataset(&dir.0, "d", &d);
-    let s = unique("restart");
+// ---------------------------------------------------------------------------------------------
+// The fault scenarios, once each, on both sinks.
 
-    let mut m1 = Monitor::start_count(&[&s], &["--state-dir", state_s]);
-    m1.wait_for("waiting", |v| v["event"] == "waiting");
-    let mut f1 = spawn_feed(&data, &s, &["--rate", "300"]);
-    m1.wait_for("3 episodes", |v| {
-        v["event"] == "episode" && v["episode"] == 2
-    });
-    m1.kill9();
-
-    let mut m2 = Monitor::start_count(&[&s], &["--state-dir", state_s, "--until-end"]);
-    // the first producer notices that its subscriber is gone and stops (or had finished)
-    let f1_status = wait_child(&mut f1, "first feed");
-    let f1_out = f1.wait_with_output().unwrap();
-    assert!(
-        !f1_status.success() && text(&f1_out.stderr).contains("disappeared")
-            || text(&f1_out.stdout).contains("finished"),
-        "first feed: {} / {}",
-        text(&f1_out.stdout),
-        text(&f1_out.stderr)
-    );
-    // replay from the start: what was processed is ignored, the rest is processed once
-    let mut f2 = spawn_feed(&data, &s, &["--from-seq", "0"]);
-    let open = m2.wait_for("resumed stream", |v| v["event"] == "stream_open");
-    let resume = open["resume_seq"].as_u64().unwrap();
-    assert!(resume >= 3 * 20, "resumed at {resume}");
-    let f2_status = wait_child(&mut f2, "second feed");
-    let f2_out = f2.wait_with_output().unwrap();
-    assert!(f2_status.success(), "second feed: {}", text(&f2_out.stderr));
-    assert!(
-        text(&f2_out.stdout).contains("acknowledged"),
-        "{}",
-        text(&f2_out.stdout)
-    );
-    let (status, records, err) = m2.finish();
-    assert!(status.success(), "monitor 2: {err}");
-    let sum = summary(&records, &s);
-    assert_eq!(seen(sum), expected(&d, 0..10));
-    assert!(sum["counters"]["duplicate_steps"].as_u64().unwrap() >= resume);
-    assert_eq!(sum["counters"]["gaps"], 0);
-    cleanup();
+/// The sink a scenario's monitor runs.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Sink {
+    /// `--sink count` on synthetic `.npy` datasets.
+    Count,
+    /// `--sink ns-girl` (the default) on simulated 12-year Lake Como tables.
+    NsGirl,
 }
 
-#[test]
-fn a_producer_dying_mid_episode_is_reported_and_the_episode_resent_whole() {
-    let dir = Scratch::new("crash");
-    let d = dataset(3, 5, 2);
-    let (data, d) = write_dataset(&dir.0, "d", &d);
-    let s = unique("crash");
-    let mut m = Monitor::start_count(&[&s], &["--until-end"]);
-    m.wait_for("waiting", |v| v["event"] == "waiting");
-    // episodes are 20, 21, 22 … steps: step 50 is inside episode 2 (seq 41..63)
-    let out = feed(&data, &s, &["--crash-after-steps", "50"]);
-    assert!(!out.status.success(), "the crash hook did not crash");
-    let inc = m.wait_for("the cut episode reported", |v| {
-        v["event"] == "incomplete_episode"
-    });
-    assert_eq!(inc["episode"], 2);
-    assert_eq!(inc["steps_received"], 50 - 41);
-    assert!(
-        inc["reason"].as_str().unwrap().contains("producer is gone"),
-        "{inc}"
-    );
-    let out = feed(&data, &s, &["--from-seq", "41"]);
-    assert!(out.status.success(), "{}", text(&out.stderr));
-    let (status, records, err) = m.finish();
-    assert!(status.success(), "{err}");
-    let sum = summary(&records, &s);
-    assert_eq!(seen(sum), expected(&d, 0..5));
-    assert_eq!(sum["counters"]["gaps"], 0);
-    assert_eq!(sum["counters"]["incomplete_episodes"], 1);
-    cleanup();
+/// A stream's data: the file or folder `feed` reads, and its episodes as the monitor sees them.
+struct Data {
+    path: PathBuf,
+    d: Dataset,
 }
 
-#[test]
-fn a_sequence_gap_is_reported_and_processing_resumes_at_the_next_whole_episode() {
-    let dir = Scratch::new("gap");
-    let d = dataset(4, 5, 2);
-    let (data, d) = write_dataset(&dir.0, "d", &d);
-    let s = unique("gap");
-    let mut m = Monitor::start_count(&[&s], &["--until-end"]);
-    m.wait_for("waiting", |v| v["event"] == "waiting");
-    let out = feed(&data, &s, &["--from-seq", "50"]);
-    assert!(out.status.success(), "{}", text(&out.stderr));
-    assert!(
-        text(&out.stderr).contains("is step 9 of episode 2"),
-        "{}",
-        text(&out.stderr)
-    );
-    let (status, records, err) = m.finish();
-    assert!(status.success(), "{err}");
-    let gap = records
-        .iter()
-        .find(|v| v["event"] == "gap")
-        .expect("a gap record");
-    assert_eq!(
-        (
-            gap["expected_seq"].as_u64(),
-            gap["got_seq"].as_u64(),
-            gap["missing_steps"].as_u64()
-        ),
-        (Some(0), Some(50), Some(50))
-    );
-    let inc = records
-        .iter()
-        .find(|v| v["event"] == "incomplete_episode")
-        .expect("the cut episode");
-    assert_eq!(inc["episode"], 2);
-    assert_eq!(seen(summary(&records, &s)), expected(&d, 3..5));
-    cleanup();
+impl Data {
+    /// The first seq (step) of episode `k`.
+    fn seq(&self, k: usize) -> u64 {
+        self.d.episodes[..k].iter().map(|e| e.len() as u64).sum()
+    }
 }
 
-#[test]
-fn mismatched_dimensions_are_refused_with_a_clear_error_on_both_sides() {
+impl Sink {
+    /// The scenario's constant for this sink.
+    fn pick<T>(self, count: T, ns: T) -> T {
+        match self {
+            Sink::Count => count,
+            Sink::NsGirl => ns,
+        }
+    }
+
+    /// The data of seed `seed`: `episodes` synthetic episodes of state dim `state_dim` (count),
+    /// or a simulated 12-year Como history (NS-Σ-GIRL, where the shape arguments do not apply).
+    fn data(self, dir: &Path, seed: u64, episodes: usize, state_dim: usize) -> Data {
+        match self {
+            Sink::Count => {
+                let name = format!("d{seed}-{episodes}-{state_dim}");
+                let (path, d) = write_dataset(dir, &name, &dataset(seed, episodes, state_dim));
+                Data { path, d }
+            }
+            Sink::NsGirl => {
+                let path = simulate_como(dir, seed, 12);
+                let d = como_dataset(&path);
+                Data { path, d }
+            }
+        }
+    }
+
+    /// A monitor on `services` running this sink (with its bound on waits).
+    fn monitor(self, services: &[&str], extra: &[&str]) -> Monitor {
+        match self {
+            Sink::Count => Monitor::start_count(services, extra),
+            Sink::NsGirl => Monitor::start_ns(services, extra),
+        }
+    }
+
+    /// Bound on a feed that waits for this sink's decisions.
+    fn timeout(self) -> Duration {
+        self.pick(TIMEOUT, LONG)
+    }
+
+    /// Starts a feed that waits for this sink's acknowledgements (NS-Σ-GIRL: `--ack-timeout
+    /// 300`, the decisions take seconds).
+    fn spawn_feed(self, data: &Path, service: &str, extra: &[&str]) -> Child {
+        let mut args = self.pick(vec![], vec!["--ack-timeout", "300"]);
+        args.extend_from_slice(extra);
+        spawn_feed(data, service, &args)
+    }
+
+    /// Runs such a feed to its end (bounded).
+    fn feed(self, data: &Path, service: &str, extra: &[&str]) -> Output {
+        match self {
+            Sink::Count => feed(data, service, extra),
+            Sink::NsGirl => feed_ns(data, service, extra),
+        }
+    }
+
+    /// The stream's summary shows episodes `range` of `data`, each exactly once: the counting
+    /// sink's list of (index, first seq, steps, digest), or the NS-Σ-GIRL labels and the batch
+    /// segmentation of those episodes.
+    fn assert_result(self, records: &[Value], stream: &str, data: &Data, range: Range<usize>) {
+        match self {
+            Sink::Count => assert_eq!(
+                seen(summary(records, stream)),
+                expected(&data.d, range),
+                "stream {stream}"
+            ),
+            Sink::NsGirl => assert_ns_result(records, stream, &data.d, range),
+        }
+    }
+}
+
+/// One `#[test]` per scenario and sink: `SCENARIO::count` and `SCENARIO::ns_girl`.
+macro_rules! for_both_sinks {
+    ($($scenario:ident),* $(,)?) => {
+        $(
+            mod $scenario {
+                #[test]
+                fn count() {
+                    super::$scenario(super::Sink::Count);
+                }
+
+                #[test]
+                fn ns_girl() {
+                    super::$scenario(super::Sink::NsGirl);
+                }
+            }
+        )*
+    };
+}
+
+for_both_sinks!(
+    a_sigkilled_monitor_resumes_from_its_snapshot_without_losing_or_repeating_an_episode,
+    a_producer_dying_mid_episode_is_reported_and_the_episode_resent_whole,
+    a_sequence_gap_is_reported_and_processing_resumes_at_the_next_whole_episode,
+    one_monitor_watches_eight_streams_at_once,
+    mismatched_dimensions_are_refused_with_a_clear_error_on_both_sides,
+);
+
+/// A feed whose dimensions differ from the stream's is refused by the feed (the live service) and
+/// by a restarted monitor (its snapshot); SIGTERM ends the monitor with its summary. Both sinks
+/// run on the same synthetic datasets: the dimensions are the transport's business.
+fn mismatched_dimensions_are_refused_with_a_clear_error_on_both_sides(sink: Sink) {
     let dir = Scratch::new("dims");
     let state = dir.0.join("state");
     let state_s = state.to_str().unwrap();
     let a = dataset(5, 3, 2);
     let b = dataset(5, 3, 3);
     let (data_a, a) = write_dataset(&dir.0, "a", &a);
+    let a = Data {
+        path: data_a.clone(),
+        d: a,
+    };
     let (data_b, _) = write_dataset(&dir.0, "b", &b);
     let s = unique("dims");
 
     // producer side: the stream exists (held by the monitor) with ds = 2; a ds = 3 feed is refused
-    let mut m = Monitor::start_count(&[&s], &["--state-dir", state_s]);
+    let mut m = sink.monitor(&[&s], &["--state-dir", state_s]);
     m.wait_for("waiting", |v| v["event"] == "waiting");
     assert!(feed(&data_a, &s, &[]).status.success());
     m.wait_for("all of a", |v| v["event"] == "stream_end");
@@ -542,7 +557,7 @@ fn mismatched_dimensions_are_refused_with_a_clear_error_on_both_sides() {
     m.term();
     let (status, records, err) = m.finish();
     assert!(status.success(), "{err}");
-    assert_eq!(seen(summary(&records, &s)), expected(&a, 0..3));
+    sink.assert_result(&records, &s, &a, 0..3);
 
     // monitor side: the snapshot says ds = 2, the service now declares ds = 3
     let snap: Vec<_> = std::fs::read_dir(&state)
@@ -552,7 +567,7 @@ fn mismatched_dimensions_are_refused_with_a_clear_error_on_both_sides() {
     assert_eq!(snap.len(), 1);
     let before = std::fs::read(&snap[0]).unwrap();
     let mut f = spawn_feed(&data_b, &s, &["--wait-timeout", "3"]);
-    let m2 = Monitor::start_count(&[&s], &["--state-dir", state_s, "--until-end"]);
+    let m2 = sink.monitor(&[&s], &["--state-dir", state_s, "--until-end"]);
     let (status, records, err) = m2.finish();
     assert!(!status.success());
     assert!(
@@ -570,32 +585,193 @@ fn mismatched_dimensions_are_refused_with_a_clear_error_on_both_sides() {
     cleanup();
 }
 
-#[test]
-fn one_monitor_watches_eight_streams_at_once() {
-    let dir = Scratch::new("multi");
-    let sets: Vec<(String, PathBuf, Dataset)> = (0..8)
-        .map(|i| {
-            let (p, d) = write_dataset(
-                &dir.0,
-                &format!("d{i}"),
-                &dataset(100 + i, 4, 1 + (i as usize % 3)),
-            );
-            (unique("multi"), p, d)
-        })
-        .collect();
-    let names: Vec<&str> = sets.iter().map(|(s, _, _)| s.as_str()).collect();
-    let mut m = Monitor::start_count(&names, &["--until-end"]);
-    for n in &names {
-        m.wait_for("waiting", |v| v["event"] == "waiting" && v["stream"] == *n);
+/// SIGKILL mid-history, restart from the state dir, replay from seq 0: nothing lost, nothing
+/// processed twice (with NS-Σ-GIRL: the final segmentation is the batch one).
+fn a_sigkilled_monitor_resumes_from_its_snapshot_without_losing_or_repeating_an_episode(
+    sink: Sink,
+) {
+    let dir = Scratch::new("restart");
+    let state = dir.0.join("state");
+    let state_s = state.to_str().unwrap();
+    let data = sink.data(&dir.0, sink.pick(2, 11), 10, 2);
+    let n = data.d.len();
+    let s = unique("restart");
+    // killed once this episode is decided (count: 20 + 21 + 22 steps; Como: 5 years)
+    let killed_after = sink.pick(2, 4);
+
+    let mut m1 = sink.monitor(&[&s], &["--state-dir", state_s]);
+    m1.wait_for("waiting", |v| v["event"] == "waiting");
+    // count: 300 steps/s; Como: 365 steps a year at 2000 steps/s, a year every 0.18 s
+    let mut f1 = spawn_feed(&data.path, &s, &["--rate", sink.pick("300", "2000")]);
+    m1.wait_for(&format!("{} episodes decided", killed_after + 1), |v| {
+        v["event"] == "episode" && v["episode"] == killed_after
+    });
+    m1.kill9();
+
+    let mut m2 = sink.monitor(&[&s], &["--state-dir", state_s, "--until-end"]);
+    // the first producer notices that its subscriber is gone and stops (or had finished)
+    let f1_status = wait_child(&mut f1, "first feed");
+    let f1_out = f1.wait_with_output().unwrap();
+    assert!(
+        !f1_status.success() && text(&f1_out.stderr).contains("disappeared")
+            || text(&f1_out.stdout).contains("finished"),
+        "first feed: {} / {}",
+        text(&f1_out.stdout),
+        text(&f1_out.stderr)
+    );
+    // replay from the start: what was processed is ignored, the rest is processed once
+    let mut f2 = sink.spawn_feed(&data.path, &s, &["--from-seq", "0"]);
+    let open = m2.wait_for("resumed stream", |v| v["event"] == "stream_open");
+    let resume = open["resume_seq"].as_u64().unwrap();
+    let processed = open["episodes_processed"].as_u64().unwrap();
+    assert!(resume >= data.seq(killed_after + 1), "resumed at {resume}");
+    assert!(
+        processed > killed_after as u64,
+        "killed mid-history: {open}"
+    );
+    if sink == Sink::NsGirl {
+        assert!(processed < n as u64, "killed mid-history: {open}");
     }
-    let mut feeds: Vec<Child> = sets.iter().map(|(s, p, _)| spawn_feed(p, s, &[])).collect();
-    for f in &mut feeds {
-        assert!(wait_child(f, "feed").success());
+    assert_eq!(resume, data.seq(processed as usize), "{open}");
+    let f2_status = wait_child_for(&mut f2, "second feed", sink.timeout());
+    let f2_out = f2.wait_with_output().unwrap();
+    assert!(f2_status.success(), "second feed: {}", text(&f2_out.stderr));
+    assert!(
+        text(&f2_out.stdout).contains("acknowledged"),
+        "{}",
+        text(&f2_out.stdout)
+    );
+    let (status, records, err) = m2.finish();
+    assert!(status.success(), "monitor 2: {err}");
+    sink.assert_result(&records, &s, &data, 0..n);
+    let sum = summary(&records, &s);
+    assert!(sum["counters"]["duplicate_steps"].as_u64().unwrap() >= resume);
+    assert!(count(&records, "duplicates") >= 1);
+    assert_eq!(sum["counters"]["gaps"], 0);
+    cleanup();
+}
+
+/// The producer crashes inside an episode: the cut episode is reported and dropped, and a feed
+/// restarted at its first step delivers it whole (the engine never sees the partial one).
+fn a_producer_dying_mid_episode_is_reported_and_the_episode_resent_whole(sink: Sink) {
+    let dir = Scratch::new("crash");
+    let data = sink.data(&dir.0, sink.pick(3, 12), 5, 2);
+    let n = data.d.len();
+    let s = unique("crash");
+    let mut m = sink.monitor(&[&s], &["--until-end"]);
+    m.wait_for("waiting", |v| v["event"] == "waiting");
+    // count: episodes are 20, 21, 22 … steps, step 50 is inside episode 2 (seq 41..63);
+    // Como: year 3 is seq 1095..1460
+    let (k, crash) = sink.pick((2, 50), (3, 1200));
+    assert_eq!(data.seq(k), sink.pick(41, 1095));
+    assert!(data.seq(k) < crash && crash < data.seq(k + 1));
+    let out = feed(&data.path, &s, &["--crash-after-steps", &crash.to_string()]);
+    assert!(!out.status.success(), "the crash hook did not crash");
+    let inc = m.wait_for("the cut episode reported", |v| {
+        v["event"] == "incomplete_episode"
+    });
+    assert_eq!(
+        (inc["episode"].as_u64(), inc["label"].as_str()),
+        (Some(k as u64), Some(sink.pick("1992", "1949")))
+    );
+    assert_eq!(inc["label"], data.d.labels[k]);
+    assert_eq!(inc["steps_received"], crash - data.seq(k));
+    assert!(
+        inc["reason"].as_str().unwrap().contains("producer is gone"),
+        "{inc}"
+    );
+    let out = sink.feed(&data.path, &s, &["--from-seq", &data.seq(k).to_string()]);
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    let (status, records, err) = m.finish();
+    assert!(status.success(), "{err}");
+    assert_eq!(count(&records, "sink_error"), 0);
+    sink.assert_result(&records, &s, &data, 0..n);
+    let sum = summary(&records, &s);
+    assert_eq!(sum["counters"]["gaps"], 0);
+    assert_eq!(sum["counters"]["incomplete_episodes"], 1);
+    cleanup();
+}
+
+/// The feed starts inside an episode: the gap is reported, the cut episode skipped, and the
+/// sink sees whole episodes only, from the next one on.
+fn a_sequence_gap_is_reported_and_processing_resumes_at_the_next_whole_episode(sink: Sink) {
+    let dir = Scratch::new("gap");
+    let data = sink.data(&dir.0, sink.pick(4, 13), 5, 2);
+    let n = data.d.len();
+    let s = unique("gap");
+    let mut m = sink.monitor(&[&s], &["--until-end"]);
+    m.wait_for("waiting", |v| v["event"] == "waiting");
+    // count: seq 50 is step 9 of episode 2 (seq 41..63); Como: seq 400 is in year 1 (1947)
+    let (k, from) = sink.pick((2, 50u64), (1, 400));
+    assert!(data.seq(k) < from && from < data.seq(k + 1));
+    let out = sink.feed(&data.path, &s, &["--from-seq", &from.to_string()]);
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    let step = format!("is step {} of episode {k}", from - data.seq(k));
+    assert!(text(&out.stderr).contains(&step), "{}", text(&out.stderr));
+    if sink == Sink::Count {
+        assert!(
+            text(&out.stderr).contains("is step 9 of episode 2"),
+            "{}",
+            text(&out.stderr)
+        );
     }
     let (status, records, err) = m.finish();
     assert!(status.success(), "{err}");
-    for (s, _, d) in &sets {
-        assert_eq!(seen(summary(&records, s)), expected(d, 0..4), "stream {s}");
+    let gap = records
+        .iter()
+        .find(|v| v["event"] == "gap")
+        .expect("a gap record");
+    assert_eq!(
+        (
+            gap["expected_seq"].as_u64(),
+            gap["got_seq"].as_u64(),
+            gap["missing_steps"].as_u64()
+        ),
+        (Some(0), Some(from), Some(from))
+    );
+    let inc = records
+        .iter()
+        .find(|v| v["event"] == "incomplete_episode")
+        .expect("the cut episode");
+    assert_eq!(inc["episode"], k);
+    assert_eq!(inc["label"], sink.pick("1992", "1947"));
+    // count: episodes 3 and 4; Como: years 1948..1957, decided exactly as the batch search on them
+    sink.assert_result(&records, &s, &data, k + 1..n);
+    cleanup();
+}
+
+/// One monitor, eight streams fed at once, each with its own result.
+fn one_monitor_watches_eight_streams_at_once(sink: Sink) {
+    let dir = Scratch::new("multi");
+    let sets: Vec<(String, Data)> = (0..8u64)
+        .map(|i| {
+            let seed = sink.pick(100 + i, 1 + i);
+            let data = sink.data(&dir.0, seed, 4, 1 + (i as usize % 3));
+            (unique("multi"), data)
+        })
+        .collect();
+    // distinct seeds give distinct histories
+    let digests: std::collections::BTreeSet<u64> = sets
+        .iter()
+        .map(|(_, data)| episode_digest(&data.d.episodes[0]))
+        .collect();
+    assert_eq!(digests.len(), 8);
+    let names: Vec<&str> = sets.iter().map(|(s, _)| s.as_str()).collect();
+    let mut m = sink.monitor(&names, &["--until-end"]);
+    for n in &names {
+        m.wait_for("waiting", |v| v["event"] == "waiting" && v["stream"] == *n);
+    }
+    let mut feeds: Vec<Child> = sets
+        .iter()
+        .map(|(s, data)| sink.spawn_feed(&data.path, s, &[]))
+        .collect();
+    for f in &mut feeds {
+        assert!(wait_child_for(f, "feed", sink.timeout()).success());
+    }
+    let (status, records, err) = m.finish();
+    assert!(status.success(), "{err}");
+    for (s, data) in &sets {
+        sink.assert_result(&records, s, data, 0..data.d.len());
     }
     cleanup();
 }
@@ -786,149 +962,6 @@ fn como_the_monitor_decides_a_65_year_history_exactly_as_the_batch_search() {
         for key in ["new_change_points", "old_change_points", "regimes", "label"] {
             assert_eq!(r[key], m[key], "replay event {r} vs monitor's {m}");
         }
-    }
-    cleanup();
-}
-
-#[test]
-fn como_a_sigkilled_monitor_resumes_and_ends_with_the_batch_segmentation() {
-    let dir = Scratch::new("como-kill");
-    let table = simulate_como(&dir.0, 11, 12);
-    let d = como_dataset(&table);
-    let state = dir.0.join("state");
-    let state_s = state.to_str().unwrap();
-    let s = unique("como-kill");
-
-    let mut m1 = Monitor::start_ns(&[&s], &["--state-dir", state_s]);
-    m1.wait_for("waiting", |v| v["event"] == "waiting");
-    // 365 steps a year at 2000 steps/s: a year every 0.18 s
-    let mut f1 = spawn_feed(&table, &s, &["--rate", "2000"]);
-    m1.wait_for("5 years decided", |v| {
-        v["event"] == "episode" && v["episode"] == 4
-    });
-    m1.kill9();
-
-    let mut m2 = Monitor::start_ns(&[&s], &["--state-dir", state_s, "--until-end"]);
-    let f1_status = wait_child(&mut f1, "first feed");
-    let f1_out = f1.wait_with_output().unwrap();
-    assert!(
-        !f1_status.success() && text(&f1_out.stderr).contains("disappeared")
-            || text(&f1_out.stdout).contains("finished"),
-        "first feed: {} / {}",
-        text(&f1_out.stdout),
-        text(&f1_out.stderr)
-    );
-    let out = feed_ns(&table, &s, &["--from-seq", "0"]);
-    assert!(out.status.success(), "second feed: {}", text(&out.stderr));
-    let open = m2.wait_for("resumed", |v| v["event"] == "stream_open");
-    let processed = open["episodes_processed"].as_u64().unwrap();
-    assert!((5..12).contains(&processed), "killed mid-history: {open}");
-    assert_eq!(
-        open["resume_seq"].as_u64().unwrap(),
-        365 * open["episodes_processed"].as_u64().unwrap()
-    );
-    let (status, records, err) = m2.finish();
-    assert!(status.success(), "monitor 2: {err}");
-    assert!(count(&records, "duplicates") >= 1);
-    assert_ns_result(&records, &s, &d, 0..12);
-    cleanup();
-}
-
-#[test]
-fn como_a_producer_dying_mid_year_leaves_the_engine_intact() {
-    let dir = Scratch::new("como-crash");
-    let table = simulate_como(&dir.0, 12, 12);
-    let d = como_dataset(&table);
-    let s = unique("como-crash");
-    let mut m = Monitor::start_ns(&[&s], &["--until-end"]);
-    m.wait_for("waiting", |v| v["event"] == "waiting");
-    // year 3 is seq 1095..1460
-    let out = feed(&table, &s, &["--crash-after-steps", "1200"]);
-    assert!(!out.status.success(), "the crash hook did not crash");
-    let inc = m.wait_for("the cut year reported", |v| {
-        v["event"] == "incomplete_episode"
-    });
-    assert_eq!(
-        (inc["episode"].as_u64(), inc["label"].as_str()),
-        (Some(3), Some("1949"))
-    );
-    assert_eq!(inc["steps_received"], 1200 - 1095);
-    let out = feed_ns(&table, &s, &["--from-seq", "1095"]);
-    assert!(out.status.success(), "{}", text(&out.stderr));
-    let (status, records, err) = m.finish();
-    assert!(status.success(), "{err}");
-    assert_eq!(count(&records, "sink_error"), 0);
-    assert_ns_result(&records, &s, &d, 0..12);
-    cleanup();
-}
-
-#[test]
-fn como_a_sequence_gap_skips_the_cut_year_and_the_engine_sees_whole_years_only() {
-    let dir = Scratch::new("como-gap");
-    let table = simulate_como(&dir.0, 13, 12);
-    let d = como_dataset(&table);
-    let s = unique("como-gap");
-    let mut m = Monitor::start_ns(&[&s], &["--until-end"]);
-    m.wait_for("waiting", |v| v["event"] == "waiting");
-    let out = feed_ns(&table, &s, &["--from-seq", "400"]);
-    assert!(out.status.success(), "{}", text(&out.stderr));
-    let (status, records, err) = m.finish();
-    assert!(status.success(), "{err}");
-    let gap = records.iter().find(|v| v["event"] == "gap").unwrap();
-    assert_eq!(
-        (gap["expected_seq"].as_u64(), gap["got_seq"].as_u64()),
-        (Some(0), Some(400))
-    );
-    let inc = records
-        .iter()
-        .find(|v| v["event"] == "incomplete_episode")
-        .unwrap();
-    assert_eq!(inc["label"], "1947");
-    // years 1948..1957 only, decided exactly as the batch search on them
-    assert_ns_result(&records, &s, &d, 2..12);
-    cleanup();
-}
-
-#[test]
-fn como_one_monitor_decides_eight_reservoirs_each_with_its_own_result() {
-    let dir = Scratch::new("como8");
-    let sims: Vec<(Child, PathBuf)> = (1..=8)
-        .map(|seed| spawn_simulate(&dir.0, seed, 12))
-        .collect();
-    let tables: Vec<PathBuf> = sims
-        .into_iter()
-        .map(|(mut c, t)| {
-            let status = wait_child_for(&mut c, "simulate como", LONG);
-            assert!(status.success());
-            t
-        })
-        .collect();
-    let sets: Vec<(String, PathBuf, Dataset)> = tables
-        .into_iter()
-        .map(|t| (unique("como8"), t.clone(), como_dataset(&t)))
-        .collect();
-    // distinct seeds give distinct histories
-    let digests: std::collections::BTreeSet<u64> = sets
-        .iter()
-        .map(|(_, _, d)| episode_digest(&d.episodes[0]))
-        .collect();
-    assert_eq!(digests.len(), 8);
-    let names: Vec<&str> = sets.iter().map(|(s, _, _)| s.as_str()).collect();
-    let mut m = Monitor::start_ns(&names, &["--until-end"]);
-    for n in &names {
-        m.wait_for("waiting", |v| v["event"] == "waiting" && v["stream"] == *n);
-    }
-    let mut feeds: Vec<Child> = sets
-        .iter()
-        .map(|(s, p, _)| spawn_feed(p, s, &["--ack-timeout", "300"]))
-        .collect();
-    for f in &mut feeds {
-        assert!(wait_child_for(f, "feed", LONG).success());
-    }
-    let (status, records, err) = m.finish();
-    assert!(status.success(), "{err}");
-    for (s, _, d) in &sets {
-        assert_ns_result(&records, s, d, 0..12);
     }
     cleanup();
 }
