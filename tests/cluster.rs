@@ -2,25 +2,24 @@
 //! branch and bound against brute force, determinism, input errors, and the reference data
 //! (gridworld known groups; highway against the published clustering).
 
-use rand::{RngExt, SeedableRng};
-use rand_chacha::ChaCha8Rng;
-
 use regimewatch::cluster::{
     self, exact, ClusterSettings, EmSettings, ExactSettings, Expert, GroupCache, Likelihood, Method,
 };
 use regimewatch::data::{jacobians::load_jacobians, reference_or_skip};
 use regimewatch::girl::{CovarianceKind, SimplexSettings};
 use regimewatch::gradient::Jacobians;
+use regimewatch::rng;
 
 /// Per-episode Jacobians Ĵ_e = M + E_e with M = R (I − ωωᵀ/‖ω‖²) (so Mω = 0: ω is the intention)
 /// for a random R (each expert its own policy), and Gaussian noise E_e of scale `noise`.
 fn synthetic_jacobians(omega: &[f64], n: usize, d: usize, noise: f64, seed: u64) -> Jacobians {
     let q = omega.len();
-    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let mut rs = rng::seeded(seed);
     let mut gauss = || {
-        // Box–Muller.
-        let u: f64 = rng.random::<f64>().max(1e-300);
-        let v: f64 = rng.random::<f64>();
+        // Box–Muller on u ∈ [1e-300, 1): this test's own variant, kept so that its synthetic
+        // experts stay bit for bit what they were.
+        let u: f64 = rng::uniform(&mut rs).max(1e-300);
+        let v: f64 = rng::uniform(&mut rs);
         (-2.0 * u.ln()).sqrt() * (2.0 * std::f64::consts::PI * v).cos()
     };
     let r: Vec<f64> = (0..d * q).map(|_| gauss()).collect();
