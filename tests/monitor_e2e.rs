@@ -1,14 +1,16 @@
 //! `feed` and `monitor` as processes (the built binary) over iceoryx2: every episode arrives
 //! intact, crashes and restarts lose nothing and process nothing twice, faults are reported.
 //!
-//! Each fault scenario (SIGKILL and restart, a producer dying mid-episode, a sequence gap, many
-//! streams) is written once, as a function of the [`Sink`] the monitor runs, and run on both:
-//! `--sink count` on small synthetic `.npy` datasets (the transport: the counting sink lists every
-//! episode it saw with its digest), and `--sink ns-girl` on simulated Lake Como tables (the
-//! product: the monitor's final segmentation must equal the batch search on the same episodes,
-//! `run_segment` on the Σ-GIRL cost). `for_both_sinks!` makes one `#[test]` per scenario and sink
-//! (`SCENARIO::count`, `SCENARIO::ns_girl`). The 65-year history is also compared with
-//! `regimewatch replay` of the table (segmentation and every event).
+//! Each scenario (intact delivery per step and per episode, SIGKILL and restart, a producer dying
+//! mid-episode, a sequence gap, mismatched dimensions and SIGTERM, many streams) is written once,
+//! as a function of the [`Sink`] the monitor runs, and run on both: `--sink count` on small
+//! synthetic `.npy` datasets (the counting sink lists every episode it saw with its digest), and
+//! `--sink ns-girl` (the product: the summary's labels show every episode once, and the final
+//! segmentation must equal the batch search on the same episodes, `run_segment` on the Σ-GIRL
+//! cost) on simulated 12-year Lake Como tables, or on the synthetic datasets where the scenario
+//! is about the transport alone (intact delivery, dimensions). `for_both_sinks!` makes one
+//! `#[test]` per scenario and sink (`SCENARIO::count`, `SCENARIO::ns_girl`). The 65-year history
+//! is also compared with `regimewatch replay` of the table (segmentation and every event).
 //!
 //! Every test uses its own service names (pid + counter), bounds every wait, kills what it
 //! started, and removes dead processes' shared memory at the end.
@@ -361,45 +363,6 @@ fn cleanup() {
     cleanup_dead_nodes().unwrap();
 }
 
-#[test]
-fn every_episode_arrives_intact_per_step_and_per_episode() {
-    let dir = Scratch::new("intact");
-    let d = dataset(1, 6, 3);
-    let (data, d) = write_dataset(&dir.0, "d", &d);
-    for per_episode in [false, true] {
-        let s = unique("intact");
-        let mut m = Monitor::start_count(&[&s], &["--until-end"]);
-        m.wait_for("the monitor waiting", |v| v["event"] == "waiting");
-        let args: &[&str] = if per_episode { &["--per-episode"] } else { &[] };
-        let out = feed(&data, &s, args);
-        assert!(out.status.success(), "feed failed: {}", text(&out.stderr));
-        assert!(
-            text(&out.stdout).contains("finished"),
-            "{}",
-            text(&out.stdout)
-        );
-        let (status, records, err) = m.finish();
-        assert!(status.success(), "monitor failed: {err}");
-        let sum = summary(&records, &s);
-        assert_eq!(seen(sum), expected(&d, 0..6), "per_episode = {per_episode}");
-        assert_eq!(sum["counters"]["gaps"], 0);
-        assert_eq!(sum["counters"]["duplicate_steps"], 0);
-        assert_eq!(count(&records, "episode"), 6);
-        let open = records
-            .iter()
-            .find(|v| v["event"] == "stream_open")
-            .unwrap();
-        assert_eq!(open["decl"]["state_dim"], 3);
-        let labels: Vec<_> = records
-            .iter()
-            .filter(|v| v["event"] == "episode")
-            .map(|v| v["label"].clone())
-            .collect();
-        assert_eq!(labels[5], "1995");
-    }
-    cleanup();
-}
-
 // ---------------------------------------------------------------------------------------------
 // The fault scenarios, once each, on both sinks.
 
@@ -515,6 +478,7 @@ macro_rules! for_both_sinks {
 }
 
 for_both_sinks!(
+    every_episode_arrives_intact_per_step_and_per_episode,
     a_sigkilled_monitor_resumes_from_its_snapshot_without_losing_or_repeating_an_episode,
     a_producer_dying_mid_episode_is_reported_and_the_episode_resent_whole,
     a_sequence_gap_is_reported_and_processing_resumes_at_the_next_whole_episode,
@@ -582,6 +546,49 @@ fn mismatched_dimensions_are_refused_with_a_clear_error_on_both_sides(sink: Sink
     );
     let _ = f.kill();
     let _ = f.wait();
+    cleanup();
+}
+
+/// Published per step and per episode, every episode reaches the sink whole, once, in order,
+/// with its label. Both sinks run on the same synthetic dataset (the Como product run is
+/// `como_the_monitor_decides_a_65_year_history_exactly_as_the_batch_search`).
+fn every_episode_arrives_intact_per_step_and_per_episode(sink: Sink) {
+    let dir = Scratch::new("intact");
+    let d = dataset(1, 6, 3);
+    let (data, d) = write_dataset(&dir.0, "d", &d);
+    let data = Data { path: data, d };
+    for per_episode in [false, true] {
+        let s = unique("intact");
+        let mut m = sink.monitor(&[&s], &["--until-end"]);
+        m.wait_for("the monitor waiting", |v| v["event"] == "waiting");
+        let args: &[&str] = if per_episode { &["--per-episode"] } else { &[] };
+        let out = feed(&data.path, &s, args);
+        assert!(out.status.success(), "feed failed: {}", text(&out.stderr));
+        assert!(
+            text(&out.stdout).contains("finished"),
+            "{}",
+            text(&out.stdout)
+        );
+        let (status, records, err) = m.finish();
+        assert!(status.success(), "monitor failed: {err}");
+        eprintln!("per_episode = {per_episode}"); // shown with a failure below
+        sink.assert_result(&records, &s, &data, 0..6);
+        let sum = summary(&records, &s);
+        assert_eq!(sum["counters"]["gaps"], 0);
+        assert_eq!(sum["counters"]["duplicate_steps"], 0);
+        assert_eq!(count(&records, "episode"), 6);
+        let open = records
+            .iter()
+            .find(|v| v["event"] == "stream_open")
+            .unwrap();
+        assert_eq!(open["decl"]["state_dim"], 3);
+        let labels: Vec<_> = records
+            .iter()
+            .filter(|v| v["event"] == "episode")
+            .map(|v| v["label"].clone())
+            .collect();
+        assert_eq!(labels[5], "1995");
+    }
     cleanup();
 }
 
