@@ -176,17 +176,16 @@ pub fn bootstrap_jacobians(
 
 /// n indices drawn with replacement from replicate b's own stream of `seed`.
 fn draw_indices(n: usize, seed: u64, b: usize) -> Vec<usize> {
-    let mut r = rng::seeded(seed ^ (b as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15));
-    (0..n)
-        .map(|_| ((rng::uniform(&mut r) * n as f64) as usize).min(n - 1))
-        .collect()
+    let mut r = rng::stream(seed, b as u64);
+    (0..n).map(|_| rng::index(&mut r, n)).collect()
 }
 
 fn summarize(
     replicate: impl Fn(usize) -> Option<Vec<f64>> + Sync,
     settings: &BootstrapSettings,
 ) -> Result<WeightIntervals> {
-    let draws: Vec<Option<Vec<f64>>> = (0..settings.replicates).map(replicate).collect();
+    let draws: Vec<Option<Vec<f64>>> =
+        crate::parallel::map(settings.replicates, settings.threads, replicate);
     let ok: Vec<Vec<f64>> = draws.iter().flatten().cloned().collect();
     let failed = settings.replicates - ok.len();
     if ok.len() < settings.replicates.div_ceil(2) {
