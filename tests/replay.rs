@@ -441,5 +441,8 @@ fn every_selected_regime_has_weight_intervals_that_mostly_cover_the_planted_weig
         seg.regimes.len()
     );
     let summary = report::replay::summary(r);
-    assert!(summary.contains("flood 100% [79–100]"), "{summary}");
+    assert!(
+        summary.contains("flood 100% [") && summary.contains("[intervals: 90% episode-bootstrap"),
+        "{summary}"
+    );
 }

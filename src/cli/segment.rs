@@ -1,9 +1,10 @@
 //! `regimewatch segment`: NS-Σ-GIRL change points and per-regime weights over a history.
 //!
-//! Two cost sources: a precomputed matrix (`--costs FILE.npy`), or the Σ-GIRL interval cost on
+//! Two cost sources: a precomputed matrix (`--costs FILE.npy`), or an interval cost on
 //! demonstrations (`--data PATH`, any loader; a Lake Como daily table — recognised by its header
 //! `year,month,day,level,release,inflow,demand`, or forced with `--como` — goes through the
-//! paper's pipeline, one episode per year).
+//! paper's pipeline, one episode per year): the Σ-GIRL cost (`--cost paper`, default) or the
+//! behaviour cost (`--cost behaviour`).
 
 use std::path::PathBuf;
 
@@ -11,12 +12,23 @@ use anyhow::Context;
 
 use super::args::{DataArgs, IrlArgs};
 use super::replay::ScalingArg;
+use crate::cost::behaviour::BehaviourCost;
 use crate::cost::matrix::MatrixCost;
 use crate::cost::sigma_girl::{SigmaGirlCost, SigmaGirlCostSettings};
 use crate::cost::{IntervalCost, RegimeSolution};
 use crate::data::Dataset;
 use crate::report;
 use crate::search::{run_segment, PenaltyMode, SegmentSettings};
+
+/// The interval cost of `--data`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum CostArg {
+    /// The authors' NS-Σ-GIRL cost n·f(ω*) (paper eq. 14): did the intention change?
+    Paper,
+    /// −log-likelihood of the actions under one linear-Gaussian policy per regime: did the
+    /// behaviour change?
+    Behaviour,
+}
 
 /// Arguments of `regimewatch segment`.
 #[derive(Debug, clap::Args)]
@@ -28,6 +40,9 @@ pub struct SegmentArgs {
     data: DataArgs,
     #[command(flatten)]
     irl: IrlArgs,
+    /// The interval cost of `--data`.
+    #[arg(long, value_enum, default_value_t = CostArg::Paper)]
+    cost: CostArg,
     /// `--data` is a Lake Como daily table (detected from its header when not given).
     #[arg(long)]
     como: bool,
@@ -69,9 +84,18 @@ pub fn run(args: SegmentArgs) -> anyhow::Result<()> {
             } else {
                 args.data.load()?
             };
-            let cost = sigma_girl_cost(&args.irl, data.clone())?;
-            segment_and_print(&cost, &settings, &data.labels, args.json)
-                .with_context(|| format!("segmenting {}", path.display()))
+            let what = || format!("segmenting {}", path.display());
+            match args.cost {
+                CostArg::Paper => {
+                    let cost = sigma_girl_cost(&args.irl, data.clone())?;
+                    segment_and_print(&cost, &settings, &data.labels, args.json).with_context(what)
+                }
+                CostArg::Behaviour => {
+                    let cost =
+                        BehaviourCost::with_episodes(data.episodes.clone()).with_context(what)?;
+                    segment_and_print(&cost, &settings, &data.labels, args.json).with_context(what)
+                }
+            }
         }
         (None, None) => anyhow::bail!(
             "nothing to segment: pass --data PATH (demonstrations) or --costs FILE.npy"
