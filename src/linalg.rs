@@ -93,6 +93,35 @@ pub fn symmetric_eigenvalues(a: &[f64], n: usize) -> Vec<f64> {
         .unwrap_or_default()
 }
 
+/// Eigen-decomposition of a symmetric row-major n×n matrix (faer's self-adjoint solver, lower
+/// triangle read): (eigenvalues nondecreasing, eigenvectors as the columns of a row-major n×n
+/// matrix, column k for eigenvalue k). Each eigenvector is normalised to unit length with its
+/// largest-magnitude component positive (the first such on ties), so the result does not depend
+/// on the solver's sign convention. Empty vectors when the solver fails (non-finite input).
+pub fn symmetric_eigen(a: &[f64], n: usize) -> (Vec<f64>, Vec<f64>) {
+    let m = faer::Mat::<f64>::from_fn(n, n, |i, j| a[i * n + j]);
+    let Ok(evd) = m.self_adjoint_eigen(faer::Side::Lower) else {
+        return (Vec::new(), Vec::new());
+    };
+    let (u, s) = (evd.U(), evd.S().column_vector());
+    let values: Vec<f64> = (0..n).map(|k| s[k]).collect();
+    let mut vectors = vec![0.0; n * n];
+    for k in 0..n {
+        let big = (0..n).fold(0, |b, i| {
+            if u[(i, k)].abs() > u[(b, k)].abs() {
+                i
+            } else {
+                b
+            }
+        });
+        let sign = if u[(big, k)] < 0.0 { -1.0 } else { 1.0 };
+        for i in 0..n {
+            vectors[i * n + k] = sign * u[(i, k)];
+        }
+    }
+    (values, vectors)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -122,6 +151,33 @@ mod tests {
         let eig = symmetric_eigenvalues(&a, n);
         let logdet: f64 = eig.iter().map(|e| e.ln()).sum();
         assert!((cholesky_logdet(&l, n) - logdet).abs() < 1e-10);
+    }
+
+    #[test]
+    fn symmetric_eigen_reconstructs_the_matrix_in_nondecreasing_order() {
+        let a = [4.0, 1.0, -2.0, 1.0, 2.0, 0.5, -2.0, 0.5, -3.0];
+        let n = 3;
+        let (lam, v) = symmetric_eigen(&a, n);
+        assert!(lam.windows(2).all(|w| w[0] <= w[1]), "{lam:?}");
+        assert_eq!(lam, symmetric_eigenvalues(&a, n));
+        for i in 0..n {
+            for j in 0..n {
+                let r: f64 = (0..n).map(|k| lam[k] * v[i * n + k] * v[j * n + k]).sum();
+                assert!((r - a[i * n + j]).abs() < 1e-12, "({i}, {j}): {r}");
+                let o: f64 = (0..n).map(|k| v[k * n + i] * v[k * n + j]).sum();
+                assert!((o - if i == j { 1.0 } else { 0.0 }).abs() < 1e-12);
+            }
+        }
+        // Sign convention: the largest component of every eigenvector is positive.
+        for k in 0..n {
+            let col: Vec<f64> = (0..n).map(|i| v[i * n + k]).collect();
+            let big = col
+                .iter()
+                .fold(0.0f64, |m, x| if x.abs() > m.abs() { *x } else { m });
+            assert!(big > 0.0, "{col:?}");
+        }
+        let (lam, v) = symmetric_eigen(&[2.0, 0.0, 0.0, 1.0], 2);
+        assert_eq!((lam, v), (vec![1.0, 2.0], vec![0.0, 1.0, 1.0, 0.0]));
     }
 
     #[test]

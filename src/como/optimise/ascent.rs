@@ -7,67 +7,11 @@ use super::{OptimiserSettings, Q};
 use crate::como::operator::{Operator, N_PARAMS};
 use crate::como::world::World;
 
-/// Eigen-decomposition of a symmetric n×n matrix by cyclic Jacobi rotations: (eigenvalues,
-/// eigenvectors as the columns of a row-major n×n matrix).
-///
-/// Deliberately not faer's solver: θ* of the shipped fixture depends on the rounding of this
-/// decomposition (it seeds the BFGS inverse of every ascent). With faer's (sorted, differently
-/// rounded) eigenpairs `simulate como --seed 1946` still converges in the same iteration counts,
-/// but θ* moves by up to 1.2e-6 (relative) and 3 rows of `fixtures/como/daily.csv` change in the
-/// last written digit, so the documented command would no longer regenerate the fixture byte for
-/// byte. Swap it (and regenerate the fixture) only together.
-pub fn symmetric_eigen(a: &[f64], n: usize) -> (Vec<f64>, Vec<f64>) {
-    let mut a = a.to_vec();
-    let mut v = vec![0.0; n * n];
-    for i in 0..n {
-        v[i * n + i] = 1.0;
-    }
-    for _sweep in 0..100 {
-        let off: f64 = (0..n)
-            .flat_map(|i| (0..n).filter(move |&j| j != i).map(move |j| (i, j)))
-            .map(|(i, j)| a[i * n + j] * a[i * n + j])
-            .sum();
-        let scale: f64 = a.iter().map(|x| x * x).sum();
-        if off <= 1e-30 * scale.max(1e-300) {
-            break;
-        }
-        for p in 0..n {
-            for q in p + 1..n {
-                let apq = a[p * n + q];
-                if apq == 0.0 {
-                    continue;
-                }
-                let theta = (a[q * n + q] - a[p * n + p]) / (2.0 * apq);
-                let t = theta.signum() / (theta.abs() + (theta * theta + 1.0).sqrt());
-                let t = if theta == 0.0 { 1.0 } else { t };
-                let c = 1.0 / (t * t + 1.0).sqrt();
-                let s = t * c;
-                for k in 0..n {
-                    let (akp, akq) = (a[k * n + p], a[k * n + q]);
-                    a[k * n + p] = c * akp - s * akq;
-                    a[k * n + q] = s * akp + c * akq;
-                }
-                for k in 0..n {
-                    let (apk, aqk) = (a[p * n + k], a[q * n + k]);
-                    a[p * n + k] = c * apk - s * aqk;
-                    a[q * n + k] = s * apk + c * aqk;
-                }
-                for k in 0..n {
-                    let (vkp, vkq) = (v[k * n + p], v[k * n + q]);
-                    v[k * n + p] = c * vkp - s * vkq;
-                    v[k * n + q] = s * vkp + c * vkq;
-                }
-            }
-        }
-    }
-    ((0..n).map(|i| a[i * n + i]).collect(), v)
-}
-
 /// The saddle-free inverse Σ_k v_k v_kᵀ / max(|λ_k|, floor) of a symmetric d×d matrix H (for
 /// the Hessian of J: a positive-definite M with M∇J an ascent direction; equal to (−H)⁻¹ where
 /// H is negative definite).
 fn saddle_free_inverse(hessian: &[f64], d: usize) -> Vec<f64> {
-    let (lam, vecs) = symmetric_eigen(hessian, d);
+    let (lam, vecs) = crate::linalg::symmetric_eigen(hessian, d);
     let lmax = lam.iter().fold(0.0f64, |m, l| m.max(l.abs()));
     let floor = (1e-8 * lmax).max(1e-12);
     let mut m = vec![0.0; d * d];

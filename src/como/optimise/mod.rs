@@ -53,7 +53,6 @@ mod objective;
 mod search;
 mod years;
 
-pub use ascent::symmetric_eigen;
 pub use check::{gpomdp_gradient, GpomdpCheck};
 pub use objective::{objective, stencil, Stencil};
 pub use search::{initial_theta, optimise, OptimiserReport};
