@@ -6,9 +6,10 @@
 use criterion::{criterion_group, criterion_main, Criterion};
 
 use regimewatch::cluster::{self, ClusterSettings, EmSettings, Expert, Likelihood, Method};
-use regimewatch::data::{jacobians::load_jacobians, reference_dir};
+use regimewatch::data::jacobians::load_jacobians;
 use regimewatch::girl::{CovarianceKind, SimplexSettings};
 use regimewatch::gradient::Jacobians;
+use regimewatch::testkit::reference_dir;
 
 const DRIVERS: [&str; 10] = [
     "Alice", "Bob", "Carol", "Chuck", "Craig", "Dan", "Erin", "Eve", "Grace", "Judy",

@@ -7,10 +7,11 @@
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion};
 use regimewatch::cost::sigma_girl::{SigmaGirlCost, SigmaGirlCostSettings};
 use regimewatch::cost::IntervalCost;
-use regimewatch::data::{jacobians::load_jacobians, reference_dir, Actions, Episode};
+use regimewatch::data::{jacobians::load_jacobians, Actions, Episode};
 use regimewatch::girl::{self, CovarianceKind, Settings};
 use regimewatch::gradient::Jacobians;
 use regimewatch::rng;
+use regimewatch::testkit::reference_dir;
 
 fn highway_jacobians() -> (String, Jacobians) {
     if let Some(root) = reference_dir() {
@@ -95,7 +96,7 @@ fn bench(c: &mut Criterion) {
 
     // One incremental push at T = 1000 synthetic episodes (LQG, 20 steps, d = 2, q = 2): the
     // new column C(u, 999) for every u, i.e. 999 interval costs, on all cores.
-    let lqg = regimewatch::lqg::Lqg::scalar();
+    let lqg = regimewatch::testkit::lqg::Lqg::scalar();
     let k = lqg.optimal_gain(&[0.6, 0.4]).unwrap();
     let data = lqg.simulate(&k, 1000, 3);
     let cost = SigmaGirlCost::with_episodes(SigmaGirlCostSettings::new(data.gamma), data.episodes)

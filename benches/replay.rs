@@ -10,8 +10,9 @@ use std::time::Duration;
 
 use criterion::{criterion_group, criterion_main, Criterion};
 use regimewatch::como::build_dataset;
+use regimewatch::como::fixture::{fixture_table, FIXTURE_DAILY_CSV};
 use regimewatch::cost::sigma_girl::SigmaGirlCost;
-use regimewatch::replay::{fixture_table, replay, ReplaySettings, FIXTURE_DAILY_CSV};
+use regimewatch::replay::{replay, ReplaySettings};
 use regimewatch::search::run_segment;
 
 fn bench(c: &mut Criterion) {

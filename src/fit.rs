@@ -13,7 +13,7 @@ use crate::policy::{
 };
 
 /// Which policy class BC fits.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default, clap::ValueEnum)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
 #[serde(rename_all = "kebab-case")]
 pub enum PolicyKind {
     /// Gaussian for continuous actions, softmax for discrete ones.

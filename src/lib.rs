@@ -15,30 +15,49 @@
 //! | costs | [`cost`] | interval costs `cost(u, v)` over episodes |
 //! | search | [`search`] | batch, penalized and incremental change-point search |
 //! | clustering | [`cluster`] | MI-Σ-GIRL: experts grouped by intention |
-//! | simulator | [`como`] | the Lake Como pipeline and simulator |
-//! | transport | [`transport`] | iceoryx2 zero-copy streaming of steps and episodes |
-//! | replay | [`replay`] | a Lake Como history streamed year by year (the main job) |
-//! | monitor | [`engine_sink`] | the NS-Σ-GIRL engine as the monitor's episode sink |
-//! | reports | [`report`] | text, JSON and SVG renderings of results |
-//! | CLI | [`cli`] | argument parsing and wiring only |
+//! | simulator | `como` | the Lake Como pipeline and simulator (feature `como`) |
+//! | transport | `transport` | iceoryx2 zero-copy streaming of steps and episodes (feature `transport`) |
+//! | replay | `replay` | a Lake Como history streamed year by year, the main job (feature `como`) |
+//! | monitor | `engine_sink` | the NS-Σ-GIRL engine as the monitor's episode sink (feature `transport`) |
+//! | reports | [`report`] | text and JSON renderings of results; SVG with feature `figures` |
+//! | tests | `testkit` | ground truths and reference-data helpers for tests (feature `testkit`) |
+//!
+//! ## Features
+//!
+//! The default feature `cli` builds the `regimewatch` binary and turns on `transport`, `como`
+//! and `figures`. A library user who wants the math alone depends on
+//! `regimewatch = { version = "0.1", default-features = false }`: no clap, anyhow, indicatif,
+//! iceoryx2, signal-hook or plotters, and no embedded fixture. `testkit` is for tests. The
+//! command line itself is not part of the library. See `docs/architecture.md`, "Packaging",
+//! and the runnable programs in `examples/`.
 
-pub mod cli;
+pub mod choice;
 pub mod cluster;
+#[cfg(feature = "como")]
 pub mod como;
 pub mod cost;
 pub mod data;
+#[cfg(feature = "transport")]
 pub mod engine_sink;
 pub mod error;
 pub mod fit;
 pub mod girl;
 pub mod gradient;
 pub mod linalg;
-pub mod lqg;
 pub mod policy;
+#[cfg(feature = "como")]
 pub mod replay;
 pub mod report;
 pub mod rng;
 pub mod search;
+#[cfg(feature = "testkit")]
+pub mod testkit;
+#[cfg(feature = "transport")]
 pub mod transport;
 
+pub use choice::Choice;
 pub use error::{Error, Result};
+
+// Unit tests of modules being restructured elsewhere still name the LQG `crate::lqg`.
+#[cfg(test)]
+use testkit::lqg;

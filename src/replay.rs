@@ -28,18 +28,6 @@ use crate::girl::CovarianceKind;
 use crate::search::events::watched;
 use crate::search::{Engine, EngineSettings, RegimeShift, SegmentResult, SegmentSettings, Watch};
 
-/// The shipped 1946–2010 history (simulated; `fixtures/como/daily.csv`), embedded in the binary so
-/// that `regimewatch replay` works from any directory.
-pub const FIXTURE_DAILY_CSV: &str = include_str!("../fixtures/como/daily.csv");
-
-/// The name the embedded fixture goes by in reports and errors.
-pub const FIXTURE_NAME: &str = "embedded fixture fixtures/como/daily.csv";
-
-/// The embedded fixture as a daily table.
-pub fn fixture_table() -> Result<DailyTable> {
-    DailyTable::parse_csv(std::path::Path::new(FIXTURE_NAME), FIXTURE_DAILY_CSV)
-}
-
 /// Everything a replay is configured by.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct ReplaySettings {

@@ -8,9 +8,10 @@ use rand_chacha::ChaCha8Rng;
 use regimewatch::cluster::{
     self, exact, ClusterSettings, EmSettings, ExactSettings, Expert, GroupCache, Likelihood, Method,
 };
-use regimewatch::data::{jacobians::load_jacobians, reference_or_skip};
+use regimewatch::data::jacobians::load_jacobians;
 use regimewatch::girl::{CovarianceKind, SimplexSettings};
 use regimewatch::gradient::Jacobians;
+use regimewatch::testkit::reference_or_skip;
 
 /// Per-episode Jacobians Ĵ_e = M + E_e with M = R (I − ωωᵀ/‖ω‖²) (so Mω = 0: ω is the intention)
 /// for a random R (each expert its own policy), and Gaussian noise E_e of scale `noise`.

@@ -814,8 +814,8 @@ fn operator_optimisation_converges_on_common_random_numbers() {
 #[test]
 #[ignore]
 fn recoverability_study() {
-    use regimewatch::como::recover::recover;
     use regimewatch::girl::CovarianceKind;
+    use regimewatch::testkit::recover::recover;
     let (_, truth) = fixture();
     for (k, r) in truth.regimes.iter().enumerate() {
         let op = Operator {

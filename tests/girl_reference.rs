@@ -1,8 +1,9 @@
 //! Σ-GIRL on the authors' highway Jacobians (../shared/reference/highway), against the
 //! single-agent solutions recomputed with the authors' covariance (reference README).
 
-use regimewatch::data::{jacobians::load_jacobians, reference_or_skip};
+use regimewatch::data::jacobians::load_jacobians;
 use regimewatch::girl::{self, CovarianceKind, Settings};
+use regimewatch::testkit::reference_or_skip;
 
 #[test]
 fn authors_covariance_reproduces_the_single_agent_highway_weights() {

@@ -901,7 +901,7 @@ fn filter_drops_parameters_with_zero_mean_and_std_for_every_feature() {
 // ---------------------------------------------------------------- reference data
 
 fn reference(sub: &str) -> Option<PathBuf> {
-    data::reference_or_skip(sub).map(|root| root.join(sub))
+    regimewatch::testkit::reference_or_skip(sub).map(|root| root.join(sub))
 }
 
 fn published(dir: &Path) -> serde_json::Value {

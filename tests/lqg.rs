@@ -2,8 +2,8 @@
 
 use regimewatch::girl::{self, Settings};
 use regimewatch::gradient::{gpomdp, Baseline};
-use regimewatch::lqg::Lqg;
 use regimewatch::policy::LinearGaussian;
+use regimewatch::testkit::lqg::Lqg;
 
 fn l1(a: &[f64], b: &[f64]) -> f64 {
     a.iter().zip(b).map(|(x, y)| (x - y).abs()).sum()

@@ -6,8 +6,9 @@ use std::process::Command;
 use std::sync::OnceLock;
 
 use regimewatch::como::build_dataset;
+use regimewatch::como::fixture_table;
 use regimewatch::cost::sigma_girl::SigmaGirlCost;
-use regimewatch::replay::{fixture_table, replay, ReplayResult, ReplaySettings};
+use regimewatch::replay::{replay, ReplayResult, ReplaySettings};
 use regimewatch::report;
 use regimewatch::search::run_segment;
 use serde_json::Value;

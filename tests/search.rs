@@ -383,7 +383,7 @@ fn engine_errors_leave_a_clear_message() {
 
 #[test]
 fn como_costs_reproduce_every_published_segmentation() {
-    let Some(root) = regimewatch::data::reference_or_skip("como") else {
+    let Some(root) = regimewatch::testkit::reference_or_skip("como") else {
         return;
     };
     let dir = root.join("como");
@@ -392,7 +392,7 @@ fn como_costs_reproduce_every_published_segmentation() {
         dir.join("published_segmentations.json"),
     );
     if !costs.exists() || !published.exists() {
-        regimewatch::data::skip_notice(format_args!(
+        regimewatch::testkit::skip_notice(format_args!(
             "skipping: {} not found (set REGIMEWATCH_REFERENCE)",
             costs.display()
         ));

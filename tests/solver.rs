@@ -87,7 +87,7 @@ fn never_worse_than_ten_restart_slsqp() {
         .args(["-c", "import numpy, scipy"])
         .output();
     if !matches!(probe, Ok(ref o) if o.status.success()) {
-        regimewatch::data::skip_notice(format_args!(
+        regimewatch::testkit::skip_notice(format_args!(
             "skipping: python3 with numpy and scipy is not available (pip install numpy scipy)"
         ));
         return;

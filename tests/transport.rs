@@ -56,7 +56,6 @@ fn settings(service: &str, flow: FlowControl) -> FeedSettings {
         subscribers: 1,
         wait_timeout: Duration::from_secs(20),
         ack_timeout: Duration::from_millis(50),
-        crash_after_steps: None,
     }
 }
 

@@ -3,15 +3,27 @@
 use std::path::PathBuf;
 
 use anyhow::Context;
+use clap::builder::{PossibleValue, PossibleValuesParser, TypedValueParser};
+use regimewatch::Choice;
 
-use crate::como::pipeline::{FeatureScaling, DEFAULT_GAMMA as COMO_GAMMA};
-use crate::como::table::COLUMNS;
-use crate::como::{build_dataset, DailyTable, PipelineSettings};
-use crate::data::{self, ActionKind, Columns, Dataset, LoadOptions};
-use crate::fit::{FitSettings, PolicyKind};
-use crate::girl::{self, CovarianceKind, Method};
-use crate::gradient::Baseline;
-use crate::policy::{ClassWeights, GaussianBcOptions, SigmaRule, SoftmaxBcOptions};
+use regimewatch::como::pipeline::{FeatureScaling, DEFAULT_GAMMA as COMO_GAMMA};
+use regimewatch::como::table::COLUMNS;
+use regimewatch::como::{build_dataset, DailyTable, PipelineSettings};
+use regimewatch::data::{self, ActionKind, Columns, Dataset, LoadOptions};
+use regimewatch::fit::{FitSettings, PolicyKind};
+use regimewatch::girl::{self, CovarianceKind, Method};
+use regimewatch::gradient::Baseline;
+use regimewatch::policy::{ClassWeights, GaussianBcOptions, SigmaRule, SoftmaxBcOptions};
+
+/// The value parser of a library [`Choice`]: exactly its names are accepted, and `--help`
+/// lists them with their descriptions.
+pub fn choice<T: Choice + Send + Sync>() -> impl TypedValueParser<Value = T> {
+    let values = T::CHOICES
+        .iter()
+        .map(|&(_, name, help)| PossibleValue::new(name).help(help));
+    PossibleValuesParser::new(values)
+        .map(|name| T::from_name(&name).expect("clap accepts only the listed names"))
+}
 
 /// Where demonstrations come from and how to cut them into episodes.
 #[derive(Debug, Clone, clap::Args)]
@@ -52,7 +64,7 @@ pub struct DataArgs {
     pub feature_names: Option<String>,
 }
 
-/// γ when `--gamma` is not given (for a Lake Como table: [`crate::como::pipeline::DEFAULT_GAMMA`]).
+/// γ when `--gamma` is not given (for a Lake Como table: [`regimewatch::como::pipeline::DEFAULT_GAMMA`]).
 pub const DEFAULT_GAMMA: f64 = 0.99;
 
 fn columns(spec: &str) -> Columns {
@@ -159,16 +171,16 @@ impl DataArgs {
 #[derive(Debug, Clone, clap::Args)]
 pub struct IrlArgs {
     /// Policy class of behavioural cloning.
-    #[arg(long, value_enum, default_value_t = PolicyKind::Auto)]
+    #[arg(long, value_parser = choice::<PolicyKind>(), default_value_t = PolicyKind::Auto)]
     pub policy: PolicyKind,
     /// IRL criterion.
-    #[arg(long, value_enum, default_value_t = Method::SigmaGirl)]
+    #[arg(long, value_parser = choice::<Method>(), default_value_t = Method::SigmaGirl)]
     pub method: Method,
     /// Covariance estimate of the per-episode Jacobians.
-    #[arg(long, value_enum, default_value_t = CovarianceKind::LedoitWolf)]
+    #[arg(long, value_parser = choice::<CovarianceKind>(), default_value_t = CovarianceKind::LedoitWolf)]
     pub covariance: CovarianceKind,
     /// G(PO)MDP baseline.
-    #[arg(long, value_enum, default_value_t = Baseline::Optimal)]
+    #[arg(long, value_parser = choice::<Baseline>(), default_value_t = Baseline::Optimal)]
     pub baseline: Baseline,
     /// Gaussian policy σ: a number, or `ml` for the maximum-likelihood estimate.
     #[arg(long, default_value = "1")]

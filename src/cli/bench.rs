@@ -20,13 +20,13 @@ use anyhow::Context;
 use serde::Serialize;
 
 use super::monitor::{EngineArgs, SinkKind};
-use crate::como::{build_dataset, DailyTable, PipelineSettings};
-use crate::data::{Actions, Dataset, Episode};
-use crate::transport::feeder::{feed, FeedOutcome, FeedSettings};
-use crate::transport::latency::Percentiles;
-use crate::transport::monitor::{self, MonitorSettings};
-use crate::transport::record::Output;
-use crate::transport::{CountingSinkFactory, FlowControl, Shutdown, SinkFactory};
+use regimewatch::como::{build_dataset, DailyTable, PipelineSettings};
+use regimewatch::data::{Actions, Dataset, Episode};
+use regimewatch::transport::feeder::{feed, FeedOutcome, FeedSettings};
+use regimewatch::transport::latency::Percentiles;
+use regimewatch::transport::monitor::{self, MonitorSettings};
+use regimewatch::transport::record::Output;
+use regimewatch::transport::{CountingSinkFactory, FlowControl, Shutdown, SinkFactory};
 
 /// Arguments of `regimewatch bench`.
 #[derive(Debug, clap::Args)]
@@ -60,7 +60,7 @@ struct Workload {
     #[arg(long)]
     per_episode: bool,
     /// Flow control of the producer.
-    #[arg(long, value_enum, default_value_t = FlowControl::Block)]
+    #[arg(long, value_parser = super::args::choice::<FlowControl>(), default_value_t = FlowControl::Block)]
     flow: FlowControl,
     /// Publish this Lake Como daily table (one episode per year) instead of the synthetic
     /// history (`--samples` and `--episode-len` are then ignored).
@@ -162,7 +162,6 @@ fn producer(a: ProducerArgs) -> anyhow::Result<()> {
         subscribers: 1,
         wait_timeout: Duration::from_secs(30),
         ack_timeout: Duration::from_secs(10),
-        crash_after_steps: None,
     };
     let outcome = feed(&dataset, &settings, &shutdown)?;
     println!("{}", serde_json::to_string(&outcome)?);
@@ -214,7 +213,7 @@ fn latency(a: LatencyArgs) -> anyhow::Result<()> {
     let service = format!(
         "regimewatch/bench/{}-{}",
         std::process::id(),
-        crate::transport::payload::now_ns()
+        regimewatch::transport::payload::now_ns()
     );
     let exe = std::env::current_exe().context("cannot find the current executable")?;
     let mut cmd = Command::new(exe);
@@ -342,6 +341,6 @@ fn latency(a: LatencyArgs) -> anyhow::Result<()> {
 fn factory_name(kind: SinkKind) -> &'static str {
     match kind {
         SinkKind::Count => "count",
-        SinkKind::NsGirl => crate::engine_sink::SINK_NAME,
+        SinkKind::NsGirl => regimewatch::engine_sink::SINK_NAME,
     }
 }

@@ -5,13 +5,13 @@ use std::time::Instant;
 
 use anyhow::{bail, Context};
 
-use crate::cluster::{
+use regimewatch::cluster::{
     self, BcOptions, ClusterSettings, EmSettings, Expert, GroupCache, Init, Likelihood,
 };
-use crate::data::{self, LoadOptions};
-use crate::girl::CovarianceKind;
-use crate::policy::ClassWeights;
-use crate::report::cluster::{self as report, ClusterReport, Source};
+use regimewatch::data::{self, LoadOptions};
+use regimewatch::girl::CovarianceKind;
+use regimewatch::policy::ClassWeights;
+use regimewatch::report::cluster::{self as report, ClusterReport, Source};
 
 /// Arguments of `regimewatch cluster`.
 #[derive(Debug, clap::Args)]
@@ -40,17 +40,17 @@ pub struct ClusterArgs {
     #[arg(long)]
     hard: bool,
     /// E-step likelihood: eq. 11 with priors α, or the authors' exp(−λ f).
-    #[arg(long, value_enum, default_value_t = Likelihood::Eq11)]
+    #[arg(long, value_parser = super::args::choice::<Likelihood>(), default_value_t = Likelihood::Eq11)]
     likelihood: Likelihood,
     /// λ of `--likelihood authors` (the authors used 0.5 for highway).
     #[arg(long, default_value_t = 0.5)]
     lambda: f64,
     /// Restart seeding.
-    #[arg(long, value_enum, default_value_t = Init::Mixed)]
+    #[arg(long, value_parser = super::args::choice::<Init>(), default_value_t = Init::Mixed)]
     init: Init,
     /// Covariance estimate of each expert's Jacobians (`authors` to compare with published
     /// figures).
-    #[arg(long, value_enum, default_value_t = CovarianceKind::LedoitWolf)]
+    #[arg(long, value_parser = super::args::choice::<CovarianceKind>(), default_value_t = CovarianceKind::LedoitWolf)]
     covariance: CovarianceKind,
     /// Seed of every random choice.
     #[arg(long, default_value_t = 0)]

@@ -2,7 +2,7 @@
 //!
 //! `--data` goes through the data loaders (an `.npy` folder or a CSV), except a Lake Como daily
 //! table — recognised by its header `year,month,day,level,release,inflow,demand`, or forced with
-//! `--como` — which goes through the paper's pipeline ([`crate::como::build_dataset`]: one
+//! `--como` — which goes through the paper's pipeline ([`regimewatch::como::build_dataset`]: one
 //! episode per calendar year, labelled by the year, γ = 0.9999 unless `--gamma` is given).
 
 use std::time::Duration;
@@ -10,9 +10,9 @@ use std::time::Duration;
 use anyhow::Context;
 
 use super::args::DataArgs;
-use crate::data::Dataset;
-use crate::transport::feeder::{feed, FeedEnd, FeedOutcome, FeedSettings};
-use crate::transport::{FlowControl, Shutdown};
+use regimewatch::data::Dataset;
+use regimewatch::transport::feeder::{feed, FeedEnd, FeedOutcome, FeedSettings};
+use regimewatch::transport::{FlowControl, Shutdown};
 
 /// Arguments of `regimewatch feed`.
 #[derive(Debug, clap::Args)]
@@ -36,7 +36,7 @@ pub struct FeedArgs {
     #[arg(long, default_value_t = 0)]
     from_seq: u64,
     /// When a subscriber is full: block (nothing dropped) or drop (counted and reported).
-    #[arg(long, value_enum, default_value_t = FlowControl::Block)]
+    #[arg(long, value_parser = super::args::choice::<FlowControl>(), default_value_t = FlowControl::Block)]
     flow: FlowControl,
     /// Wait for this many subscribers before publishing (0: publish at once).
     #[arg(long, default_value_t = 1)]
@@ -50,7 +50,9 @@ pub struct FeedArgs {
     /// Print the final summary as one JSON object.
     #[arg(long)]
     json: bool,
-    /// Test hook: abort (like a crash) after publishing this many steps.
+    /// Test hook: abort (like a crash) after publishing this many steps. Only in builds with
+    /// feature `testkit` (as `cargo test` builds the binary for the crash tests).
+    #[cfg(feature = "testkit")]
     #[arg(long, hide = true)]
     crash_after_steps: Option<u64>,
 }
@@ -74,10 +76,15 @@ pub fn run(args: FeedArgs) -> anyhow::Result<()> {
         subscribers: args.subscribers,
         wait_timeout: Duration::from_secs_f64(args.wait_timeout),
         ack_timeout: Duration::from_secs_f64(args.ack_timeout.max(0.0)),
-        crash_after_steps: args.crash_after_steps,
     };
-    let outcome = feed(&dataset, &settings, &shutdown)
-        .with_context(|| format!("feeding on '{}'", args.service))?;
+    #[cfg(feature = "testkit")]
+    let outcome = match args.crash_after_steps {
+        Some(steps) => regimewatch::testkit::feed_then_abort(&dataset, &settings, &shutdown, steps),
+        None => feed(&dataset, &settings, &shutdown),
+    };
+    #[cfg(not(feature = "testkit"))]
+    let outcome = feed(&dataset, &settings, &shutdown);
+    let outcome = outcome.with_context(|| format!("feeding on '{}'", args.service))?;
     print_outcome(&outcome, args.json);
     if outcome.end == FeedEnd::SubscriberLost {
         anyhow::bail!(

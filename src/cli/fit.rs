@@ -5,8 +5,8 @@ use std::path::PathBuf;
 use anyhow::Context;
 
 use super::args::{DataArgs, IrlArgs};
-use crate::data::jacobians::load_jacobians;
-use crate::{fit, report};
+use regimewatch::data::jacobians::load_jacobians;
+use regimewatch::{fit, report};
 
 /// Arguments of `regimewatch fit`.
 #[derive(Debug, clap::Args)]

@@ -1,5 +1,5 @@
 //! Command-line interface: argument parsing and wiring only. The work is done by the library
-//! modules; every command renders its results through [`crate::report`].
+//! modules; every command renders its results through [`regimewatch::report`].
 
 use std::process::ExitCode;
 

@@ -3,12 +3,12 @@
 use std::path::PathBuf;
 use std::sync::Arc;
 
-use crate::engine_sink::{NsSinkFactory, NsSinkSettings};
-use crate::girl::CovarianceKind;
-use crate::search::{EngineSettings, PenaltyMode, SegmentSettings, Watch};
-use crate::transport::monitor::{self, MonitorSettings};
-use crate::transport::record::{Format, Output};
-use crate::transport::{CountingSinkFactory, Shutdown, SinkFactory};
+use regimewatch::engine_sink::{NsSinkFactory, NsSinkSettings};
+use regimewatch::girl::CovarianceKind;
+use regimewatch::search::{EngineSettings, PenaltyMode, SegmentSettings, Watch};
+use regimewatch::transport::monitor::{self, MonitorSettings};
+use regimewatch::transport::record::{Format, Output};
+use regimewatch::transport::{CountingSinkFactory, Shutdown, SinkFactory};
 
 /// Which sink decides each episode.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
@@ -33,7 +33,7 @@ pub struct EngineArgs {
     #[arg(long, default_value = "auto")]
     pub penalty: String,
     /// Covariance estimate of the per-episode Jacobians.
-    #[arg(long, value_enum, default_value_t = CovarianceKind::LedoitWolf)]
+    #[arg(long, value_parser = super::args::choice::<CovarianceKind>(), default_value_t = CovarianceKind::LedoitWolf)]
     pub covariance: CovarianceKind,
     /// Which segmentation raises regime_shift events: `penalized` or `k=N` (exactly N regimes).
     #[arg(long, default_value = "penalized")]

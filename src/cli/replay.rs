@@ -7,12 +7,12 @@ use std::path::PathBuf;
 
 use anyhow::Context;
 
-use crate::como::features::FEATURE_NAMES;
-use crate::como::{DailyTable, FeatureScaling, PipelineSettings};
-use crate::girl::CovarianceKind;
-use crate::replay::{self, ReplaySettings};
-use crate::report;
-use crate::search::{PenaltyMode, SegmentSettings};
+use regimewatch::como::features::FEATURE_NAMES;
+use regimewatch::como::{DailyTable, FeatureScaling, PipelineSettings};
+use regimewatch::girl::CovarianceKind;
+use regimewatch::replay::{self, ReplaySettings};
+use regimewatch::report;
+use regimewatch::search::{PenaltyMode, SegmentSettings};
 
 /// Feature scaling, as the command line names it.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
@@ -49,10 +49,10 @@ pub struct ReplayArgs {
     #[arg(long, default_value = "auto")]
     penalty: String,
     /// Discount factor γ.
-    #[arg(long, default_value_t = crate::como::pipeline::DEFAULT_GAMMA)]
+    #[arg(long, default_value_t = regimewatch::como::pipeline::DEFAULT_GAMMA)]
     gamma: f64,
     /// Covariance estimate of the per-year Jacobians.
-    #[arg(long, value_enum, default_value_t = CovarianceKind::LedoitWolf)]
+    #[arg(long, value_parser = super::args::choice::<CovarianceKind>(), default_value_t = CovarianceKind::LedoitWolf)]
     covariance: CovarianceKind,
     /// Reward feature scaling.
     #[arg(long, value_enum, default_value_t = ScalingArg::Raw)]
@@ -87,7 +87,10 @@ pub fn run(args: ReplayArgs) -> anyhow::Result<()> {
     settings.segment.validate()?;
     let (table, what) = match &args.data {
         Some(path) => (DailyTable::read_csv(path)?, path.display().to_string()),
-        None => (replay::fixture_table()?, replay::FIXTURE_NAME.to_string()),
+        None => (
+            regimewatch::como::fixture_table()?,
+            regimewatch::como::fixture::FIXTURE_NAME.to_string(),
+        ),
     };
     let years = table.years().len();
     let bar = if args.json || !std::io::stderr().is_terminal() {

@@ -11,14 +11,14 @@ use anyhow::Context;
 
 use super::args::{DataArgs, IrlArgs};
 use super::replay::ScalingArg;
-use crate::cost::matrix::MatrixCost;
-use crate::cost::sigma_girl::{SigmaGirlCost, SigmaGirlCostSettings};
-use crate::cost::{IntervalCost, RegimeSolution};
-use crate::data::Dataset;
-use crate::fit::PolicyKind;
-use crate::girl::Method;
-use crate::report;
-use crate::search::{run_segment, PenaltyMode, SegmentSettings};
+use regimewatch::cost::matrix::MatrixCost;
+use regimewatch::cost::sigma_girl::{SigmaGirlCost, SigmaGirlCostSettings};
+use regimewatch::cost::{IntervalCost, RegimeSolution};
+use regimewatch::data::Dataset;
+use regimewatch::fit::PolicyKind;
+use regimewatch::girl::Method;
+use regimewatch::report;
+use regimewatch::search::{run_segment, PenaltyMode, SegmentSettings};
 
 /// Arguments of `regimewatch segment`.
 #[derive(Debug, clap::Args)]

@@ -4,10 +4,10 @@ use std::path::PathBuf;
 
 use anyhow::Context;
 
-use crate::como::optimise::OptimiserSettings;
-use crate::como::schedule::Schedule;
-use crate::como::simulate::{simulate, SimulationSettings};
-use crate::como::table::CsvPrecision;
+use regimewatch::como::optimise::OptimiserSettings;
+use regimewatch::como::schedule::Schedule;
+use regimewatch::como::simulate::{simulate, SimulationSettings};
+use regimewatch::como::table::CsvPrecision;
 
 /// Which simulator to run.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]

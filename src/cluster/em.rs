@@ -52,7 +52,7 @@ use crate::girl::{self, SimplexObjective, SimplexSettings};
 pub const MIN_MASS: f64 = 0.05;
 
 /// Which E-step.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default, clap::ValueEnum)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
 #[serde(rename_all = "kebab-case")]
 pub enum Likelihood {
     /// z_ij ∝ α_j p(D_i|ω_j) with the Σ-GIRL likelihood of eq. 11.
@@ -62,25 +62,26 @@ pub enum Likelihood {
     Authors,
 }
 
+crate::choice::choice!(Likelihood, "likelihood", [
+    Eq11 => "eq11": "z_ij ∝ α_j p(D_i|ω_j) with the Σ-GIRL likelihood of eq. 11",
+    Authors => "authors": "The authors' code: z_ij ∝ exp(−λ f_i(ω_j)), no prior α",
+]);
+
 impl Likelihood {
     /// The name used on the command line and in reports.
     pub fn name(self) -> &'static str {
-        match self {
-            Likelihood::Eq11 => "eq11",
-            Likelihood::Authors => "authors",
-        }
+        crate::choice::Choice::name(self)
     }
 }
 
 /// How a restart starts.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default, clap::ValueEnum)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
 #[serde(rename_all = "kebab-case")]
 pub enum Init {
     /// Even restarts k-means++, odd restarts random.
     #[default]
     Mixed,
     /// k-means++-like seeding on the experts' individual ω̂_i.
-    #[value(name = "kmeans++")]
     #[serde(rename = "kmeans++")]
     KmeansPlusPlus,
     /// The ω̂_i of k distinct experts drawn uniformly.
@@ -88,6 +89,13 @@ pub enum Init {
     /// Uniform random soft assignment, then an M-step (the authors' start).
     RandomAssignment,
 }
+
+crate::choice::choice!(Init, "init", [
+    Mixed => "mixed": "Even restarts k-means++, odd restarts random",
+    KmeansPlusPlus => "kmeans++": "k-means++-like seeding on the experts' individual ω̂_i",
+    Random => "random": "The ω̂_i of k distinct experts drawn uniformly",
+    RandomAssignment => "random-assignment": "Uniform random soft assignment, then an M-step (the authors' start)",
+]);
 
 /// EM settings; `EmSettings::default()` has the defaults below.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]

@@ -14,21 +14,22 @@
 //! | [`optimise`] | θ*(ω): quasi-Newton ascent on common random numbers, finite-difference Jacobians |
 //! | [`schedule`] | regime schedules (JSON, `--regime`) |
 //! | [`simulate`] | `simulate como`: θ* per regime, the history, `truth.json` |
-//! | [`recover`] | recoverability: the pipeline's ω̂ on simulated years of one operator |
+//! | [`fixture`] | the shipped 1946–2010 history, embedded (`FIXTURE_DAILY_CSV`, [`fixture_table`]) |
 
 pub mod demand;
 pub mod features;
+pub mod fixture;
 pub mod hydrology;
 pub mod inflow;
 pub mod operator;
 pub mod optimise;
 pub mod pipeline;
 pub mod random;
-pub mod recover;
 pub mod schedule;
 pub mod simulate;
 pub mod table;
 pub mod world;
 
+pub use fixture::fixture_table;
 pub use pipeline::{build_dataset, ComoDataset, FeatureScaling, MinMaxScaler, PipelineSettings};
 pub use table::{CsvPrecision, DailyRecord, DailyTable};

@@ -32,7 +32,7 @@ use crate::gradient::Jacobians;
 use crate::linalg::dot;
 
 /// Which covariance estimate Σ̂ of the per-episode Jacobians to use.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default, clap::ValueEnum)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
 #[serde(rename_all = "kebab-case")]
 pub enum CovarianceKind {
     /// Ledoit–Wolf shrinkage of the sample covariance towards m·I (centred, textbook).
@@ -48,16 +48,18 @@ pub enum CovarianceKind {
     Identity,
 }
 
+crate::choice::choice!(CovarianceKind, "covariance", [
+    LedoitWolf => "ledoit-wolf": "Ledoit–Wolf shrinkage of the sample covariance towards m·I (centred, textbook)",
+    Authors => "authors": "Ledoit–Wolf as the authors' code computes it (raw, uncentred x_i in β̄²)",
+    Sample => "sample": "The sample covariance S (ddof 1); singular when n − 1 < d",
+    Diag => "diag": "The diagonal of S",
+    Identity => "identity": "The identity (Σ-GIRL then weighs every Jacobian entry alike)",
+]);
+
 impl CovarianceKind {
     /// The name used on the command line and in reports.
     pub fn name(self) -> &'static str {
-        match self {
-            CovarianceKind::LedoitWolf => "ledoit-wolf",
-            CovarianceKind::Authors => "authors",
-            CovarianceKind::Sample => "sample",
-            CovarianceKind::Diag => "diag",
-            CovarianceKind::Identity => "identity",
-        }
+        crate::choice::Choice::name(self)
     }
 }
 

@@ -28,7 +28,7 @@ use crate::error::{Error, Result};
 use crate::gradient::Jacobians;
 
 /// Which IRL criterion to minimise.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default, clap::ValueEnum)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
 #[serde(rename_all = "kebab-case")]
 pub enum Method {
     /// Σ-GIRL: the gradient's Mahalanobis norm under the Jacobian's covariance.
@@ -38,13 +38,15 @@ pub enum Method {
     Girl,
 }
 
+crate::choice::choice!(Method, "method", [
+    SigmaGirl => "sigma-girl": "Σ-GIRL: the gradient's Mahalanobis norm under the Jacobian's covariance",
+    Girl => "girl": "GIRL: the gradient's Euclidean norm (a convex QP)",
+]);
+
 impl Method {
     /// The name used on the command line and in reports.
     pub fn name(self) -> &'static str {
-        match self {
-            Method::SigmaGirl => "sigma-girl",
-            Method::Girl => "girl",
-        }
+        crate::choice::Choice::name(self)
     }
 }
 

@@ -21,7 +21,7 @@ use crate::error::{Error, Result};
 use crate::policy::Policy;
 
 /// Whether to use the variance-reducing baseline.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default, clap::ValueEnum)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
 #[serde(rename_all = "kebab-case")]
 pub enum Baseline {
     /// b_{u,v,t} as above (the paper's estimator).
@@ -30,6 +30,11 @@ pub enum Baseline {
     /// No baseline.
     None,
 }
+
+crate::choice::choice!(Baseline, "baseline", [
+    Optimal => "optimal": "b_{u,v,t} as above (the paper's estimator)",
+    None => "none": "No baseline",
+]);
 
 /// Per-episode G(PO)MDP Jacobians of `policy` on `episodes` with discount `gamma`.
 pub fn gpomdp<P: Policy + ?Sized>(

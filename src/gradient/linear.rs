@@ -248,7 +248,7 @@ pub fn gpomdp_linear(
 mod tests {
     use super::*;
     use crate::gradient::gpomdp;
-    use crate::lqg::Lqg;
+    use crate::testkit::Lqg;
 
     #[test]
     fn fast_path_equals_the_generic_estimator() {

@@ -20,6 +20,7 @@ use plotters::style::text_anchor::{HPos, Pos, VPos};
 
 use crate::cost::RegimeSolution;
 use crate::error::{Error, Result};
+#[cfg(feature = "como")]
 use crate::replay::ReplayResult;
 use crate::search::{SegmentResult, Segmentation};
 
@@ -472,6 +473,7 @@ pub fn loss_svg<S: RegimeSolution>(result: &SegmentResult<S>) -> Result<String> 
 }
 
 /// The three figures of a replay, written to `dir` (created if needed). Returns the paths.
+#[cfg(feature = "como")]
 pub fn write_all(r: &ReplayResult, dir: &Path) -> Result<Vec<PathBuf>> {
     std::fs::create_dir_all(dir)
         .map_err(|e| Error::io(format!("creating {}", dir.display()), e))?;

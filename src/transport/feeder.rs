@@ -39,8 +39,6 @@ pub struct FeedSettings {
     /// `NAME/events` (a producer that exits before its subscriber has connected to it would
     /// take its undelivered samples with it).
     pub ack_timeout: Duration,
-    /// Test hook: abort the process (as a crash would) after publishing this many steps.
-    pub crash_after_steps: Option<u64>,
 }
 
 /// How a feed ended.
@@ -107,6 +105,17 @@ pub fn feed(
     dataset: &Dataset,
     settings: &FeedSettings,
     shutdown: &Shutdown,
+) -> Result<FeedOutcome> {
+    feed_until_abort(dataset, settings, shutdown, None)
+}
+
+/// [`feed`], aborting the process (as a crash would) once `abort_after_steps` steps are
+/// published: the crash tests' hook, reached only through `testkit::feed_then_abort`.
+pub(crate) fn feed_until_abort(
+    dataset: &Dataset,
+    settings: &FeedSettings,
+    shutdown: &Shutdown,
+    abort_after_steps: Option<u64>,
 ) -> Result<FeedOutcome> {
     let labels = dataset
         .labels
@@ -248,10 +257,7 @@ pub fn feed(
                 Err(PublishError::Failed(err)) => return Err(err),
             }
             published_steps += n;
-            if settings
-                .crash_after_steps
-                .is_some_and(|k| published_steps >= k)
-            {
+            if abort_after_steps.is_some_and(|k| published_steps >= k) {
                 std::process::abort();
             }
         }

@@ -22,7 +22,7 @@ use crate::data::Episode;
 use crate::error::{Error, Result};
 
 /// What a publisher does when a subscriber's buffer is full.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum FlowControl {
     /// Wait until the subscriber has room: nothing is dropped (the default).
@@ -30,6 +30,11 @@ pub enum FlowControl {
     /// Drop the sample for that subscriber, count it, and go on.
     Drop,
 }
+
+crate::choice::choice!(FlowControl, "flow", [
+    Block => "block": "Wait until the subscriber has room: nothing is dropped (the default)",
+    Drop => "drop": "Drop the sample for that subscriber, count it, and go on",
+]);
 
 /// Counters of a publisher.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]

@@ -1,5 +1,5 @@
 //! Recoverability of a regime's weights from its simulated years: does the real pipeline
-//! ([`super::pipeline::build_dataset`] → [`crate::fit::fit_dataset`], linear-Gaussian BC,
+//! ([`crate::como::build_dataset`] → [`crate::fit::fit_dataset`], linear-Gaussian BC,
 //! G(PO)MDP with baseline, Σ-GIRL with Ledoit–Wolf) give back the ω the operator was optimised
 //! for?
 //!
@@ -12,13 +12,13 @@
 
 use serde::{Deserialize, Serialize};
 
-use super::operator::{Operator, STATE_DIM};
-use super::optimise::TrainingYears;
-use super::pipeline::{build_dataset, PipelineSettings};
-use super::random::Stream;
-use super::schedule::{Regime, Schedule};
-use super::simulate::{simulate_history, SimulationSettings};
-use super::world::World;
+use crate::como::operator::{Operator, STATE_DIM};
+use crate::como::optimise::TrainingYears;
+use crate::como::pipeline::{build_dataset, PipelineSettings};
+use crate::como::random::Stream;
+use crate::como::schedule::{Regime, Schedule};
+use crate::como::simulate::{simulate_history, SimulationSettings};
+use crate::como::world::World;
 use crate::error::Result;
 use crate::fit::{cloned_jacobians, FitSettings};
 use crate::girl::{self, CovarianceKind, SimplexObjective};
