@@ -6,7 +6,7 @@ use super::cache::CostCache;
 use super::dynp::DpTable;
 use super::penalized::{OpTable, PenalizedResult};
 use super::penalty::{choose_auto, PenaltyChoice, PenaltyMode};
-use super::KSegmentation;
+use super::{KSegmentation, Segmentation};
 use crate::cost::IntervalCost;
 use crate::error::{Error, Result};
 
@@ -77,6 +77,14 @@ pub struct SegmentResult<S> {
     /// Number of regimes of the penalized optimum.
     pub selected_k: Option<usize>,
     pub diagnostics: SearchDiagnostics,
+}
+
+impl<S> SegmentResult<S> {
+    /// The selected segmentation: the penalized optimum for the chosen β (`None` when no
+    /// segmentation is feasible).
+    pub fn selected(&self) -> Option<&Segmentation<S>> {
+        self.penalized.as_ref()?.segmentation.as_ref()
+    }
 }
 
 /// Batch search on any interval cost: fills the cost cache (all intervals of ≥ `min_len`
