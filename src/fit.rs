@@ -19,9 +19,9 @@ pub enum PolicyKind {
     /// Gaussian for continuous actions, softmax for discrete ones.
     #[default]
     Auto,
-    /// Linear-Gaussian a ~ N(θᵀ[s;1], σ²I).
+    /// Linear-Gaussian a ~ N(θᵀ\[s;1\], σ²I).
     Gaussian,
-    /// Linear softmax π(a|s) ∝ exp(θ_aᵀ[s;1]).
+    /// Linear softmax π(a|s) ∝ exp(θ_aᵀ\[s;1\]).
     Softmax,
 }
 
@@ -77,6 +77,7 @@ pub fn cloned_jacobians(data: &Dataset, settings: &FitSettings) -> Result<Cloned
 
 /// The result of `fit`: the solution plus how the Jacobians were obtained.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[non_exhaustive]
 pub struct FitReport {
     pub solution: Solution,
     /// Feature names, in weight order.

@@ -79,6 +79,7 @@ pub struct CurrentRegime {
 
 /// What the monitor knew right after a year was pushed.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[non_exhaustive]
 pub struct YearStatus {
     /// Episode index (0-based) and calendar year.
     pub episode: usize,
@@ -93,6 +94,7 @@ pub struct YearStatus {
 
 /// The outcome of a replay.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[non_exhaustive]
 pub struct ReplayResult {
     /// Where the table came from (file name or "embedded fixture").
     pub source: String,

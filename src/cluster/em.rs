@@ -134,6 +134,7 @@ impl Default for EmSettings {
 
 /// One restart's outcome.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[non_exhaustive]
 pub struct EmRun {
     /// Responsibilities z, m×k row-major (expert i, cluster j).
     pub z: Vec<f64>,
@@ -159,6 +160,7 @@ pub struct EmRun {
 
 /// All restarts and the best.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[non_exhaustive]
 pub struct EmResult {
     pub best: EmRun,
     /// Index of the best restart.

@@ -46,6 +46,7 @@ impl Default for ExactSettings {
 
 /// What the exact search found and how.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[non_exhaustive]
 pub struct ExactResult {
     /// Group of each expert, groups numbered by first member (restricted growth string).
     pub labels: Vec<usize>,

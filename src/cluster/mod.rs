@@ -52,6 +52,7 @@ pub struct ClusterSettings {
 
 /// One intention and the experts assigned to it.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[non_exhaustive]
 pub struct Cluster {
     /// ω_j = argmin_ω Σ_{i∈G_j} f_i(ω) (for an empty cluster: EM's ω_j).
     pub weights: Vec<f64>,
@@ -65,6 +66,7 @@ pub struct Cluster {
 
 /// EM facts carried into the result (cluster indices relabelled like [`Clustering::labels`]).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[non_exhaustive]
 pub struct EmDiagnostics {
     pub likelihood: Likelihood,
     pub hard: bool,
@@ -94,6 +96,7 @@ pub struct EmDiagnostics {
 
 /// A clustering of the experts into k intentions.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[non_exhaustive]
 pub struct Clustering {
     pub k: usize,
     pub method: Method,
@@ -116,6 +119,7 @@ pub struct Clustering {
 
 /// The k-means baseline and the Σ-GIRL loss of its partition.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[non_exhaustive]
 pub struct KMeansBaseline {
     pub k: usize,
     pub labels: Vec<usize>,
@@ -162,6 +166,32 @@ pub fn validate(experts: &[Expert], k: usize) -> Result<()> {
 }
 
 /// Clusters `experts` into k intentions.
+///
+/// ```
+/// use regimewatch::cluster::{cluster, ClusterSettings, Expert};
+/// use regimewatch::girl::{CovarianceKind, SimplexSettings};
+/// use regimewatch::gradient::Jacobians;
+///
+/// // Four experts, one policy parameter, two features: the Jacobian rows of the first two are
+/// // close to c·(1, −4) (intention ω = (0.8, 0.2)), of the other two to c·(4, −1) (ω = (0.2, 0.8)).
+/// let expert = |name: &str, a: f64, b: f64| {
+///     let rows = [[a, b], [1.1 * a, 1.1 * b + 0.1], [0.9 * a, 0.9 * b - 0.1], [1.2 * a, 1.2 * b]];
+///     let data: Vec<f64> = rows.iter().flatten().copied().collect();
+///     let jac = Jacobians::new(name, rows.len(), 1, 2, data)?;
+///     Expert::from_jacobians(name, &jac, CovarianceKind::LedoitWolf, &SimplexSettings::default())
+/// };
+/// let experts = vec![
+///     expert("a", 1.0, -4.0)?,
+///     expert("b", 1.1, -4.2)?,
+///     expert("c", 4.0, -1.0)?,
+///     expert("d", 3.8, -1.1)?,
+/// ];
+///
+/// let clustering = cluster(&experts, 2, &ClusterSettings::default())?;
+/// assert_eq!(clustering.labels, vec![0, 0, 1, 1]);
+/// assert!((clustering.clusters[0].weights[0] - 0.8).abs() < 0.05);
+/// # Ok::<(), regimewatch::Error>(())
+/// ```
 pub fn cluster(experts: &[Expert], k: usize, settings: &ClusterSettings) -> Result<Clustering> {
     cluster_with_cache(experts, k, settings, &mut GroupCache::new())
 }

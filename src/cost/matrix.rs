@@ -1,7 +1,7 @@
 //! A precomputed interval-cost matrix as a cost.
 //!
 //! File format: a NumPy `.npy` array of shape (T, T), dtype `<f8`/`>f8` or `<f4`/`>f4`, C or
-//! Fortran order. Entry [u][v] with u ≤ v is C(u, v), the cost of episodes u..=v; entries below
+//! Fortran order. Entry \[u\]\[v\] with u ≤ v is C(u, v), the cost of episodes u..=v; entries below
 //! the diagonal are ignored; `+inf` means "not allowed". NaN and `-inf` on or above the diagonal
 //! are errors naming the entry.
 

@@ -90,6 +90,7 @@ pub enum Status {
 
 /// What the solve saw on the way: the facts the paper uses to judge a design.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[non_exhaustive]
 pub struct Diagnostics {
     /// Singular values of the mean Jacobian Ĵ̄ (d×q), nonincreasing.
     pub mean_jacobian_singular_values: Vec<f64>,
@@ -123,6 +124,7 @@ pub struct Diagnostics {
 
 /// A Σ-GIRL (or GIRL) solution.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[non_exhaustive]
 pub struct Solution {
     pub method: Method,
     pub covariance: CovarianceKind,
@@ -184,6 +186,21 @@ impl Problem {
 }
 
 /// Solves Σ-GIRL or GIRL on per-episode Jacobians.
+///
+/// ```
+/// use regimewatch::girl::{self, Settings};
+/// use regimewatch::gradient::Jacobians;
+///
+/// // Six episodes, one policy parameter, two reward features: every episode's Jacobian row is
+/// // close to c·(3, −7), whose null space on the simplex is ω = (0.7, 0.3).
+/// let rows = [[3.0, -7.0], [3.3, -7.6], [2.7, -6.4], [3.1, -7.3], [2.9, -6.7], [3.2, -7.5]];
+/// let data: Vec<f64> = rows.iter().flatten().copied().collect();
+/// let jac = Jacobians::new("example", rows.len(), 1, 2, data)?;
+///
+/// let solution = girl::solve(&jac, &Settings::default())?; // Σ-GIRL, Ledoit–Wolf
+/// assert!((solution.weights[0] - 0.7).abs() < 0.02, "{:?}", solution.weights);
+/// # Ok::<(), regimewatch::Error>(())
+/// ```
 pub fn solve(jac: &Jacobians, settings: &Settings) -> Result<Solution> {
     let (n, d, q) = (jac.n_episodes(), jac.n_params(), jac.n_features());
     let what = "Jacobians";

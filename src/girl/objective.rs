@@ -15,11 +15,11 @@
 //!   M_ij = ωᵀ(Y_iᵀY_j)ω, b_i = ωᵀ(Y_iᵀĴ̄)ω — an n×n system whose entries come from
 //!   q×q Gram blocks computed once, so an evaluation costs O(n²q² + n³), independent of d;
 //! - **dense** (otherwise): A assembled from q² precomputed d×d blocks
-//!   S_vv' = Σ_i Y_i[:,v] Y_i[:,v']ᵀ and factored, O(q²d² + d³);
+//!   S_vv' = Σ_i Y_i\[:,v\] Y_i\[:,v'\]ᵀ and factored, O(q²d² + d³);
 //! - **diagonal** (w = 0): A is diagonal, O(dq).
 //!
 //! Gradient: ∂f/∂ω_k = n [2 hᵀĴ̄_{:,k} − hᵀ(∂A/∂ω_k)h] with h = A⁻¹g and
-//! hᵀ(∂A/∂ω_k)h = 2cω_k hᵀh + 2w Σ_i (hᵀY_i)_k (hᵀY_iω) + 2ω_k Σ_u D_k[u] h_u².
+//! hᵀ(∂A/∂ω_k)h = 2cω_k hᵀh + 2w Σ_i (hᵀY_i)_k (hᵀY_iω) + 2ω_k Σ_u D_k\[u\] h_u².
 
 use std::cell::RefCell;
 

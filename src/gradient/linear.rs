@@ -2,7 +2,7 @@
 //! NS-Σ-GIRL interval cost, which needs the Jacobians of every interval under that interval's
 //! own BC parameters.
 //!
-//! Same estimator as [`super::gpomdp`] (eq. 10 with the optimal baseline, or without), with
+//! Same estimator as [`super::gpomdp()`] (eq. 10 with the optimal baseline, or without), with
 //! the score written out: for u = i·da + j, ∇θ_u log π(a_t|s_t) = x_{t,i} r_{t,j},
 //! r_t = (a_t − θᵀx_t)/σ². Episodes are stored once as contiguous x_t = [s_t; 1],
 //! a_t and γ^t φ_t rows, so the two passes over the interval's steps (cumulative scores with

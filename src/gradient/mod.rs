@@ -1,6 +1,6 @@
 //! Gradient layer: per-episode policy-gradient Jacobians ∇θψ.
 //!
-//! [`gpomdp`] estimates them from episodes and a policy; [`Jacobians`] also comes from
+//! [`gpomdp()`] estimates them from episodes and a policy; [`Jacobians`] also comes from
 //! precomputed files (the authors' `.npy` of shape (n, d, q)).
 
 pub mod gpomdp;
@@ -95,7 +95,7 @@ impl Jacobians {
     }
 
     /// The authors' parameter filter: drops parameter u when, for every feature v, both
-    /// |mean_i Ĵ_i[u,v]| ≤ `tol` and std_i Ĵ_i[u,v] ≤ `tol` (population std, ddof 0) over the
+    /// |mean_i Ĵ_i\[u,v\]| ≤ `tol` and std_i Ĵ_i\[u,v\] ≤ `tol` (population std, ddof 0) over the
     /// episodes i. Returns the kept Jacobians (their [`param_indices`](Self::param_indices) are
     /// the original indices) and the original indices of the dropped parameters. An error when
     /// every parameter would be dropped (the demonstrations carry no gradient information).

@@ -42,6 +42,7 @@ pub enum ChangeKind {
 
 /// One change point's change.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[non_exhaustive]
 pub struct ChangePointChange {
     pub kind: ChangeKind,
     /// Old position (first episode of the regime), `None` when it appeared.
@@ -52,6 +53,7 @@ pub struct ChangePointChange {
 
 /// A regime of the new answer as reported in an event.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[non_exhaustive]
 pub struct RegimeSummary {
     pub start: usize,
     pub end: usize,
@@ -63,6 +65,7 @@ pub struct RegimeSummary {
 
 /// A `regime_shift` event.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[non_exhaustive]
 pub struct RegimeShift {
     /// Always `"regime_shift"`.
     pub event: String,

@@ -7,7 +7,7 @@
 //! 3. the k-DP gains column T−1 for every k ≤ K — O(K·T) additions ([`DpTable::extend`]);
 //! 4. with a fixed β the OP table gains P(T) — O(T); with an automatic β the penalized search is
 //!    re-run over the cache (O(T²) additions, no cost evaluations) because β itself moves;
-//! 5. the result is assembled exactly as the batch search does ([`super::run::summarize`]) and
+//! 5. the result is assembled exactly as the batch search does (`run::summarize`) and
 //!    compared with the previous watched answer ([`super::events`]).
 //!
 //! Because steps 2–4 are the very column updates the batch search performs, the result after
@@ -49,6 +49,7 @@ impl Default for EngineSettings {
 
 /// What one push produced.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[non_exhaustive]
 pub struct PushOutcome<S> {
     /// The result on the prefix 0..T (identical to the batch search).
     pub result: SegmentResult<S>,
@@ -65,6 +66,25 @@ pub struct EngineMemory {
 }
 
 /// The streaming engine over an incremental cost `C`.
+///
+/// ```
+/// use regimewatch::cost::l2::L2Cost;
+/// use regimewatch::search::{Engine, EngineSettings};
+///
+/// let mut engine = Engine::new(L2Cost::new(1)?, EngineSettings::default())?;
+/// let mut shifts = Vec::new();
+/// for (t, x) in [0.1, -0.2, 0.0, 0.2, -0.1, 5.1, 4.9, 5.2, 4.8, 5.0].into_iter().enumerate() {
+///     let pushed = engine.push(vec![x], format!("t{t}"))?;
+///     if let Some(shift) = pushed.event {
+///         shifts.push(shift);
+///     }
+/// }
+/// // The jump is announced once enough values after it have arrived.
+/// let last = shifts.last().expect("a regime shift");
+/// assert_eq!(last.new_change_points, vec![5]);
+/// assert_eq!(last.new_change_labels, vec!["t5"]);
+/// # Ok::<(), regimewatch::Error>(())
+/// ```
 #[derive(Clone, Debug, Serialize, Deserialize)]
 #[serde(bound = "")]
 pub struct Engine<C: IncrementalCost> {

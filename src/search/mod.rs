@@ -41,6 +41,7 @@ pub(crate) const NONE: usize = usize::MAX;
 
 /// One regime of a segmentation: episodes `start..=end`, its cost and fitted solution.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[non_exhaustive]
 pub struct Regime<S> {
     pub start: usize,
     pub end: usize,
@@ -50,6 +51,7 @@ pub struct Regime<S> {
 
 /// A segmentation of episodes 0..T into `regimes.len()` regimes.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[non_exhaustive]
 pub struct Segmentation<S> {
     /// Number of regimes.
     pub k: usize,
@@ -63,6 +65,7 @@ pub struct Segmentation<S> {
 /// The optimal segmentation into exactly `k` regimes, or `None` when no segmentation into `k`
 /// regimes of at least `min_len` episodes with finite costs exists.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[non_exhaustive]
 pub struct KSegmentation<S> {
     pub k: usize,
     pub segmentation: Option<Segmentation<S>>,

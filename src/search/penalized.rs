@@ -54,6 +54,7 @@ pub struct PenalizedDiagnostics {
 
 /// The optimum of the penalized problem.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[non_exhaustive]
 pub struct PenalizedResult<S> {
     /// β.
     pub penalty: f64,

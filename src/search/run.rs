@@ -53,6 +53,7 @@ impl SegmentSettings {
 
 /// How a segmentation result was obtained.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[non_exhaustive]
 pub struct SearchDiagnostics {
     /// Interval costs evaluated (calls to the cost) to fill the cache.
     pub intervals_evaluated: u64,
@@ -64,6 +65,7 @@ pub struct SearchDiagnostics {
 
 /// Everything the batch search (or the engine after a push) knows about a prefix 0..T.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[non_exhaustive]
 pub struct SegmentResult<S> {
     pub episodes: usize,
     pub min_len: usize,
@@ -90,6 +92,21 @@ impl<S> SegmentResult<S> {
 /// Batch search on any interval cost: fills the cost cache (all intervals of ≥ `min_len`
 /// episodes), runs the k-DP and the penalized search. The Σ-GIRL cost, a matrix or the L2 cost
 /// all go through here.
+///
+/// ```
+/// use regimewatch::cost::l2::L2Cost;
+/// use regimewatch::search::{run_segment, SegmentSettings};
+///
+/// // A signal whose mean jumps after the fifth value: the L2 cost finds the change point.
+/// let signal = [0.1, -0.2, 0.0, 0.2, -0.1, 5.1, 4.9, 5.2, 4.8, 5.0];
+/// let cost = L2Cost::from_scalars(&signal)?;
+/// let settings = SegmentSettings { max_regimes: 3, ..SegmentSettings::default() };
+///
+/// let result = run_segment(&cost, &settings)?;
+/// assert_eq!(result.selected_k, Some(2));
+/// assert_eq!(result.selected().unwrap().change_points, vec![5]);
+/// # Ok::<(), regimewatch::Error>(())
+/// ```
 pub fn run_segment<C: IntervalCost>(
     cost: &C,
     settings: &SegmentSettings,

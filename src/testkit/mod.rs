@@ -5,7 +5,7 @@
 //! |---|---|
 //! | [`lqg`] | LQG problems whose optimal policy, Jacobian and reward weights are known exactly |
 //! | `recover` | recoverability of a Lake Como regime's ω from its simulated years (with `como`) |
-//! | [`reference`] | where the authors' reference data sets are, and visible skip notices |
+//! | [`reference`](mod@reference) | where the authors' reference data sets are, and visible skip notices |
 //!
 //! The crate's own tests get this module through a dev-dependency on the crate itself with
 //! `features = ["testkit"]`; a plain `cargo build` does not compile it.

@@ -55,6 +55,7 @@ pub enum FeedEnd {
 
 /// What a feed did.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[non_exhaustive]
 pub struct FeedOutcome {
     pub service: String,
     pub end: FeedEnd,
