@@ -265,8 +265,8 @@ fn describe(s: &WatcherSettings) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::lqg::Lqg;
     use crate::search::{run_segment, PenaltyMode};
+    use crate::testkit::lqg::Lqg;
     use crate::transport::StreamDecl;
 
     /// 12 LQG episodes optimal for ω = (0.9, 0.1), then 12 for ω = (0.1, 0.9).

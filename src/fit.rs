@@ -30,15 +30,15 @@ use crate::policy::{
 };
 
 /// Which policy class BC fits.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default, clap::ValueEnum)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
 #[serde(rename_all = "kebab-case")]
 pub enum PolicyKind {
     /// Gaussian for continuous actions, softmax for discrete ones.
     #[default]
     Auto,
-    /// Linear-Gaussian a ~ N(θᵀ[s;1], σ²I).
+    /// Linear-Gaussian a ~ N(θᵀ\[s;1\], σ²I).
     Gaussian,
-    /// Linear softmax π(a|s) ∝ exp(θ_aᵀ[s;1]).
+    /// Linear softmax π(a|s) ∝ exp(θ_aᵀ\[s;1\]).
     Softmax,
 }
 
@@ -195,6 +195,7 @@ pub fn filter_and_solve(jac: &Jacobians, settings: &IrlSettings) -> Result<(Solu
 
 /// The result of `fit`: the solution plus how the Jacobians were obtained.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[non_exhaustive]
 pub struct FitReport {
     pub solution: Solution,
     /// Feature names, in weight order.

@@ -29,18 +29,6 @@ use crate::search::{RegimeShift, SegmentResult, Watch};
 use crate::uncertainty::{bootstrap_regimes, BootstrapSettings, WeightIntervals};
 use crate::watcher::{self, Status, WatcherSettings};
 
-/// The shipped 1946–2010 history (simulated; `fixtures/como/daily.csv`), embedded in the binary so
-/// that `regimewatch replay` works from any directory.
-pub const FIXTURE_DAILY_CSV: &str = include_str!("../fixtures/como/daily.csv");
-
-/// The name the embedded fixture goes by in reports and errors.
-pub const FIXTURE_NAME: &str = "embedded fixture fixtures/como/daily.csv";
-
-/// The embedded fixture as a daily table.
-pub fn fixture_table() -> Result<DailyTable> {
-    DailyTable::parse_csv(std::path::Path::new(FIXTURE_NAME), FIXTURE_DAILY_CSV)
-}
-
 /// Everything a replay is configured by.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct ReplaySettings {

@@ -7,8 +7,8 @@ use regimewatch::cost::IntervalCost;
 use regimewatch::data::Dataset;
 use regimewatch::fit::{self, IrlSettings};
 use regimewatch::girl::CovarianceKind;
-use regimewatch::lqg::Lqg;
 use regimewatch::rng;
+use regimewatch::testkit::lqg::Lqg;
 
 /// 30 episodes of a planar LQG operator for ω = (0.5, 0.2, 0.3), then 30 for (0.1, 0.6, 0.3).
 fn history() -> Dataset {

@@ -1,7 +1,7 @@
 //! Bootstrap intervals of ω cover the truth on simulations where it is known.
 
 use regimewatch::fit::IrlSettings;
-use regimewatch::lqg::Lqg;
+use regimewatch::testkit::lqg::Lqg;
 use regimewatch::uncertainty::{bootstrap_episodes, BootstrapSettings};
 
 /// Per-feature coverage of 90% intervals over `histories` LQG histories of `n` episodes each,

@@ -5,9 +5,9 @@ use std::path::PathBuf;
 use anyhow::Context;
 
 use super::args::{BootstrapArgs, DataArgs, IrlArgs};
-use crate::data::jacobians::load_jacobians;
-use crate::uncertainty;
-use crate::{fit, report};
+use regimewatch::data::jacobians::load_jacobians;
+use regimewatch::uncertainty;
+use regimewatch::{fit, report};
 
 /// Arguments of `regimewatch fit`.
 #[derive(Debug, clap::Args)]

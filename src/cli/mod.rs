@@ -1,5 +1,5 @@
 //! Command-line interface: argument parsing and wiring only. The work is done by the library
-//! modules; every command renders its results through [`crate::report`].
+//! modules; every command renders its results through [`regimewatch::report`].
 
 use std::process::ExitCode;
 
@@ -66,7 +66,7 @@ pub fn main() -> ExitCode {
 }
 
 /// The flag through which the CLI sets the library setting `name` (the `name` of
-/// [`crate::Error::Setting`]); `None` for settings no flag sets. The one place where the
+/// [`regimewatch::Error::Setting`]); `None` for settings no flag sets. The one place where the
 /// library's names meet the CLI's spelling.
 pub fn flag_of(setting: &str) -> Option<&'static str> {
     Some(match setting {
@@ -108,8 +108,8 @@ pub fn flag_of(setting: &str) -> Option<&'static str> {
 /// flag sets reads `--flag VALUE: expected …`.
 pub fn render_error(e: &anyhow::Error) -> String {
     e.chain()
-        .map(|cause| match cause.downcast_ref::<crate::Error>() {
-            Some(crate::Error::Setting {
+        .map(|cause| match cause.downcast_ref::<regimewatch::Error>() {
+            Some(regimewatch::Error::Setting {
                 name,
                 value,
                 expected,
@@ -130,7 +130,7 @@ mod tests {
 
     #[test]
     fn a_bad_setting_prints_as_its_flag() {
-        let e = Err::<(), _>(crate::Error::setting("max_regimes", 0, "≥ 1"))
+        let e = Err::<(), _>(regimewatch::Error::setting("max_regimes", 0, "≥ 1"))
             .context("segmenting costs.npy")
             .unwrap_err();
         assert_eq!(
@@ -138,10 +138,10 @@ mod tests {
             "segmenting costs.npy: --max-regimes 0: expected ≥ 1"
         );
         // A setting no flag sets keeps the library's text; other errors print as `{:#}`.
-        let e = anyhow::Error::from(crate::Error::setting("max_starts", 0, "≥ 1"));
+        let e = anyhow::Error::from(regimewatch::Error::setting("max_starts", 0, "≥ 1"));
         assert_eq!(render_error(&e), format!("{e:#}"));
         assert!(render_error(&e).contains("setting max_starts = 0"));
-        let e = anyhow::Error::from(crate::Error::Invalid("x".into())).context("y");
+        let e = anyhow::Error::from(regimewatch::Error::Invalid("x".into())).context("y");
         assert_eq!(render_error(&e), format!("{e:#}"));
     }
 

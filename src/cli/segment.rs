@@ -12,13 +12,13 @@ use anyhow::Context;
 
 use super::args::{DataArgs, IrlArgs};
 use super::replay::ScalingArg;
-use crate::cost::behaviour::BehaviourCost;
-use crate::cost::matrix::MatrixCost;
-use crate::cost::sigma_girl::{SigmaGirlCost, SigmaGirlCostSettings};
-use crate::cost::{IntervalCost, RegimeSolution};
-use crate::data::Dataset;
-use crate::report;
-use crate::search::{run_segment, PenaltyMode, SegmentSettings};
+use regimewatch::cost::behaviour::BehaviourCost;
+use regimewatch::cost::matrix::MatrixCost;
+use regimewatch::cost::sigma_girl::{SigmaGirlCost, SigmaGirlCostSettings};
+use regimewatch::cost::{IntervalCost, RegimeSolution};
+use regimewatch::data::Dataset;
+use regimewatch::report;
+use regimewatch::search::{run_segment, PenaltyMode, SegmentSettings};
 
 /// The interval cost of `--data`.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]

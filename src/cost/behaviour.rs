@@ -155,8 +155,8 @@ impl IncrementalCost for BehaviourCost {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::lqg::Lqg;
     use crate::search::{run_segment, PenaltyMode, SegmentSettings};
+    use crate::testkit::lqg::Lqg;
 
     /// Episodes of the scalar LQG under gain `k`.
     fn episodes(k: f64, n: usize, seed: u64) -> Vec<Episode> {

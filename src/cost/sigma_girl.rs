@@ -302,7 +302,7 @@ impl IncrementalCost for SigmaGirlCost {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::lqg::Lqg;
+    use crate::testkit::lqg::Lqg;
 
     #[test]
     fn interval_cost_from_prefix_sums_equals_a_fresh_fit() {

@@ -28,7 +28,7 @@ use crate::error::{Error, Result};
 use crate::gradient::Jacobians;
 
 /// Which IRL criterion to minimise.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default, clap::ValueEnum)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
 #[serde(rename_all = "kebab-case")]
 pub enum Method {
     /// Σ-GIRL: the gradient's Mahalanobis norm under the Jacobian's covariance.
@@ -38,13 +38,15 @@ pub enum Method {
     Girl,
 }
 
+crate::choice::choice!(Method, "method", [
+    SigmaGirl => "sigma-girl": "Σ-GIRL: the gradient's Mahalanobis norm under the Jacobian's covariance",
+    Girl => "girl": "GIRL: the gradient's Euclidean norm (a convex QP)",
+]);
+
 impl Method {
     /// The name used on the command line and in reports.
     pub fn name(self) -> &'static str {
-        match self {
-            Method::SigmaGirl => "sigma-girl",
-            Method::Girl => "girl",
-        }
+        crate::choice::Choice::name(self)
     }
 }
 
@@ -94,6 +96,7 @@ pub enum Status {
 
 /// What the solve saw on the way: the facts the paper uses to judge a design.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[non_exhaustive]
 pub struct Diagnostics {
     /// Singular values of the mean Jacobian Ĵ̄ (d×q), nonincreasing.
     pub mean_jacobian_singular_values: Vec<f64>,
@@ -127,6 +130,7 @@ pub struct Diagnostics {
 
 /// A Σ-GIRL (or GIRL) solution.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[non_exhaustive]
 pub struct Solution {
     pub method: Method,
     pub covariance: CovarianceKind,
@@ -191,6 +195,21 @@ impl Problem {
 ///
 /// The search starts from the grid's discrete local minima and from the GIRL QP solution
 /// (the same starts for `fit`, an expert's own ω̂ and every interval of NS-Σ-GIRL).
+///
+/// ```
+/// use regimewatch::girl::{self, Settings};
+/// use regimewatch::gradient::Jacobians;
+///
+/// // Six episodes, one policy parameter, two reward features: every episode's Jacobian row is
+/// // close to c·(3, −7), whose null space on the simplex is ω = (0.7, 0.3).
+/// let rows = [[3.0, -7.0], [3.3, -7.6], [2.7, -6.4], [3.1, -7.3], [2.9, -6.7], [3.2, -7.5]];
+/// let data: Vec<f64> = rows.iter().flatten().copied().collect();
+/// let jac = Jacobians::new("example", rows.len(), 1, 2, data)?;
+///
+/// let solution = girl::solve(&jac, &Settings::default())?; // Σ-GIRL, Ledoit–Wolf
+/// assert!((solution.weights[0] - 0.7).abs() < 0.02, "{:?}", solution.weights);
+/// # Ok::<(), regimewatch::Error>(())
+/// ```
 pub fn solve(jac: &Jacobians, settings: &Settings) -> Result<Solution> {
     solve_with_problem(jac, settings).map(|(s, _)| s)
 }
