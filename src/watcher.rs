@@ -8,8 +8,8 @@
 //! ```
 //!
 //! A [`Watcher`] does not care where episodes come from: `regimewatch replay` feeds it the years
-//! of a daily table ([`crate::replay`]), the monitor's sink feeds it the episodes the transport
-//! reassembles ([`crate::engine_sink`]), and any other source (another file format, a web
+//! of a daily table (`replay`, feature `como`), the monitor's sink feeds it the episodes the transport
+//! reassembles (`engine_sink`, feature `transport`), and any other source (another file format, a web
 //! front end's test harness) pushes `(episode, label)` pairs the same way, one at a time with
 //! [`Watcher::push`] or from any iterator with [`Watcher::watch`]. Labels are free text (a year,
 //! a water year "1987/88", an episode id); positions are the 0-based order of the pushes.

@@ -28,6 +28,7 @@ use crate::policy::{GaussianBcOptions, GaussianStats, LinearGaussian, SigmaRule}
 
 /// What the behaviour cost fits on an interval: the regime's policy.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[non_exhaustive]
 pub struct BehaviourSolution {
     /// θ of the interval's policy ((ds+1)×da, see [`LinearGaussian`]).
     pub theta: Vec<f64>,

@@ -94,6 +94,7 @@ impl SigmaGirlCostSettings {
 
 /// What Σ-GIRL fitted on an interval.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[non_exhaustive]
 pub struct IntervalSolution {
     /// ω*_uv (empty when the interval is not allowed).
     pub weights: Vec<f64>,

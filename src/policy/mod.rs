@@ -22,7 +22,7 @@ pub use softmax::{ClassWeights, LinearSoftmax, SoftmaxBcOptions};
 ///
 /// A policy scores only episodes of its own action kind and dimensions. [`Policy::check_episode`]
 /// says whether an episode is one (an [`crate::Error::Invalid`] naming the mismatch if not);
-/// callers check once per episode, before the per-step loop (as [`crate::gradient::gpomdp`]
+/// callers check once per episode, before the per-step loop (as [`crate::gradient::gpomdp()`]
 /// does), so the per-step [`Policy::score`] and [`Policy::log_prob`] stay branch-free. Given an
 /// episode that fails the check they do not panic on the action kind, but their values are
 /// meaningless.

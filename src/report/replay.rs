@@ -6,7 +6,7 @@
 //!
 //! JSON: the `segment --json` object ([`super::segment::to_json`]) plus
 //! `"start_year"`, `"events"` (the `regime_shift` events, docs/search.md), `"years"` (the
-//! calendar year of each episode), `"statuses"` (one per year, [`YearStatus`]), `"source"` and
+//! calendar year of each episode), `"statuses"` (one per year, [`crate::watcher::Status`]), `"source"` and
 //! `"settings"`.
 
 use std::fmt::Write as _;

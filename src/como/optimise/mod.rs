@@ -33,7 +33,7 @@
 //!
 //! **Check on fresh years.** At θ* the gradient is estimated again on years the ascent never saw
 //! (their own seed streams): by the same finite differences (per-chain values give its standard
-//! error), and by the G(PO)MDP estimator of the IRL pipeline ([`crate::gradient::gpomdp`] with
+//! error), and by the G(PO)MDP estimator of the IRL pipeline ([`crate::gradient::gpomdp()`] with
 //! baseline, on the decisions), whose standard error is SE = √(Σ_u Var_i(Ĵ_i ω)_u / n). The issue's
 //! "estimated gradient statistically zero" is ‖g‖ / SE of the latter.
 //!

@@ -36,6 +36,7 @@ pub use settings::MonitorSettings;
 pub use solver::EVENTS_LINGER;
 
 /// Latencies measured by a monitor run with [`MonitorSettings::measure`].
+#[non_exhaustive]
 pub struct Measurements {
     /// Per sample: source timestamp → taken by ingest, ns.
     pub publish_to_ingest_ns: Histogram<u64>,
@@ -50,6 +51,7 @@ pub struct Measurements {
 
 /// The end state of one stream.
 #[derive(Clone, Debug, PartialEq)]
+#[non_exhaustive]
 pub struct StreamOutcome {
     pub service: String,
     pub counters: StreamCounters,
@@ -61,6 +63,7 @@ pub struct StreamOutcome {
 }
 
 /// What a monitor run returns.
+#[non_exhaustive]
 pub struct MonitorOutcome {
     pub streams: Vec<StreamOutcome>,
     pub measurements: Option<Measurements>,
