@@ -173,6 +173,6 @@ pub fn replay_dataset(
 
 /// `(start, end)` of every regime of the selected (penalized) segmentation.
 fn selected_regimes(result: &SegmentResult<IntervalSolution>) -> Option<Vec<(usize, usize)>> {
-    let s = result.penalized.as_ref()?.segmentation.as_ref()?;
+    let s = result.selected()?;
     Some(s.regimes.iter().map(|r| (r.start, r.end)).collect())
 }

@@ -97,14 +97,7 @@ fn every_year_has_a_status_and_every_event_is_a_year_with_a_status() {
     }
     // The last status is the final answer's last regime.
     let last = r.statuses.last().unwrap().regime.as_ref().unwrap();
-    let seg = r
-        .result
-        .penalized
-        .as_ref()
-        .unwrap()
-        .segmentation
-        .as_ref()
-        .unwrap();
+    let seg = r.result.selected().unwrap();
     let reg = seg.regimes.last().unwrap();
     assert_eq!(last.since_episode, reg.start);
     assert_eq!(
@@ -396,14 +389,7 @@ fn segment_data_on_the_como_table_equals_the_replay() {
 #[test]
 fn every_selected_regime_has_weight_intervals_that_mostly_cover_the_planted_weights() {
     let r = fixture_replay();
-    let seg = r
-        .result
-        .penalized
-        .as_ref()
-        .unwrap()
-        .segmentation
-        .as_ref()
-        .unwrap();
+    let seg = r.result.selected().unwrap();
     assert_eq!(r.regime_intervals.len(), seg.regimes.len());
     let planted = truth();
     let planted = planted["regimes"].as_array().unwrap();
