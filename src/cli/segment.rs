@@ -16,9 +16,12 @@ use regimewatch::cost::behaviour::BehaviourCost;
 use regimewatch::cost::matrix::MatrixCost;
 use regimewatch::cost::sigma_girl::{SigmaGirlCost, SigmaGirlCostSettings};
 use regimewatch::cost::{IntervalCost, RegimeSolution};
-use regimewatch::data::Dataset;
+use regimewatch::data::Episode;
 use regimewatch::report;
-use regimewatch::search::{run_segment, PenaltyMode, SegmentSettings};
+use regimewatch::search::{
+    calibrated_segment, run_segment, Calibration, CalibrationSettings, PenaltyMode, SegmentResult,
+    SegmentSettings,
+};
 
 /// The interval cost of `--data`.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
@@ -55,9 +58,20 @@ pub struct SegmentArgs {
     /// Minimum regime length in episodes.
     #[arg(long, default_value_t = 2)]
     min_len: usize,
-    /// Penalty β per regime of the penalized search, or `auto` (knee of the k-curve).
+    /// Penalty β per regime of the penalized search: `auto` (knee of the k-curve), a number, or
+    /// `calibrated` (with `--data`: permutations of whole episodes set β so that change-free
+    /// data report a change with probability ≤ --alarm-level).
     #[arg(long, default_value = "auto")]
     penalty: String,
+    /// With `--penalty calibrated`: the largest acceptable false-alarm probability α.
+    #[arg(long, default_value_t = 0.05)]
+    alarm_level: f64,
+    /// With `--penalty calibrated`: the number of permutations.
+    #[arg(long, default_value_t = 199)]
+    permutations: usize,
+    /// With `--penalty calibrated`: the seed of the permutations.
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
     /// Print one JSON object instead of the table.
     #[arg(long)]
     json: bool,
@@ -65,17 +79,37 @@ pub struct SegmentArgs {
 
 /// Runs `regimewatch segment`.
 pub fn run(args: SegmentArgs) -> anyhow::Result<()> {
+    let calibrated = args.penalty == "calibrated";
     let settings = SegmentSettings {
         max_regimes: args.max_regimes,
         min_len: args.min_len,
-        penalty: args.penalty.parse::<PenaltyMode>()?,
+        penalty: if calibrated {
+            PenaltyMode::Auto // replaced by the calibrated β
+        } else {
+            args.penalty.parse::<PenaltyMode>()?
+        },
+    };
+    let calibration = CalibrationSettings {
+        alarm_level: args.alarm_level,
+        permutations: args.permutations,
+        seed: args.seed,
+        threads: 0,
     };
     // Checked before any data loads (errors name the flag through `cli::flag_of`).
     settings.validate()?;
+    if calibrated {
+        calibration.validate()?;
+    }
+    let calibration = calibrated.then_some(calibration);
     match (&args.costs, &args.data.data) {
         (Some(path), _) => {
+            anyhow::ensure!(
+                calibration.is_none(),
+                "--penalty calibrated permutes episodes, which a precomputed cost matrix does \
+                 not have: pass --data, or a number or `auto`"
+            );
             let cost = MatrixCost::from_npy(path)?;
-            segment_and_print(&cost, &settings, &[], args.json)
+            print_result(&run_segment(&cost, &settings)?, None, &[], args.json)
                 .with_context(|| format!("segmenting {}", path.display()))
         }
         (None, Some(path)) => {
@@ -85,16 +119,31 @@ pub fn run(args: SegmentArgs) -> anyhow::Result<()> {
                 args.data.load()?
             };
             let what = || format!("segmenting {}", path.display());
+            let labels = data.labels.clone();
             match args.cost {
                 CostArg::Paper => {
-                    let cost = sigma_girl_cost(&args.irl, data.clone())?;
-                    segment_and_print(&cost, &settings, &data.labels, args.json).with_context(what)
+                    let cost_settings =
+                        SigmaGirlCostSettings::with_irl(data.gamma, args.irl.settings()?, 0);
+                    cost_settings.validate()?;
+                    segment_data(
+                        data.episodes,
+                        |eps| SigmaGirlCost::with_episodes(cost_settings.clone(), eps),
+                        &settings,
+                        calibration.as_ref(),
+                        &labels,
+                        args.json,
+                    )
+                    .with_context(what)
                 }
-                CostArg::Behaviour => {
-                    let cost =
-                        BehaviourCost::with_episodes(data.episodes.clone()).with_context(what)?;
-                    segment_and_print(&cost, &settings, &data.labels, args.json).with_context(what)
-                }
+                CostArg::Behaviour => segment_data(
+                    data.episodes,
+                    BehaviourCost::with_episodes,
+                    &settings,
+                    calibration.as_ref(),
+                    &labels,
+                    args.json,
+                )
+                .with_context(what),
             }
         }
         (None, None) => anyhow::bail!(
@@ -103,33 +152,54 @@ pub fn run(args: SegmentArgs) -> anyhow::Result<()> {
     }
 }
 
-/// The Σ-GIRL interval cost on a dataset, configured by the IRL flags.
-fn sigma_girl_cost(irl: &IrlArgs, data: Dataset) -> anyhow::Result<SigmaGirlCost> {
-    let settings = SigmaGirlCostSettings::with_irl(data.gamma, irl.settings()?, 0);
-    settings.validate()?;
-    let n = data.episodes.len();
-    SigmaGirlCost::with_episodes(settings, data.episodes)
-        .with_context(|| format!("building the Σ-GIRL interval cost on {n} episodes"))
-}
-
-/// The shared tail of every cost source: search, then print.
-fn segment_and_print<C: IntervalCost>(
-    cost: &C,
+/// Search the cost `make_cost` builds from the episodes (calibrated or not), then print.
+fn segment_data<C>(
+    episodes: Vec<Episode>,
+    make_cost: impl Fn(Vec<Episode>) -> regimewatch::Result<C> + Sync,
     settings: &SegmentSettings,
+    calibration: Option<&CalibrationSettings>,
     labels: &[String],
     json: bool,
 ) -> anyhow::Result<()>
 where
+    C: IntervalCost,
     C::Solution: RegimeSolution,
 {
-    let result = run_segment(cost, settings)?;
+    match calibration {
+        None => {
+            let n = episodes.len();
+            let cost = make_cost(episodes)
+                .with_context(|| format!("building the interval cost on {n} episodes"))?;
+            print_result(&run_segment(&cost, settings)?, None, labels, json)
+        }
+        Some(c) => {
+            let (result, calibration) = calibrated_segment(&episodes, make_cost, settings, c)?;
+            print_result(&result, Some(&calibration), labels, json)
+        }
+    }
+}
+
+/// The shared tail of every cost source: print the result (and the calibration).
+fn print_result<S: RegimeSolution>(
+    result: &SegmentResult<S>,
+    calibration: Option<&Calibration>,
+    labels: &[String],
+    json: bool,
+) -> anyhow::Result<()> {
     if json {
-        println!(
-            "{}",
-            serde_json::to_string_pretty(&report::segment::to_json(&result))?
-        );
+        let mut v = report::segment::to_json(result);
+        if let Some(c) = calibration {
+            v["calibration"] = serde_json::to_value(c)?;
+        }
+        println!("{}", serde_json::to_string_pretty(&v)?);
     } else {
-        print!("{}", report::segment::to_table(&result, labels));
+        match calibration {
+            None => print!("{}", report::segment::to_table(result, labels)),
+            Some(c) => print!(
+                "{}",
+                report::segment::to_table_calibrated(result, labels, c)
+            ),
+        }
     }
     Ok(())
 }

@@ -70,6 +70,25 @@ pub fn to_json<S: RegimeSolution>(result: &SegmentResult<S>) -> Value {
 
 /// A readable table; `labels[i]` (e.g. a year) is shown next to episode i when given.
 pub fn to_table<S: RegimeSolution>(result: &SegmentResult<S>, labels: &[String]) -> String {
+    table(result, labels, None)
+}
+
+/// [`to_table`] of a search whose penalty was calibrated, followed by the calibration's evidence.
+pub fn to_table_calibrated<S: RegimeSolution>(
+    result: &SegmentResult<S>,
+    labels: &[String],
+    calibration: &crate::search::Calibration,
+) -> String {
+    let mut out = table(result, labels, Some("calibrated: see below"));
+    out.push_str(&calibration_text(calibration));
+    out
+}
+
+fn table<S: RegimeSolution>(
+    result: &SegmentResult<S>,
+    labels: &[String],
+    given_as: Option<&str>,
+) -> String {
     let name = |i: usize| match labels.get(i) {
         Some(l) => format!("{i} ({l})"),
         None => i.to_string(),
@@ -108,7 +127,7 @@ pub fn to_table<S: RegimeSolution>(result: &SegmentResult<S>, labels: &[String])
             (Some(knee), None) => {
                 format!("automatic: knee at k = {knee}, but no β selects it (allow more regimes)")
             }
-            _ => "given".into(),
+            _ => given_as.unwrap_or("given").into(),
         };
         let _ = writeln!(out, "\nPenalty β = {:.6e} ({how})", choice.penalty);
     }
@@ -151,6 +170,36 @@ pub fn to_table<S: RegimeSolution>(result: &SegmentResult<S>, labels: &[String])
         out,
         "\n{} interval costs evaluated, {} DP cells, {} penalized searches",
         d.intervals_evaluated, d.dp_cells, d.penalized_searches
+    );
+    out
+}
+
+/// The evidence of a calibrated penalty, as text.
+fn calibration_text(c: &crate::search::Calibration) -> String {
+    let mut out = String::new();
+    let _ = writeln!(
+        out,
+        "\nCalibrated penalty β = {:.6e}: the {:.0}% false-alarm threshold of {} permutations of \
+         whole episodes (seed {})",
+        c.threshold,
+        100.0 * c.alarm_level,
+        c.permutations,
+        c.seed
+    );
+    let _ = writeln!(
+        out,
+        "Evidence: largest gain per extra regime S = {:.6e}{} against the null's 95% quantile \
+         {:.6e}; p = {:.3} → {}",
+        c.statistic,
+        c.statistic_k
+            .map_or(String::new(), |k| format!(" (at k = {k})")),
+        c.null_quantiles[2],
+        c.p_value,
+        if c.change_detected {
+            "a change is reported"
+        } else {
+            "no change detected: the data are consistent with one regime"
+        }
     );
     out
 }

@@ -19,6 +19,7 @@
 use serde::{Deserialize, Serialize};
 
 pub mod cache;
+pub mod calibrate;
 pub mod dynp;
 pub mod events;
 pub mod incremental;
@@ -29,6 +30,7 @@ pub mod run;
 pub mod snapshot;
 
 pub use cache::CostCache;
+pub use calibrate::{calibrated_segment, Calibration, CalibrationSettings};
 pub use dynp::DpTable;
 pub use events::{RegimeShift, Watch};
 pub use incremental::{Engine, EngineSettings, PushOutcome};
