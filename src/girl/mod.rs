@@ -21,6 +21,7 @@ pub mod simplex;
 use serde::{Deserialize, Serialize};
 
 pub use covariance::{Covariance, CovarianceKind};
+
 pub use objective::SigmaGirlObjective;
 pub use simplex::{SimplexMinimum, SimplexObjective, SimplexSettings};
 
@@ -94,10 +95,59 @@ pub enum Status {
     IterationCap,
 }
 
+/// Whether the data can pin down ω at all, from the design's dimensions alone: the expected
+/// policy gradient ∇θJ(ω) = Ĵ̄ω vanishes on the null space of the d×q mean Jacobian, which has
+/// dimension ≥ q − d whatever the data.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Identifiability {
+    /// d ≥ q: the data decide whether some ω on the simplex makes the gradient vanish.
+    Identified,
+    /// d = q − 1: a generic Ĵ̄ has a one-dimensional null space, so *every* policy is optimal for
+    /// some ω — ω is found, but a change of intention leaves the Σ-GIRL cost near 0 and cannot be
+    /// seen (a change of behaviour still can).
+    ChangeInvisible,
+    /// d < q − 1: a (q − d)-dimensional set of weights makes the gradient vanish: ω is not
+    /// identifiable and the reported one is one of many.
+    NotIdentifiable,
+}
+
+impl Identifiability {
+    /// The class of a design with `d` policy parameters and `q` reward features.
+    pub fn of(d: usize, q: usize) -> Self {
+        if d >= q {
+            Identifiability::Identified
+        } else if d + 1 == q {
+            Identifiability::ChangeInvisible
+        } else {
+            Identifiability::NotIdentifiable
+        }
+    }
+
+    /// What it means, for reports (`None` when identified).
+    pub fn warning(self, d: usize, q: usize) -> Option<String> {
+        match self {
+            Identifiability::Identified => None,
+            Identifiability::ChangeInvisible => Some(format!(
+                "{d} policy parameter(s) for {q} reward features: every policy is optimal for some \
+                 ω, so a change of intention is invisible to the Σ-GIRL cost (use a richer policy, \
+                 or look at behaviour)"
+            )),
+            Identifiability::NotIdentifiable => Some(format!(
+                "{d} policy parameter(s) for {q} reward features: a {}-dimensional set of weights \
+                 makes the gradient vanish, so ω is not identifiable from these data",
+                q - d
+            )),
+        }
+    }
+}
+
 /// What the solve saw on the way: the facts the paper uses to judge a design.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[non_exhaustive]
 pub struct Diagnostics {
+    /// Whether ω can be identified from a design of these dimensions ([`Identifiability`]).
+    pub identifiability: Identifiability,
     /// Singular values of the mean Jacobian Ĵ̄ (d×q), nonincreasing.
     pub mean_jacobian_singular_values: Vec<f64>,
     /// Numerical rank of Ĵ̄ (σ > max(d,q)·ε·σ_max).
@@ -310,6 +360,7 @@ pub fn solve_with_problem(
         n_features: q,
         status,
         diagnostics: Diagnostics {
+            identifiability: Identifiability::of(d, q),
             mean_jacobian_singular_values: sv,
             mean_jacobian_rank: rank,
             null_space_dim: q - rank.min(q),
@@ -353,4 +404,45 @@ fn girl_kkt(gram: &[f64], w: &[f64], q: usize) -> f64 {
         }
     }
     simplex::kkt_residual(&Quad(gram, q), w)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Jacobians of `n` episodes, `d` parameters, `q` features, rows c·(pattern) + noise.
+    fn jacobians(n: usize, d: usize, q: usize) -> Jacobians {
+        let mut r = crate::rng::seeded(5);
+        let data: Vec<f64> = (0..n * d * q)
+            .map(|i| {
+                let v = i % q;
+                (if v == 0 { 1.0 } else { -1.0 }) + 0.3 * crate::rng::standard_normal(&mut r)
+            })
+            .collect();
+        Jacobians::new("test", n, d, q, data).unwrap()
+    }
+
+    #[test]
+    fn the_design_says_whether_omega_can_be_identified() {
+        let cases = [
+            (3, 2, Identifiability::Identified),
+            (2, 2, Identifiability::Identified),
+            (1, 2, Identifiability::ChangeInvisible),
+            (2, 3, Identifiability::ChangeInvisible),
+            (1, 3, Identifiability::NotIdentifiable),
+        ];
+        for (d, q, expected) in cases {
+            let s = solve(&jacobians(30, d, q), &Settings::default()).unwrap();
+            assert_eq!(s.diagnostics.identifiability, expected, "d = {d}, q = {q}");
+            assert_eq!(
+                expected.warning(d, q).is_none(),
+                expected == Identifiability::Identified
+            );
+        }
+        // with one parameter and two features the gradient vanishes at some ω: f ≈ 0
+        let s = solve(&jacobians(30, 1, 2), &Settings::default()).unwrap();
+        assert!(s.objective < 1e-6, "{}", s.objective);
+        let w = Identifiability::NotIdentifiable.warning(1, 3).unwrap();
+        assert!(w.contains("2-dimensional"), "{w}");
+    }
 }

@@ -115,6 +115,9 @@ pub fn to_table(r: &FitReport) -> String {
     if d.shrinkage > 0.0 {
         let _ = writeln!(out, "  shrinkage            {:.4}", d.shrinkage);
     }
+    if let Some(w) = d.identifiability.warning(s.n_params, s.n_features) {
+        let _ = writeln!(out, "  identifiability      WARNING: {w}");
+    }
     if d.extreme_weights {
         let names: Vec<&str> = d
             .zero_weights
