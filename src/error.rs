@@ -7,6 +7,7 @@ use std::path::{Path, PathBuf};
 
 /// Everything that can go wrong in regimewatch.
 #[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
 pub enum Error {
     /// Malformed input data: `path` names the file (or stream), `location` the row/column/field
     /// (may be empty when the whole file is at fault), `detail` what was found and expected.

@@ -141,6 +141,7 @@ impl IrlSettings {
 
 /// Jacobians of a dataset under its cloned policy, with how they were obtained.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[non_exhaustive]
 pub struct ClonedJacobians {
     /// After the zero-parameter filter.
     pub jacobians: Jacobians,

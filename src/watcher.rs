@@ -65,7 +65,7 @@ impl WatcherSettings {
 
     /// Checks the search and the pipeline settings.
     pub fn validate(&self) -> Result<()> {
-        self.engine.segment.validate()?;
+        self.engine.validate()?;
         self.cost_settings(0.99).validate()
     }
 
@@ -131,7 +131,7 @@ pub fn sigma_girl(settings: &WatcherSettings, gamma: f64) -> Result<Watcher<Sigm
     settings.validate()?;
     let cost_settings = settings.cost_settings(gamma);
     cost_settings.validate()?;
-    Watcher::new(SigmaGirlCost::new(cost_settings), settings.engine.clone())
+    Watcher::new(SigmaGirlCost::new(cost_settings)?, settings.engine.clone())
 }
 
 impl<C: IncrementalCost> Watcher<C>

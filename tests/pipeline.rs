@@ -7,6 +7,8 @@ use regimewatch::cost::IntervalCost;
 use regimewatch::data::Dataset;
 use regimewatch::fit::{self, IrlSettings};
 use regimewatch::girl::CovarianceKind;
+use regimewatch::gradient::Baseline;
+use regimewatch::policy::SigmaRule;
 use regimewatch::rng;
 use regimewatch::testkit::lqg::Lqg;
 
@@ -32,8 +34,24 @@ fn close(a: &[f64], b: &[f64], tol: f64) -> bool {
 #[test]
 fn an_interval_costs_solution_equals_fit_on_the_same_episodes() {
     let data = history();
+    // every path where the interval cost's prefix-sum BC and linear G(PO)MDP could differ from
+    // `fit`'s: covariance, baseline, σ rule, ridge
+    let mut variants = Vec::new();
     for covariance in [CovarianceKind::LedoitWolf, CovarianceKind::Diag] {
-        let irl = IrlSettings::default().covariance(covariance);
+        variants.push(IrlSettings::default().covariance(covariance));
+    }
+    variants.push(IrlSettings {
+        baseline: Baseline::None,
+        ..IrlSettings::default()
+    });
+    let mut ml = IrlSettings::default();
+    ml.gaussian.sigma = SigmaRule::MaxLikelihood;
+    variants.push(ml);
+    let mut ridge = IrlSettings::default();
+    ridge.gaussian.ridge = 0.5;
+    variants.push(ridge);
+    for irl in variants {
+        let variant = (irl.baseline, irl.gaussian, irl.girl.covariance);
         let cost = SigmaGirlCost::with_episodes(
             SigmaGirlCostSettings::with_irl(data.gamma, irl.clone(), 1),
             data.episodes.clone(),
@@ -52,20 +70,20 @@ fn an_interval_costs_solution_equals_fit_on_the_same_episodes() {
             let rel = (s.objective - f.solution.objective).abs() / f.solution.objective.abs();
             assert!(
                 rel <= 1e-9,
-                "{covariance:?} {u}..={v}: objective {} vs fit {}",
+                "{variant:?} {u}..={v}: objective {} vs fit {}",
                 s.objective,
                 f.solution.objective
             );
             assert!(
                 close(&s.weights, &f.solution.weights, 1e-9),
-                "{covariance:?} {u}..={v}: ω {:?} vs fit {:?}",
+                "{variant:?} {u}..={v}: ω {:?} vs fit {:?}",
                 s.weights,
                 f.solution.weights
             );
             assert_eq!(interval.cost, (v - u + 1) as f64 * s.objective);
             checked += 1;
         }
-        assert_eq!(checked, 25);
+        assert_eq!(checked, 25, "{variant:?}");
     }
 }
 

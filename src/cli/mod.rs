@@ -98,7 +98,9 @@ pub fn flag_of(setting: &str) -> Option<&'static str> {
         // cluster (EM)
         "restarts" => "--restarts",
         "lambda" => "--lambda",
-        "tol" => "--tol",
+        "em.tol" => "--tol",
+        "em.max_iter" => "--max-iter",
+        "clusters" => "--clusters",
         // simulate
         "years" => "--years",
         "chains" => "--chains",
@@ -186,7 +188,9 @@ mod tests {
             "permutations",
             "restarts",
             "lambda",
-            "tol",
+            "em.tol",
+            "em.max_iter",
+            "clusters",
             "years",
             "chains",
             "years_per_chain",

@@ -116,7 +116,7 @@ pub struct EmSettings {
 }
 
 impl EmSettings {
-    /// Checks every setting is in range — restarts ≥ 1, λ finite and > 0, tol ≥ 0:
+    /// Checks every setting is in range — restarts ≥ 1, λ finite and > 0, tol ≥ 0, max_iter ≥ 1:
     /// [`Error::Setting`] names the first that is not.
     pub fn validate(&self) -> Result<()> {
         if self.restarts == 0 {
@@ -126,7 +126,10 @@ impl EmSettings {
             return Err(Error::setting("lambda", self.lambda, "a finite number > 0"));
         }
         if !(self.tol >= 0.0) {
-            return Err(Error::setting("tol", self.tol, "a number ≥ 0"));
+            return Err(Error::setting("em.tol", self.tol, "a number ≥ 0"));
+        }
+        if self.max_iter == 0 {
+            return Err(Error::setting("em.max_iter", self.max_iter, "≥ 1"));
         }
         Ok(())
     }
@@ -588,7 +591,7 @@ mod tests {
             tol: f64::NAN,
             ..ok.clone()
         };
-        assert_eq!(setting_name(s.validate().unwrap_err()), "tol");
+        assert_eq!(setting_name(s.validate().unwrap_err()), "em.tol");
         // em() itself cannot run zero restarts.
         let e = em(
             &[],

@@ -87,9 +87,11 @@ pub fn exact(
 ) -> Result<ExactResult> {
     let m = experts.len();
     if k == 0 || k > m {
-        return Err(Error::Invalid(format!(
-            "the exact search needs 1 ≤ k ≤ m (k = {k}, m = {m} experts)"
-        )));
+        return Err(Error::setting(
+            "clusters",
+            k,
+            format!("1 ≤ k ≤ {m} (the number of experts) for the exact search"),
+        ));
     }
     if m > 64 {
         return Err(Error::Invalid(format!(

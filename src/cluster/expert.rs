@@ -97,6 +97,13 @@ impl Expert {
     /// [`from_jacobians`](Self::from_jacobians) under the settings' covariance and simplex search.
     /// Records the feature expectations.
     pub fn from_demonstrations(name: &str, data: &Dataset, settings: &IrlSettings) -> Result<Self> {
+        if settings.girl.method != girl::Method::SigmaGirl {
+            return Err(Error::setting(
+                "method",
+                settings.girl.method.name(),
+                "sigma-girl (MI-Σ-GIRL clusters by the Σ-GIRL likelihood)",
+            ));
+        }
         let cj = cloned_jacobians(data, settings).map_err(|e| match e {
             Error::Degenerate(m) => Error::Degenerate(format!("expert `{name}`: {m}")),
             e => e,

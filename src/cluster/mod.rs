@@ -167,9 +167,11 @@ pub fn validate(experts: &[Expert], k: usize) -> Result<()> {
         )));
     }
     if k == 0 || k > m {
-        return Err(Error::Invalid(format!(
-            "{k} clusters for {m} experts (expected 1 ≤ k ≤ {m})"
-        )));
+        return Err(Error::setting(
+            "clusters",
+            k,
+            format!("1 ≤ k ≤ {m} (the number of experts)"),
+        ));
     }
     Ok(())
 }

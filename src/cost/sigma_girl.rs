@@ -21,8 +21,8 @@
 //! authors' search (and ours) uses n·f alone.
 //!
 //! Degenerate intervals get `+inf` ("not allowed") with the reason in the solution's `note`:
-//! a single episode (n = 1) under any estimated covariance (no spread to estimate; with
-//! `--covariance identity` it is scored), identical Jacobians, or no parameter left after
+//! a single episode (n = 1) under any estimated covariance (no spread to estimate; under the
+//! identity covariance it is scored), identical Jacobians, or no parameter left after
 //! filtering. The search's minimum regime length (default 2) keeps n = 1 out anyway.
 //!
 //! A column (all intervals ending at v) is computed on all cores with scoped threads; each
@@ -145,20 +145,20 @@ pub struct SigmaGirlCost {
 }
 
 impl SigmaGirlCost {
-    /// An empty history.
-    pub fn new(settings: SigmaGirlCostSettings) -> Self {
-        SigmaGirlCost {
+    /// An empty history; the settings are checked ([`SigmaGirlCostSettings::validate`]).
+    pub fn new(settings: SigmaGirlCostSettings) -> Result<Self> {
+        settings.validate()?;
+        Ok(SigmaGirlCost {
             settings,
             episodes: Vec::new(),
             dims: None,
             prefix: Vec::new(),
-        }
+        })
     }
 
     /// A history of the given episodes.
     pub fn with_episodes(settings: SigmaGirlCostSettings, episodes: Vec<Episode>) -> Result<Self> {
-        settings.validate()?;
-        let mut c = Self::new(settings);
+        let mut c = Self::new(settings)?;
         for e in episodes {
             c.push_episode(e)?;
         }

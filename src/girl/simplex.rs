@@ -60,7 +60,11 @@ impl SimplexSettings {
             return Err(Error::setting("max_starts", 0, "≥ 1"));
         }
         if !(self.tol.is_finite() && self.tol >= 0.0) {
-            return Err(Error::setting("tol", self.tol, "a finite number ≥ 0"));
+            return Err(Error::setting(
+                "simplex.tol",
+                self.tol,
+                "a finite number ≥ 0",
+            ));
         }
         Ok(())
     }
@@ -582,7 +586,7 @@ mod tests {
                     tol: -1.0,
                     ..SimplexSettings::default()
                 },
-                "tol",
+                "simplex.tol",
             ),
         ];
         for (s, want) in cases {

@@ -56,6 +56,7 @@ pub(crate) fn input_name(i: usize, state_dim: usize, state_names: &[String]) -> 
 /// How well the cloned policy explains the demonstrations — the paper's check for a bad
 /// state or policy design.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[non_exhaustive]
 pub struct BcReport {
     /// "gaussian" or "softmax".
     pub policy: String,

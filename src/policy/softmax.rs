@@ -59,10 +59,14 @@ impl SoftmaxBcOptions {
             return Err(Error::setting("l2", self.l2, "a finite number > 0"));
         }
         if self.max_iter == 0 {
-            return Err(Error::setting("max_iter", self.max_iter, "≥ 1"));
+            return Err(Error::setting("softmax.max_iter", self.max_iter, "≥ 1"));
         }
         if !(self.tol.is_finite() && self.tol >= 0.0) {
-            return Err(Error::setting("tol", self.tol, "a finite number ≥ 0"));
+            return Err(Error::setting(
+                "softmax.tol",
+                self.tol,
+                "a finite number ≥ 0",
+            ));
         }
         if let ClassWeights::Given(w) = &self.class_weights {
             if w.iter().any(|x| !(x.is_finite() && *x >= 0.0)) {
@@ -494,14 +498,14 @@ mod tests {
                     max_iter: 0,
                     ..Default::default()
                 },
-                "max_iter",
+                "softmax.max_iter",
             ),
             (
                 SoftmaxBcOptions {
                     tol: f64::NAN,
                     ..Default::default()
                 },
-                "tol",
+                "softmax.tol",
             ),
             (
                 SoftmaxBcOptions {

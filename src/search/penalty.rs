@@ -65,6 +65,7 @@ pub struct BetaInterval {
 
 /// The β used and how it was chosen.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[non_exhaustive]
 pub struct PenaltyChoice {
     pub mode: PenaltyMode,
     /// β used by the penalized search.
