@@ -30,7 +30,6 @@ use serde::{Deserialize, Serialize};
 use serde_json::{json, Value};
 
 use crate::cost::sigma_girl::SigmaGirlCost;
-use crate::cost::RegimeSolution;
 use crate::data::{ActionSpace, Episode};
 use crate::error::{Error, Result};
 use crate::report;
@@ -144,31 +143,17 @@ impl EpisodeSink for NsSink {
     }
 
     fn status(&self) -> Option<SinkStatus> {
-        let t = self.watcher.episodes();
-        let Some(status) = self.watcher.status() else {
-            return Some(SinkStatus {
-                message: format!("no episode yet (regimes need ≥ {} {UNIT})", self.min_len()),
+        let labels = self.watcher.labels();
+        Some(match self.watcher.status() {
+            None => SinkStatus {
+                message: report::watch::no_episode_yet(self.min_len(), UNIT),
                 detail: json!({ "episodes": 0, "regimes": null }),
-            });
-        };
-        let message = report::watch::regime_status(status, &[], self.min_len(), UNIT);
-        let detail = match &status.regime {
-            None => json!({ "episodes": t, "regimes": null }),
-            Some(r) => json!({
-                "episodes": t,
-                "regimes": r.regimes,
-                "since": r.since_episode,
-                "since_label": r.since_label,
-                "weights": r.weights,
-                "cost": r.cost,
-                "change_points": r.change_points,
-                "change_labels": r.change_points.iter()
-                    .map(|&c| report::watch::label(self.watcher.labels(), c))
-                    .collect::<Vec<_>>(),
-                "penalty": status.penalty,
-            }),
-        };
-        Some(SinkStatus { message, detail })
+            },
+            Some(status) => SinkStatus {
+                message: report::watch::regime_status(status, &[], self.min_len(), UNIT),
+                detail: report::watch::status_json(status, labels),
+            },
+        })
     }
 
     fn snapshot(&self) -> Result<Value> {
@@ -195,9 +180,9 @@ impl EpisodeSink for NsSink {
                 detail: format!(
                     "made with other settings ({}, gamma {}) than this monitor's ({}, gamma {}): \
                      restart with the same settings, or use another state directory",
-                    describe(&state.settings),
+                    report::watch::settings_text(&state.settings),
                     state.gamma,
-                    describe(&self.settings),
+                    report::watch::settings_text(&self.settings),
                     self.gamma
                 ),
             });
@@ -217,49 +202,15 @@ impl EpisodeSink for NsSink {
     }
 
     fn summary_line(&self) -> String {
-        let t = self.watcher.episodes();
-        let shifts = self.watcher.events().len();
-        let labels = self.watcher.labels();
-        match self.watcher.watched() {
-            None => format!("NS-Σ-GIRL over {t} episode(s): no segmentation yet"),
-            Some((seg, _)) => {
-                let regimes: Vec<String> = seg
-                    .regimes
-                    .iter()
-                    .map(|r| {
-                        report::watch::regime_text(
-                            labels,
-                            &[],
-                            r.start,
-                            r.end,
-                            r.solution.weights(),
-                            UNIT,
-                        )
-                    })
-                    .collect();
-                format!(
-                    "NS-Σ-GIRL over {t} episodes: {} regimes: {}; {shifts} regime shift(s)",
-                    seg.regimes.len(),
-                    regimes.join(" | ")
-                )
-            }
-        }
+        report::watch::summary_line(
+            self.watcher.episodes(),
+            self.watcher.events().len(),
+            self.watcher.watched().map(|(s, _)| s),
+            self.watcher.labels(),
+            &[],
+            UNIT,
+        )
     }
-}
-
-/// The settings that change results, in one line (for a refused restore).
-fn describe(s: &WatcherSettings) -> String {
-    let seg = &s.engine.segment;
-    format!(
-        "K = {}, min_len = {}, penalty {:?}, watch {:?}, covariance {}, baseline {:?}, policy {}",
-        seg.max_regimes,
-        seg.min_len,
-        seg.penalty,
-        s.engine.watch,
-        s.irl.girl.covariance.name(),
-        s.irl.baseline,
-        s.irl.policy.name()
-    )
 }
 
 #[cfg(test)]

@@ -14,8 +14,12 @@
 
 use std::fmt::Write as _;
 
+use serde_json::{json, Value};
+
+use crate::cost::RegimeSolution;
 use crate::search::events::{ChangeKind, ChangePointChange, RegimeShift};
-use crate::watcher::Status;
+use crate::search::Segmentation;
+use crate::watcher::{Status, WatcherSettings};
 
 /// Weights as percentages with their names (see [`super::weights::named`]).
 pub fn weights_text(names: &[String], w: Option<&[f64]>) -> String {
@@ -166,4 +170,71 @@ pub fn number(x: f64) -> String {
     } else {
         format!("{x:.3e}")
     }
+}
+
+/// The status before any episode: what the watcher is waiting for.
+pub fn no_episode_yet(min_len: usize, unit: &str) -> String {
+    format!("no episode yet (regimes need ≥ {min_len} {unit})")
+}
+
+/// A status as the monitor's JSON `status` object: {episodes, regimes, since, since_label,
+/// weights, cost, change_points, change_labels, penalty} (`regimes` null while waiting).
+pub fn status_json(status: &Status, labels: &[String]) -> Value {
+    let episodes = status.episode + 1;
+    match &status.regime {
+        None => json!({ "episodes": episodes, "regimes": null }),
+        Some(r) => json!({
+            "episodes": episodes,
+            "regimes": r.regimes,
+            "since": r.since_episode,
+            "since_label": r.since_label,
+            "weights": r.weights,
+            "cost": r.cost,
+            "change_points": r.change_points,
+            "change_labels": r.change_points.iter().map(|&c| label(labels, c)).collect::<Vec<_>>(),
+            "penalty": status.penalty,
+        }),
+    }
+}
+
+/// The closing line of a watcher: `NS-Σ-GIRL over 65 episodes: 5 regimes: … | …; 35 regime
+/// shift(s)`.
+pub fn summary_line<S: RegimeSolution>(
+    episodes: usize,
+    shifts: usize,
+    watched: Option<&Segmentation<S>>,
+    labels: &[String],
+    names: &[String],
+    unit: &str,
+) -> String {
+    match watched {
+        None => format!("NS-Σ-GIRL over {episodes} episode(s): no segmentation yet"),
+        Some(seg) => {
+            let regimes: Vec<String> = seg
+                .regimes
+                .iter()
+                .map(|r| regime_text(labels, names, r.start, r.end, r.solution.weights(), unit))
+                .collect();
+            format!(
+                "NS-Σ-GIRL over {episodes} episodes: {} regimes: {}; {shifts} regime shift(s)",
+                seg.regimes.len(),
+                regimes.join(" | ")
+            )
+        }
+    }
+}
+
+/// The settings of a watcher that change results, in one line.
+pub fn settings_text(s: &WatcherSettings) -> String {
+    let seg = &s.engine.segment;
+    format!(
+        "K = {}, min_len = {}, penalty {:?}, watch {:?}, covariance {}, baseline {:?}, policy {}",
+        seg.max_regimes,
+        seg.min_len,
+        seg.penalty,
+        s.engine.watch,
+        s.irl.girl.covariance.name(),
+        s.irl.baseline,
+        s.irl.policy.name()
+    )
 }
