@@ -157,6 +157,14 @@ mod tests {
     }
 
     #[test]
+    fn the_command_line_is_well_formed() {
+        // clap's own consistency checks: no flag defined twice in a command (the flattened
+        // argument groups share names), valid defaults, …
+        use clap::CommandFactory as _;
+        Cli::command().debug_assert();
+    }
+
+    #[test]
     fn every_flag_of_the_table_is_a_flag_of_some_command() {
         use clap::CommandFactory as _;
         let cli = Cli::command();

@@ -3,9 +3,8 @@
 use std::path::PathBuf;
 use std::sync::Arc;
 
+use super::args::IrlArgs;
 use regimewatch::engine_sink::NsSinkFactory;
-use regimewatch::fit::IrlSettings;
-use regimewatch::girl::CovarianceKind;
 use regimewatch::search::{EngineSettings, PenaltyMode, SegmentSettings, Watch};
 use regimewatch::transport::monitor::{self, MonitorSettings};
 use regimewatch::transport::record::{Format, Output};
@@ -34,9 +33,9 @@ pub struct EngineArgs {
     /// Penalty β per regime of the penalized search, or `auto` (knee of the loss curve).
     #[arg(long, default_value = "auto")]
     pub penalty: String,
-    /// Covariance estimate of the per-episode Jacobians.
-    #[arg(long, value_parser = super::args::choice::<CovarianceKind>(), default_value_t = CovarianceKind::LedoitWolf)]
-    pub covariance: CovarianceKind,
+    /// Each interval's IRL pipeline (the same flags as `fit` and `segment`).
+    #[command(flatten)]
+    pub irl: IrlArgs,
     /// Which segmentation raises regime_shift events: `penalized` or `k=N` (exactly N regimes).
     #[arg(long, default_value = "penalized")]
     pub watch: String,
@@ -61,7 +60,7 @@ impl EngineArgs {
                 },
                 watch,
             },
-            irl: IrlSettings::default().covariance(self.covariance),
+            irl: self.irl.settings()?,
             threads: 0,
         };
         // Checked before any stream opens (errors name the flag through `cli::flag_of`).
@@ -76,7 +75,7 @@ impl EngineArgs {
             self.max_regimes,
             self.min_len,
             self.penalty,
-            self.covariance.name(),
+            self.irl.covariance.name(),
             self.watch
         )
     }

@@ -7,11 +7,9 @@ use std::path::PathBuf;
 
 use anyhow::Context;
 
-use super::args::BootstrapArgs;
+use super::args::{BootstrapArgs, IrlArgs};
 use regimewatch::como::features::FEATURE_NAMES;
 use regimewatch::como::{DailyTable, FeatureScaling, PipelineSettings};
-use regimewatch::fit::IrlSettings;
-use regimewatch::girl::CovarianceKind;
 use regimewatch::replay::{self, ReplaySettings};
 use regimewatch::report;
 use regimewatch::search::{EngineSettings, PenaltyMode, SegmentSettings, Watch};
@@ -54,9 +52,9 @@ pub struct ReplayArgs {
     /// Discount factor γ.
     #[arg(long, default_value_t = regimewatch::como::pipeline::DEFAULT_GAMMA)]
     gamma: f64,
-    /// Covariance estimate of the per-year Jacobians.
-    #[arg(long, value_parser = super::args::choice::<CovarianceKind>(), default_value_t = CovarianceKind::LedoitWolf)]
-    covariance: CovarianceKind,
+    /// Each interval's IRL pipeline (the same flags as `fit`, `segment` and `monitor`).
+    #[command(flatten)]
+    irl: IrlArgs,
     /// Reward feature scaling.
     #[arg(long, value_enum, default_value_t = ScalingArg::Raw)]
     feature_scaling: ScalingArg,
@@ -90,7 +88,7 @@ pub fn run(args: ReplayArgs) -> anyhow::Result<()> {
                 },
                 watch: Watch::Penalized,
             },
-            irl: IrlSettings::default().covariance(args.covariance),
+            irl: args.irl.settings()?,
             threads: 0,
         },
         bootstrap: args.bootstrap.settings()?,
