@@ -5,13 +5,11 @@ use std::time::Instant;
 
 use anyhow::{bail, Context};
 
+use super::args::IrlArgs;
 use regimewatch::cluster::{
     self, ClusterSettings, EmSettings, Expert, GroupCache, Init, Likelihood,
 };
 use regimewatch::data::{self, LoadOptions};
-use regimewatch::fit::IrlSettings;
-use regimewatch::girl::CovarianceKind;
-use regimewatch::policy::ClassWeights;
 use regimewatch::report::cluster::{self as report, ClusterReport, Source};
 
 /// Arguments of `regimewatch cluster`.
@@ -49,10 +47,10 @@ pub struct ClusterArgs {
     /// Restart seeding.
     #[arg(long, value_parser = super::args::choice::<Init>(), default_value_t = Init::Mixed)]
     init: Init,
-    /// Covariance estimate of each expert's Jacobians (`authors` to compare with published
-    /// figures).
-    #[arg(long, value_parser = super::args::choice::<CovarianceKind>(), default_value_t = CovarianceKind::LedoitWolf)]
-    covariance: CovarianceKind,
+    /// Each expert's IRL pipeline (the same flags as `fit`; `--covariance authors` to compare
+    /// with published figures; the method must be Σ-GIRL).
+    #[command(flatten)]
+    irl: IrlArgs,
     /// Seed of every random choice.
     #[arg(long, default_value_t = 0)]
     seed: u64,
@@ -72,12 +70,6 @@ pub struct ClusterArgs {
     /// Discount γ of the G(PO)MDP Jacobians and feature expectations.
     #[arg(long, default_value_t = 0.99)]
     gamma: f64,
-    /// Softmax BC class weights: none, balanced, or one weight per action (comma-separated).
-    #[arg(long = "class-weights", default_value = "none")]
-    class_weights: String,
-    /// Softmax BC L2 strength.
-    #[arg(long, default_value_t = 1e-3)]
-    l2: f64,
     /// Drop policy parameters whose Jacobian mean and std are within this of 0 for every
     /// feature.
     #[arg(long = "filter-tol", default_value_t = 1e-8)]
@@ -99,26 +91,6 @@ fn parse_expert(spec: &str) -> anyhow::Result<(String, PathBuf)> {
         bail!("--expert `{spec}`: expected NAME=PATH with a non-empty name and path");
     }
     Ok((name.to_string(), PathBuf::from(path)))
-}
-
-fn parse_class_weights(s: &str) -> anyhow::Result<ClassWeights> {
-    match s {
-        "none" => Ok(ClassWeights::None),
-        "balanced" => Ok(ClassWeights::Balanced),
-        _ => {
-            let w = s
-                .split(',')
-                .map(|x| x.trim().parse::<f64>())
-                .collect::<Result<Vec<f64>, _>>()
-                .with_context(|| {
-                    format!("--class-weights `{s}`: expected none, balanced or numbers w0,w1,…")
-                })?;
-            if w.iter().any(|x| !(x.is_finite() && *x > 0.0)) {
-                bail!("--class-weights `{s}`: every weight must be a finite number > 0");
-            }
-            Ok(ClassWeights::Given(w))
-        }
-    }
 }
 
 /// Runs `regimewatch cluster`.
@@ -165,14 +137,10 @@ pub fn run(a: ClusterArgs) -> anyhow::Result<()> {
     // The library owns the ranges (restarts ≥ 1, λ > 0, tol ≥ 0); checked before any expert
     // loads. Errors name the flag through `cli::flag_of`.
     settings.validate()?;
-    let mut irl = IrlSettings {
-        filter_tol: a.filter_tol,
-        ..IrlSettings::default()
-    }
-    .covariance(a.covariance);
+    let mut irl = a.irl.settings()?;
+    irl.filter_tol = a.filter_tol;
     irl.girl.simplex = settings.simplex.clone();
-    irl.softmax.class_weights = parse_class_weights(&a.class_weights)?;
-    irl.softmax.l2 = a.l2;
+    Expert::check_settings(&irl)?;
     let mut load = LoadOptions::with_gamma(a.gamma).truncate(a.truncate);
     load.episode_len = a.episode_len;
 
@@ -189,7 +157,7 @@ pub fn run(a: ClusterArgs) -> anyhow::Result<()> {
             let (jac, _) = jac
                 .filter_zero_params(a.filter_tol)
                 .with_context(|| format!("expert `{name}` ({})", file.display()))?;
-            let mut e = Expert::from_jacobians(name, &jac, a.covariance, &settings.simplex)?;
+            let mut e = Expert::from_jacobians(name, &jac, irl.girl.covariance, &settings.simplex)?;
             // Feature expectations for the k-means baseline, when the folder also holds the
             // demonstrations and their episode length is known.
             if path.is_dir() && a.episode_len.is_some() && has_dataset(path) {
@@ -229,7 +197,7 @@ pub fn run(a: ClusterArgs) -> anyhow::Result<()> {
         clustering: &clustering,
         experts: experts.iter().map(Into::into).collect(),
         feature_names,
-        covariance: a.covariance,
+        covariance: irl.girl.covariance,
         source: if a.jacobians {
             Source::Jacobians
         } else {

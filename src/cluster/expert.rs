@@ -97,13 +97,7 @@ impl Expert {
     /// [`from_jacobians`](Self::from_jacobians) under the settings' covariance and simplex search.
     /// Records the feature expectations.
     pub fn from_demonstrations(name: &str, data: &Dataset, settings: &IrlSettings) -> Result<Self> {
-        if settings.girl.method != girl::Method::SigmaGirl {
-            return Err(Error::setting(
-                "method",
-                settings.girl.method.name(),
-                "sigma-girl (MI-Σ-GIRL clusters by the Σ-GIRL likelihood)",
-            ));
-        }
+        Self::check_settings(settings)?;
         let cj = cloned_jacobians(data, settings).map_err(|e| match e {
             Error::Degenerate(m) => Error::Degenerate(format!("expert `{name}`: {m}")),
             e => e,
@@ -116,6 +110,20 @@ impl Expert {
         )?;
         expert.feature_expectations = Some(data.feature_expectations());
         Ok(expert)
+    }
+
+    /// Checks that `settings` describe experts MI-Σ-GIRL can cluster: valid, and the Σ-GIRL
+    /// method (the clustering is by the Σ-GIRL likelihood).
+    pub fn check_settings(settings: &IrlSettings) -> Result<()> {
+        settings.validate()?;
+        if settings.girl.method != girl::Method::SigmaGirl {
+            return Err(Error::setting(
+                "method",
+                settings.girl.method.name(),
+                "sigma-girl (MI-Σ-GIRL clusters by the Σ-GIRL likelihood)",
+            ));
+        }
+        Ok(())
     }
 
     /// Number of reward features q.
