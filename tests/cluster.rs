@@ -306,10 +306,18 @@ fn loss_curve_is_nonincreasing_in_k() {
 fn invalid_inputs_are_clear_errors() {
     let (mut experts, _) = synthetic_experts(1, 3, 0.1, 4);
     let s = ClusterSettings::default();
-    let e = cluster::cluster(&experts, 4, &s).unwrap_err().to_string();
-    assert!(e.contains("4 clusters for 3 experts"), "{e}");
-    let e = cluster::cluster(&experts, 0, &s).unwrap_err().to_string();
-    assert!(e.contains("0 clusters"), "{e}");
+    for k in [4, 0] {
+        let e = cluster::cluster(&experts, k, &s).unwrap_err();
+        assert!(
+            matches!(&e, regimewatch::Error::Setting { name, value, .. }
+                if name == "clusters" && *value == k.to_string()),
+            "{e:?}"
+        );
+        assert!(
+            e.to_string().contains("1 ≤ k ≤ 3 (the number of experts)"),
+            "{e}"
+        );
+    }
     let e = cluster::cluster(&[], 1, &s).unwrap_err().to_string();
     assert!(e.contains("no experts"), "{e}");
     let two = synthetic_jacobians(&[0.5, 0.5], 20, 4, 0.1, 1);
