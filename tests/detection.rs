@@ -40,18 +40,28 @@ fn calibration() -> CalibrationSettings {
     }
 }
 
+/// The behaviour cost under the calibrated penalty (α = 0.05, 99 permutations).
+fn calibrated_behaviour(
+    eps: &[Episode],
+) -> (
+    regimewatch::search::SegmentResult<regimewatch::cost::behaviour::BehaviourSolution>,
+    regimewatch::search::Calibration,
+) {
+    calibrated_segment(
+        eps,
+        BehaviourCost::with_episodes,
+        &settings(PenaltyMode::Auto),
+        &calibration(),
+    )
+    .unwrap()
+}
+
 #[test]
 fn the_calibrated_behaviour_penalty_rarely_alarms_on_change_free_histories() {
     let (mut calibrated, mut knee) = (0, 0);
     for h in 0..HISTORIES {
         let eps = history(&[[0.5, 0.2, 0.3]], 10_000 + h);
-        let (r, c) = calibrated_segment(
-            &eps,
-            BehaviourCost::with_episodes,
-            &settings(PenaltyMode::Auto),
-            &calibration(),
-        )
-        .unwrap();
+        let (r, c) = calibrated_behaviour(&eps);
         // the report follows the test: one regime exactly when no change is detected
         assert_eq!(r.selected_k == Some(1), !c.change_detected, "{c:?}");
         calibrated += usize::from(c.change_detected);
@@ -74,13 +84,7 @@ fn a_strong_change_of_intention_is_detected_at_its_episode() {
     let (mut detected, mut placed) = (0, 0);
     for h in 0..HISTORIES {
         let eps = history(&[[0.8, 0.1, 0.1], [0.1, 0.1, 0.8]], 20_000 + h);
-        let (r, c) = calibrated_segment(
-            &eps,
-            BehaviourCost::with_episodes,
-            &settings(PenaltyMode::Auto),
-            &calibration(),
-        )
-        .unwrap();
+        let (r, c) = calibrated_behaviour(&eps);
         if c.change_detected {
             detected += 1;
             let cps = &r.selected().unwrap().change_points;
