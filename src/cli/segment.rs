@@ -31,6 +31,9 @@ pub enum CostArg {
     /// −log-likelihood of the actions under one linear-Gaussian policy per regime: did the
     /// behaviour change?
     Behaviour,
+    /// Both, each under its own calibrated penalty (`--penalty calibrated` required): did the
+    /// behaviour change, did the intention change?
+    Both,
 }
 
 /// Arguments of `regimewatch segment`.
@@ -100,6 +103,10 @@ pub fn run(args: SegmentArgs) -> anyhow::Result<()> {
     if calibrated {
         calibration.validate()?;
     }
+    anyhow::ensure!(
+        calibrated || args.cost != CostArg::Both,
+        "--cost both compares two calibrated tests: add --penalty calibrated"
+    );
     let calibration = calibrated.then_some(calibration);
     match (&args.costs, &args.data.data) {
         (Some(path), _) => {
@@ -144,6 +151,54 @@ pub fn run(args: SegmentArgs) -> anyhow::Result<()> {
                     args.json,
                 )
                 .with_context(what),
+                CostArg::Both => {
+                    let c = calibration
+                        .as_ref()
+                        .context("--cost both compares two calibrated tests")?;
+                    let cost_settings =
+                        SigmaGirlCostSettings::with_irl(data.gamma, args.irl.settings()?, 0);
+                    cost_settings.validate()?;
+                    let (rb, cb) = calibrated_segment(
+                        &data.episodes,
+                        BehaviourCost::with_episodes,
+                        &settings,
+                        c,
+                    )
+                    .with_context(what)?;
+                    let (ri, ci) = calibrated_segment(
+                        &data.episodes,
+                        |eps| SigmaGirlCost::with_episodes(cost_settings.clone(), eps),
+                        &settings,
+                        c,
+                    )
+                    .with_context(what)?;
+                    let verdict = report::segment::behaviour_and_intention(&cb, &ci);
+                    if args.json {
+                        let with = |mut v: serde_json::Value, cal: &Calibration| {
+                            v["calibration"] = serde_json::json!(cal);
+                            v
+                        };
+                        let v = serde_json::json!({
+                            "behaviour": with(report::segment::to_json(&rb), &cb),
+                            "intention": with(report::segment::to_json(&ri), &ci),
+                            "verdict": verdict,
+                        });
+                        println!("{}", serde_json::to_string_pretty(&v)?);
+                    } else {
+                        println!("Behaviour (--cost behaviour):");
+                        print!(
+                            "{}",
+                            report::segment::to_table_calibrated(&rb, &labels, &cb)
+                        );
+                        println!("\nIntention (--cost paper, Σ-GIRL):");
+                        print!(
+                            "{}",
+                            report::segment::to_table_calibrated(&ri, &labels, &ci)
+                        );
+                        println!("\nVerdict: {verdict}");
+                    }
+                    Ok(())
+                }
             }
         }
         (None, None) => anyhow::bail!(

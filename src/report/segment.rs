@@ -203,3 +203,36 @@ fn calibration_text(c: &crate::search::Calibration) -> String {
     );
     out
 }
+
+/// The answer operators ask for, from a calibrated behaviour test and a calibrated intention
+/// (Σ-GIRL) test on the same episodes: did the behaviour change, did the priorities?
+pub fn behaviour_and_intention(
+    behaviour: &crate::search::Calibration,
+    intention: &crate::search::Calibration,
+) -> String {
+    let p = |c: &crate::search::Calibration| format!("p = {:.3}", c.p_value);
+    match (behaviour.change_detected, intention.change_detected) {
+        (true, true) => format!(
+            "the behaviour changed ({}) and so did the priorities ({})",
+            p(behaviour),
+            p(intention)
+        ),
+        (true, false) => format!(
+            "new behaviour ({}), but no evidence that the priorities changed ({}; the Σ-GIRL test \
+             has little power on short histories, docs/detection.md)",
+            p(behaviour),
+            p(intention)
+        ),
+        (false, true) => format!(
+            "the priorities changed ({}) without a detectable change of behaviour ({})",
+            p(intention),
+            p(behaviour)
+        ),
+        (false, false) => format!(
+            "no change detected: neither the behaviour ({}) nor the priorities ({}) differ from a \
+             single regime at the chosen alarm level",
+            p(behaviour),
+            p(intention)
+        ),
+    }
+}
