@@ -21,7 +21,7 @@
 //!
 //! and a change is reported iff p ≤ α, i.e. iff S > β_α; the search then runs with β = β_α.
 //! Under no change P(p ≤ α) ≤ α exactly (a permutation test), whatever the cost. The cost is
-//! B + 1 full cost tables: cheap for costs from prefix sums (the behaviour cost), about B + 1
+//! B + 1 full cost tables (the observed one serves the final search too): cheap for costs from prefix sums (the behaviour cost), about B + 1
 //! times a batch run for the Σ-GIRL cost. Permutation b uses its own ChaCha8 stream of the
 //! seed, and the permutations run on all cores, so the answer does not depend on the thread
 //! count. The search never looks inside the cost: the caller says how to build one from
@@ -29,8 +29,11 @@
 
 use serde::{Deserialize, Serialize};
 
+use super::cache::CostCache;
+use super::dynp::DpTable;
+use super::penalized::OpTable;
 use super::penalty::PenaltyMode;
-use super::run::{run_segment, SegmentResult, SegmentSettings};
+use super::run::{summarize, SegmentResult, SegmentSettings};
 use super::KSegmentation;
 use crate::cost::IntervalCost;
 use crate::error::{Error, Result};
@@ -154,13 +157,15 @@ where
     settings.validate()?;
     calibration.validate()?;
     let n = episodes.len();
-    let curve_only = SegmentSettings {
-        penalty: PenaltyMode::Fixed(0.0),
-        ..settings.clone()
+    // The k-curve of a cost: its cost table and k-DP only (no penalized search).
+    let tables = |cost: &C| -> Result<(CostCache<C::Solution>, DpTable)> {
+        let cache = CostCache::from_cost(cost, settings.min_len)?;
+        let dp = DpTable::build(&cache, settings.max_regimes)?;
+        Ok((cache, dp))
     };
-    let observed = make_cost(episodes.to_vec())?;
-    let (statistic, statistic_k) =
-        max_gain_per_regime(&run_segment(&observed, &curve_only)?.segmentations);
+    // The observed order: its tables serve both the statistic and the final search.
+    let (cache, dp) = tables(&make_cost(episodes.to_vec())?)?;
+    let (statistic, statistic_k) = max_gain_per_regime(&dp.segmentations(&cache)?);
     let nulls: Vec<Result<f64>> =
         crate::parallel::map(calibration.permutations, calibration.threads, |b| {
             let mut order: Vec<usize> = (0..n).collect();
@@ -168,21 +173,19 @@ where
             for i in (1..n).rev() {
                 order.swap(i, rng::index(&mut r, i + 1));
             }
-            let cost = make_cost(order.iter().map(|&i| episodes[i].clone()).collect())?;
-            Ok(max_gain_per_regime(&run_segment(&cost, &curve_only)?.segmentations).0)
+            let (cache, dp) = tables(&make_cost(
+                order.iter().map(|&i| episodes[i].clone()).collect(),
+            )?)?;
+            Ok(max_gain_per_regime(&dp.segmentations(&cache)?).0)
         });
     let mut nulls: Vec<f64> = nulls.into_iter().collect::<Result<_>>()?;
-    nulls.sort_by(|a, b| b.total_cmp(a)); // descending
+    nulls.sort_by(f64::total_cmp); // ascending
     let b = nulls.len();
     let m = ((calibration.alarm_level * (b + 1) as f64).floor() as usize).clamp(1, b);
-    let threshold = nulls[m - 1].max(0.0);
+    let threshold = nulls[b - m].max(0.0); // the m-th largest
     let exceed = nulls.iter().filter(|&&s| s >= statistic).count();
     let p_value = (1 + exceed) as f64 / (b + 1) as f64;
-    let quantile = |p: f64| {
-        let mut asc = nulls.clone();
-        asc.reverse();
-        crate::uncertainty::quantile(&asc, p)
-    };
+    let quantile = |p: f64| crate::uncertainty::quantile(&nulls, p);
     let calibration_result = Calibration {
         method: "episode-permutation".into(),
         alarm_level: calibration.alarm_level,
@@ -195,8 +198,11 @@ where
         change_detected: p_value <= calibration.alarm_level,
         null_quantiles: [quantile(0.5), quantile(0.9), quantile(0.95), quantile(0.99)],
     };
-    let result = run_segment(
-        &observed,
+    let op = OpTable::build(&cache, threshold)?;
+    let result = summarize(
+        &cache,
+        &dp,
+        Some(&op),
         &SegmentSettings {
             penalty: PenaltyMode::Fixed(threshold),
             ..settings.clone()
@@ -209,6 +215,7 @@ where
 mod tests {
     use super::*;
     use crate::cost::l2::L2Cost;
+    use crate::search::run_segment;
 
     fn normals(n: usize, seed: u64, mean: f64) -> Vec<f64> {
         let mut r = rng::seeded(seed);
