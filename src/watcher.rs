@@ -126,12 +126,13 @@ pub struct Watcher<C: IncrementalCost> {
     status: Option<Status>,
 }
 
-/// The Σ-GIRL watcher of data with discount `gamma`.
+/// The Σ-GIRL watcher of data with discount `gamma` (the cost and the engine check their
+/// settings).
 pub fn sigma_girl(settings: &WatcherSettings, gamma: f64) -> Result<Watcher<SigmaGirlCost>> {
-    settings.validate()?;
-    let cost_settings = settings.cost_settings(gamma);
-    cost_settings.validate()?;
-    Watcher::new(SigmaGirlCost::new(cost_settings)?, settings.engine.clone())
+    Watcher::new(
+        SigmaGirlCost::new(settings.cost_settings(gamma))?,
+        settings.engine.clone(),
+    )
 }
 
 impl<C: IncrementalCost> Watcher<C>
@@ -246,10 +247,7 @@ where
 
     /// A watcher from a snapshot written by [`Watcher::snapshot`]; `name` names it in errors.
     /// Its result and status equal those of the watcher that wrote it.
-    pub fn restore(name: &Path, text: &str) -> Result<Self>
-    where
-        C: serde::de::DeserializeOwned,
-    {
+    pub fn restore(name: &Path, text: &str) -> Result<Self> {
         let engine = Engine::<C>::restore(name, text)?;
         let mut w = Watcher {
             engine,

@@ -238,10 +238,7 @@ impl IrlArgs {
                 .covariance(self.covariance),
         };
         // The library owns the ranges; checked here so a bad flag fails before any fit runs.
-        // (The softmax options are checked when a softmax policy is cloned, so that e.g.
-        // `--l2` does not matter to a Gaussian fit.)
-        settings.gaussian.validate()?;
-        settings.girl.validate()?;
+        settings.validate()?;
         Ok(settings)
     }
 }

@@ -127,11 +127,17 @@ pub fn run(args: SegmentArgs) -> anyhow::Result<()> {
             };
             let what = || format!("segmenting {}", path.display());
             let labels = data.labels.clone();
+            // The Σ-GIRL cost of the IRL flags. Under calibration the permutations already run
+            // on every core, so each cost table computes its columns on one thread.
+            let threads = usize::from(calibration.is_some());
+            let sigma_girl = || -> anyhow::Result<SigmaGirlCostSettings> {
+                let s = SigmaGirlCostSettings::with_irl(data.gamma, args.irl.settings()?, threads);
+                s.validate()?;
+                Ok(s)
+            };
             match args.cost {
                 CostArg::Paper => {
-                    let cost_settings =
-                        SigmaGirlCostSettings::with_irl(data.gamma, args.irl.settings()?, 0);
-                    cost_settings.validate()?;
+                    let cost_settings = sigma_girl()?;
                     segment_data(
                         data.episodes,
                         |eps| SigmaGirlCost::with_episodes(cost_settings.clone(), eps),
@@ -155,9 +161,7 @@ pub fn run(args: SegmentArgs) -> anyhow::Result<()> {
                     let c = calibration
                         .as_ref()
                         .context("--cost both compares two calibrated tests")?;
-                    let cost_settings =
-                        SigmaGirlCostSettings::with_irl(data.gamma, args.irl.settings()?, 0);
-                    cost_settings.validate()?;
+                    let cost_settings = sigma_girl()?;
                     let (rb, cb) = calibrated_segment(
                         &data.episodes,
                         BehaviourCost::with_episodes,
