@@ -21,7 +21,7 @@
 
 use serde::{Deserialize, Serialize};
 
-use super::{IncrementalCost, IntervalCost, IntervalFit, RegimeSolution};
+use super::{IncrementalCost, IntervalCost, IntervalFit, RegimeSolution, Resample};
 use crate::data::Episode;
 use crate::error::{Error, Result};
 use crate::policy::{GaussianBcOptions, GaussianStats, LinearGaussian, SigmaRule};
@@ -120,6 +120,14 @@ impl IntervalCost for BehaviourCost {
                     )
                 }),
             },
+        })
+    }
+}
+
+impl Resample for BehaviourCost {
+    fn resampled(&self, order: &[usize]) -> Result<Self> {
+        Ok(BehaviourCost {
+            prefix: super::resample_prefix(&self.prefix, order)?,
         })
     }
 }

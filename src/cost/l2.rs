@@ -10,7 +10,7 @@
 
 use serde::{Deserialize, Serialize};
 
-use super::{IncrementalCost, IntervalCost, IntervalFit, RegimeSolution};
+use super::{IncrementalCost, IntervalCost, IntervalFit, RegimeSolution, Resample};
 use crate::error::{Error, Result};
 
 /// The solution of an L2 interval: the segment mean x̄_uv.
@@ -110,6 +110,20 @@ impl IntervalCost for L2Cost {
             cost: (total - explained).max(0.0),
             solution: SegmentMean { mean },
         })
+    }
+}
+
+impl Resample for L2Cost {
+    fn resampled(&self, order: &[usize]) -> Result<Self> {
+        super::check_order(order, self.episodes())?;
+        let mut out = L2Cost::new(self.dim)?;
+        for &i in order {
+            let row = (0..self.dim)
+                .map(|j| self.sums[(i + 1) * self.dim + j] - self.sums[i * self.dim + j])
+                .collect();
+            out.push_episode(row)?;
+        }
+        Ok(out)
     }
 }
 

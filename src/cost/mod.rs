@@ -87,6 +87,49 @@ pub trait IntervalCost {
     }
 }
 
+/// A cost model that can rebuild itself over its own episodes in another order, repeats allowed:
+/// what a permutation test (episodes reordered) or a bootstrap (episodes drawn with replacement)
+/// needs, without the caller keeping the episodes. The rebuilt model has the same settings, and
+/// its fits are those of a model built by pushing the episodes in that order (up to rounding of
+/// the prefix sums, ~1e-15 relative).
+pub trait Resample: IntervalCost + Sized {
+    /// The same cost model over the episodes `order` (indices into this history).
+    fn resampled(&self, order: &[usize]) -> Result<Self>;
+}
+
+/// Checks that every index of `order` names one of `episodes` episodes.
+pub(crate) fn check_order(order: &[usize], episodes: usize) -> Result<()> {
+    match order.iter().find(|&&i| i >= episodes) {
+        Some(i) => Err(crate::error::Error::Invalid(format!(
+            "resampling: episode {i} of a history of {episodes} episodes"
+        ))),
+        None => Ok(()),
+    }
+}
+
+/// The prefix sums of additive statistics `prefix` (prefix[i] = Σ of episodes 0..i) rebuilt for
+/// the episodes `order`.
+pub(crate) fn resample_prefix(
+    prefix: &[crate::policy::GaussianStats],
+    order: &[usize],
+) -> Result<Vec<crate::policy::GaussianStats>> {
+    check_order(order, prefix.len().saturating_sub(1))?;
+    let Some(first) = prefix.first() else {
+        return Ok(Vec::new());
+    };
+    let mut out = Vec::with_capacity(order.len() + 1);
+    out.push(crate::policy::GaussianStats::zeros(
+        first.state_dim,
+        first.action_dim,
+    ));
+    for &i in order {
+        let mut next = out.last().expect("nonempty").clone();
+        next.add(&prefix[i + 1].sub(&prefix[i]));
+        out.push(next);
+    }
+    Ok(out)
+}
+
 /// A cost model extended one episode at a time (the incremental engine's view of a cost).
 ///
 /// After `push_episode` the cost covers one more episode, T; [`IncrementalCost::new_column`]

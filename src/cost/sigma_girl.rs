@@ -30,7 +30,7 @@
 
 use serde::{Deserialize, Serialize};
 
-use super::{IncrementalCost, IntervalCost, IntervalFit, RegimeSolution};
+use super::{IncrementalCost, IntervalCost, IntervalFit, RegimeSolution, Resample};
 use crate::data::{Actions, Episode};
 use crate::error::{Error, Result};
 use crate::fit::{filter_and_solve, IrlSettings, PolicyKind};
@@ -259,6 +259,18 @@ impl IntervalCost for SigmaGirlCost {
         crate::parallel::map(count, self.settings.threads, |u| self.fit(u, v))
             .into_iter()
             .collect()
+    }
+}
+
+impl Resample for SigmaGirlCost {
+    fn resampled(&self, order: &[usize]) -> Result<Self> {
+        let prefix = super::resample_prefix(&self.prefix, order)?; // checks `order`
+        Ok(SigmaGirlCost {
+            settings: self.settings.clone(),
+            episodes: order.iter().map(|&i| self.episodes[i].clone()).collect(),
+            dims: if order.is_empty() { None } else { self.dims },
+            prefix,
+        })
     }
 }
 

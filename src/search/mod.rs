@@ -20,6 +20,7 @@ use serde::{Deserialize, Serialize};
 
 pub mod cache;
 pub mod calibrate;
+pub mod confirm;
 pub mod dynp;
 pub mod events;
 pub mod incremental;
@@ -31,6 +32,7 @@ pub mod snapshot;
 
 pub use cache::CostCache;
 pub use calibrate::{calibrated_segment, Calibration, CalibrationSettings};
+pub use confirm::{Alarm, ChangeTest, ConfirmSettings, ConfirmStatus, Confirmer};
 pub use dynp::DpTable;
 pub use events::{RegimeShift, Watch};
 pub use incremental::{Engine, EngineSettings, PushOutcome};

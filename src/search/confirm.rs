@@ -1,0 +1,610 @@
+//! Confirmed alarms: the online form of the calibrated penalty ([`super::calibrate`]).
+//!
+//! After every episode the [`Confirmer`] asks the calibrated question of the whole history so
+//! far — is S_T = max_k (F(1) − F(k))/(k − 1) larger than it would be if the episodes were
+//! exchangeable? — and keeps a change only when the answer has been "yes, here" for a while:
+//!
+//! 1. **Significance at α.** S_T is compared with S on random permutations of the T episodes
+//!    seen (permutation b of episode count T draws from ChaCha8 stream `T·2³² + b` of the seed,
+//!    so the answer does not depend on the thread count or on when the confirmer was
+//!    restored). With B permutations the history is *significant* iff
+//!    p = (1 + #{S_b ≥ S_T})/(B + 1) ≤ α. The permutations are drawn in order and the test
+//!    stops as soon as #{S_b ≥ S_T} > α(B + 1) − 1 (from then on p > α whatever the remaining
+//!    draws give; the reported p is then (1 + #exceed)/(1 + #drawn)). A significant history is
+//!    segmented by the penalized search at the calibrated β_α (the ⌊α(B + 1)⌋-th largest S_b),
+//!    exactly as `segment --penalty calibrated` does.
+//! 2. **Settled position.** A change point of the calibrated segmentation becomes a *candidate*;
+//!    it is **confirmed** — and only then raises a `regime_shift` alarm — once the calibrated
+//!    segmentation has had a change point within ±`tolerance` episodes of it after `settle`
+//!    consecutive episodes (defaults 3 and 2). A candidate that misses one episode is dropped.
+//! 3. **Withdrawal.** A confirmed change is withdrawn (an alarm of kind `withdrawn`, with the
+//!    reason) only after `settle` consecutive episodes without a calibrated change point within
+//!    ±`tolerance` of it; while it stands its position follows the nearest calibrated change
+//!    point (within the tolerance).
+//!
+//! Under no change, the probability that a given episode's test is significant is ≤ α; an alarm
+//! additionally needs `settle` consecutive significant tests agreeing on the position, so the
+//! per-history false-alarm rate is measured, not assumed (docs/detection.md). The cost per
+//! episode is up to B + 1 cost tables of the history so far (a cost that rebuilds from prefix
+//! sums, like the behaviour cost, makes that milliseconds); stopping early makes change-free
+//! stretches cheap.
+
+use serde::{Deserialize, Serialize};
+
+use super::cache::CostCache;
+use super::calibrate::{max_gain_per_regime, CalibrationSettings};
+use super::dynp::DpTable;
+use super::events::ChangeKind;
+use super::penalized::OpTable;
+use crate::cost::{IncrementalCost, RegimeSolution, Resample};
+use crate::error::{Error, Result};
+use crate::rng;
+
+/// Settings of the confirmation rule (module docs).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ConfirmSettings {
+    /// Largest number of regimes K of the test statistic and the calibrated segmentation.
+    pub max_regimes: usize,
+    /// Minimum regime length (episodes).
+    pub min_len: usize,
+    /// α, B, the seed and the worker threads of the permutation test.
+    pub calibration: CalibrationSettings,
+    /// Consecutive episodes a change must be significant at (nearly) the same position before
+    /// it is confirmed, and missing before a confirmed change is withdrawn (default 3).
+    pub settle: usize,
+    /// How far (episodes) a change point may move and still count as the same change
+    /// (default 2).
+    pub tolerance: usize,
+}
+
+impl Default for ConfirmSettings {
+    fn default() -> Self {
+        ConfirmSettings {
+            max_regimes: 10,
+            min_len: 2,
+            calibration: CalibrationSettings::default(),
+            settle: 3,
+            tolerance: 2,
+        }
+    }
+}
+
+impl ConfirmSettings {
+    /// Checks K ≥ 1, the minimum length ≥ 1, the calibration and settle ≥ 1.
+    pub fn validate(&self) -> Result<()> {
+        if self.max_regimes == 0 {
+            return Err(Error::setting("max_regimes", 0, "K ≥ 1"));
+        }
+        if self.min_len == 0 {
+            return Err(Error::setting("min_len", 0, "a minimum regime length ≥ 1"));
+        }
+        if self.settle == 0 {
+            return Err(Error::setting(
+                "settle",
+                0,
+                "at least 1 episode for a change to settle",
+            ));
+        }
+        self.calibration.validate()
+    }
+}
+
+/// The calibrated test of one episode count T.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[non_exhaustive]
+pub struct ChangeTest {
+    /// Episodes tested (T).
+    pub episodes: usize,
+    /// S_T and the k attaining it.
+    pub statistic: f64,
+    pub statistic_k: Option<usize>,
+    /// Permutation p-value (over the permutations drawn).
+    pub p_value: f64,
+    /// Permutations drawn (B, or fewer when the test stopped early).
+    pub permutations: usize,
+    pub alarm_level: f64,
+    /// β_α, known when all B permutations were drawn.
+    pub threshold: Option<f64>,
+    /// p ≤ α.
+    pub significant: bool,
+    /// Change points of the calibrated segmentation (empty unless significant).
+    pub change_points: Vec<usize>,
+}
+
+/// A confirmed change that stands.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[non_exhaustive]
+pub struct ConfirmedChange {
+    /// Current position (first episode of the new regime) and its label.
+    pub position: usize,
+    pub label: String,
+    /// Episode at which it was confirmed.
+    pub confirmed_at: usize,
+    /// Consecutive episodes it has been missing (withdrawn at `settle`).
+    pub missing: usize,
+}
+
+/// A change significant at α that has not settled yet.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[non_exhaustive]
+pub struct Candidate {
+    pub position: usize,
+    pub label: String,
+    /// Consecutive significant episodes with a change point within the tolerance.
+    pub streak: usize,
+    /// Episode at which it was first significant.
+    pub first_significant: usize,
+}
+
+/// A confirmed `regime_shift` alarm: a change confirmed, or a confirmed change withdrawn.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[non_exhaustive]
+pub struct Alarm {
+    /// Always `"regime_shift"`.
+    pub event: String,
+    /// Always `true` (provisional changes are [`super::RegimeShift`] events with
+    /// `confirmed: false`).
+    pub confirmed: bool,
+    /// `appeared` or `withdrawn`.
+    pub kind: ChangeKind,
+    /// The push that raised the alarm: its position and label.
+    pub episode: usize,
+    pub label: String,
+    /// The change: first episode of the new regime, and its label.
+    pub change_point: usize,
+    pub change_label: String,
+    /// Episode at which the change was first significant.
+    pub first_significant: usize,
+    /// The test of this push (the evidence).
+    pub evidence: ChangeTest,
+    /// Why, in words.
+    pub reason: String,
+    /// The confirmed change points standing after this alarm.
+    pub change_points: Vec<usize>,
+}
+
+/// What the confirmer knows after a push.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[non_exhaustive]
+pub struct ConfirmStatus {
+    /// The test of this push (`None` while fewer than 2·min_len episodes arrived).
+    pub test: Option<ChangeTest>,
+    /// Confirmed changes standing, in order of position.
+    pub confirmed: Vec<ConfirmedChange>,
+    /// Significant changes not settled yet.
+    pub candidates: Vec<Candidate>,
+    /// The alarms this push raised.
+    pub alarms: Vec<Alarm>,
+}
+
+/// The online calibrated test and the confirmation rule over a growing history (module docs).
+#[derive(Clone, Debug, Serialize, Deserialize)]
+#[serde(bound = "")]
+pub struct Confirmer<D: IncrementalCost + Resample> {
+    settings: ConfirmSettings,
+    cost: D,
+    cache: CostCache<D::Solution>,
+    dp: DpTable,
+    labels: Vec<String>,
+    confirmed: Vec<ConfirmedChange>,
+    candidates: Vec<Candidate>,
+    alarms: Vec<Alarm>,
+    last: Option<ChangeTest>,
+}
+
+impl<D: IncrementalCost + Resample + Sync> Confirmer<D>
+where
+    D::Solution: RegimeSolution + Sync,
+{
+    /// A confirmer over an empty cost model.
+    pub fn new(cost: D, settings: ConfirmSettings) -> Result<Self> {
+        settings.validate()?;
+        if cost.episodes() != 0 {
+            return Err(Error::Invalid(format!(
+                "the confirmer starts from an empty cost model; this one has {} episodes",
+                cost.episodes()
+            )));
+        }
+        Ok(Confirmer {
+            cache: CostCache::new(settings.min_len)?,
+            dp: DpTable::new(settings.max_regimes, settings.min_len)?,
+            cost,
+            settings,
+            labels: Vec::new(),
+            confirmed: Vec::new(),
+            candidates: Vec::new(),
+            alarms: Vec::new(),
+            last: None,
+        })
+    }
+
+    /// Adds one episode: the test of the history so far and the alarms it raises.
+    pub fn push(&mut self, episode: D::Episode, label: impl Into<String>) -> Result<ConfirmStatus> {
+        self.cost.push_episode(episode)?;
+        self.cache.extend_from(&self.cost)?;
+        self.dp.extend(&self.cache)?;
+        self.labels.push(label.into());
+        let t = self.labels.len();
+        let test = if t >= 2 * self.settings.min_len {
+            Some(self.test()?)
+        } else {
+            None
+        };
+        let alarms = match &test {
+            Some(test) => self.track(test),
+            None => Vec::new(),
+        };
+        self.alarms.extend(alarms.iter().cloned());
+        self.last = test.clone();
+        Ok(ConfirmStatus {
+            test,
+            confirmed: self.confirmed.clone(),
+            candidates: self.candidates.clone(),
+            alarms,
+        })
+    }
+
+    /// The calibrated test of the history so far (module docs, step 1).
+    fn test(&self) -> Result<ChangeTest> {
+        self.test_with(true)
+    }
+
+    /// The test, stopping early once significance is impossible (`early_stop`) or drawing all
+    /// B permutations.
+    fn test_with(&self, early_stop: bool) -> Result<ChangeTest> {
+        let cal = &self.settings.calibration;
+        let t = self.cache.episodes();
+        let (statistic, statistic_k) = max_gain_per_regime(&self.dp.segmentations(&self.cache)?);
+        let b_total = cal.permutations;
+        let slots = cal.alarm_level * (b_total + 1) as f64;
+        // Significant iff 1 + exceed ≤ α(B+1).
+        let max_exceed = (slots - 1.0 + 1e-9).floor().max(-1.0);
+        let null = |b: usize| -> Result<f64> {
+            let mut order: Vec<usize> = (0..t).collect();
+            let mut r = rng::stream(cal.seed, ((t as u64) << 32) | b as u64);
+            for i in (1..t).rev() {
+                order.swap(i, rng::index(&mut r, i + 1));
+            }
+            let cost = self.cost.resampled(&order)?;
+            let cache = CostCache::from_cost(&cost, self.settings.min_len)?;
+            let dp = DpTable::build(&cache, self.settings.max_regimes)?;
+            Ok(max_gain_per_regime(&dp.segmentations(&cache)?).0)
+        };
+        let chunk = crate::parallel::resolve_threads(cal.threads).max(1) * 2;
+        let mut nulls = Vec::with_capacity(b_total);
+        let mut exceed = 0usize;
+        'draw: while nulls.len() < b_total {
+            let start = nulls.len();
+            let n = chunk.min(b_total - start);
+            let batch = crate::parallel::map(n, cal.threads, |i| null(start + i));
+            for s in batch {
+                let s = s?;
+                nulls.push(s);
+                if s >= statistic {
+                    exceed += 1;
+                    if early_stop && exceed as f64 > max_exceed {
+                        break 'draw;
+                    }
+                }
+            }
+        }
+        let drawn = nulls.len();
+        let p_value = (1 + exceed) as f64 / (1 + drawn) as f64;
+        let significant = drawn == b_total && p_value <= cal.alarm_level;
+        let (threshold, change_points) = if drawn == b_total {
+            let mut sorted = nulls.clone();
+            sorted.sort_by(f64::total_cmp);
+            let m = (slots.floor() as usize).clamp(1, b_total);
+            let beta = sorted[b_total - m].max(0.0);
+            let cps = if significant {
+                OpTable::build(&self.cache, beta)?
+                    .result(&self.cache)?
+                    .segmentation
+                    .map(|s| s.change_points)
+                    .unwrap_or_default()
+            } else {
+                Vec::new()
+            };
+            (Some(beta), cps)
+        } else {
+            (None, Vec::new())
+        };
+        Ok(ChangeTest {
+            episodes: t,
+            statistic,
+            statistic_k,
+            p_value,
+            permutations: drawn,
+            alarm_level: cal.alarm_level,
+            threshold,
+            significant,
+            change_points,
+        })
+    }
+
+    /// The confirmation rule (module docs, steps 2 and 3): updates the standing and candidate
+    /// changes with the calibrated change points of `test` and returns the alarms raised.
+    fn track(&mut self, test: &ChangeTest) -> Vec<Alarm> {
+        let s = &self.settings;
+        let episode = test.episodes - 1;
+        let cps = &test.change_points;
+        let mut used = vec![false; cps.len()];
+        let nearest = |pos: usize, used: &[bool]| {
+            cps.iter()
+                .enumerate()
+                .filter(|&(j, &c)| !used[j] && c.abs_diff(pos) <= s.tolerance)
+                .min_by_key(|&(_, &c)| (c.abs_diff(pos), c))
+                .map(|(j, _)| j)
+        };
+        let mut alarms = Vec::new();
+        let mut withdrawn = Vec::new();
+        for (i, c) in self.confirmed.iter_mut().enumerate() {
+            match nearest(c.position, &used) {
+                Some(j) => {
+                    used[j] = true;
+                    c.position = cps[j];
+                    c.label = self.labels[cps[j]].clone();
+                    c.missing = 0;
+                }
+                None => {
+                    c.missing += 1;
+                    if c.missing >= s.settle {
+                        withdrawn.push(i);
+                    }
+                }
+            }
+        }
+        for &i in withdrawn.iter().rev() {
+            let c = self.confirmed.remove(i);
+            let reason = if test.significant {
+                format!(
+                    "withdrawn: for {} episodes the calibrated segmentation has had no change \
+                     within ±{} episodes of it",
+                    s.settle, s.tolerance
+                )
+            } else {
+                format!(
+                    "withdrawn: for {} episodes the history has not differed significantly from \
+                     one regime (now p = {:.3} > α = {})",
+                    s.settle, test.p_value, test.alarm_level
+                )
+            };
+            alarms.push((c.position, c.label, c.confirmed_at, ChangeKind::Withdrawn, reason));
+        }
+        let mut candidates = Vec::new();
+        for (j, &cp) in cps.iter().enumerate() {
+            if used[j] {
+                continue;
+            }
+            let previous = self
+                .candidates
+                .iter()
+                .filter(|c| c.position.abs_diff(cp) <= s.tolerance)
+                .min_by_key(|c| (c.position.abs_diff(cp), c.position));
+            let (streak, first) = match previous {
+                Some(p) => (p.streak + 1, p.first_significant),
+                None => (1, episode),
+            };
+            candidates.push(Candidate {
+                position: cp,
+                label: self.labels[cp].clone(),
+                streak,
+                first_significant: first,
+            });
+        }
+        self.candidates = Vec::new();
+        for c in candidates {
+            if c.streak >= s.settle {
+                let reason = format!(
+                    "significant at α = {} (p = {:.3}, {} permutations) with a change within ±{} \
+                     episodes of it for {} consecutive episodes",
+                    test.alarm_level, test.p_value, test.permutations, s.tolerance, c.streak
+                );
+                self.confirmed.push(ConfirmedChange {
+                    position: c.position,
+                    label: c.label.clone(),
+                    confirmed_at: episode,
+                    missing: 0,
+                });
+                alarms.push((
+                    c.position,
+                    c.label,
+                    c.first_significant,
+                    ChangeKind::Appeared,
+                    reason,
+                ));
+            } else {
+                self.candidates.push(c);
+            }
+        }
+        self.confirmed.sort_by_key(|c| c.position);
+        let standing: Vec<usize> = self.confirmed.iter().map(|c| c.position).collect();
+        alarms
+            .into_iter()
+            .map(|(position, label, first, kind, reason)| Alarm {
+                event: "regime_shift".into(),
+                confirmed: true,
+                kind,
+                episode,
+                label: self.labels[episode].clone(),
+                change_point: position,
+                change_label: label,
+                first_significant: first,
+                evidence: test.clone(),
+                reason,
+                change_points: standing.clone(),
+            })
+            .collect()
+    }
+
+    /// Every alarm so far, in order.
+    pub fn alarms(&self) -> &[Alarm] {
+        &self.alarms
+    }
+
+    /// The confirmed changes standing, in order of position.
+    pub fn confirmed(&self) -> &[ConfirmedChange] {
+        &self.confirmed
+    }
+
+    /// The test of the last push.
+    pub fn last_test(&self) -> Option<&ChangeTest> {
+        self.last.as_ref()
+    }
+
+    /// The settings.
+    pub fn settings(&self) -> &ConfirmSettings {
+        &self.settings
+    }
+
+    /// Episodes pushed.
+    pub fn episodes(&self) -> usize {
+        self.labels.len()
+    }
+
+    /// The cost model (its episodes, for intervals of the confirmed changes).
+    pub fn cost(&self) -> &D {
+        &self.cost
+    }
+
+    /// The confirmer's state as JSON (for snapshots).
+    pub fn to_json(&self) -> Result<serde_json::Value> {
+        serde_json::to_value(self).map_err(|e| Error::Serialize {
+            what: "the confirmer".into(),
+            detail: e.to_string(),
+        })
+    }
+
+    /// A confirmer from [`Confirmer::to_json`] output; `name` names the source in errors.
+    pub fn from_json(name: &std::path::Path, value: serde_json::Value) -> Result<Self> {
+        let c: Self = serde_json::from_value(value).map_err(|e| Error::Snapshot {
+            what: format!("{}, field `confirmer`", name.display()),
+            detail: e.to_string(),
+        })?;
+        c.settings.validate().map_err(|e| Error::Snapshot {
+            what: format!("{}, field `confirmer.settings`", name.display()),
+            detail: e.to_string(),
+        })?;
+        if c.cost.episodes() != c.labels.len()
+            || c.cache.episodes() != c.labels.len()
+            || c.dp.episodes() != c.labels.len()
+        {
+            return Err(Error::Snapshot {
+                what: format!("{}, field `confirmer`", name.display()),
+                detail: "inconsistent snapshot: cost model, cache, DP and labels cover different \
+                         numbers of episodes"
+                    .into(),
+            });
+        }
+        Ok(c)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::cost::l2::L2Cost;
+
+    fn normals(n: usize, seed: u64, mean: f64) -> Vec<f64> {
+        let mut r = rng::seeded(seed);
+        (0..n)
+            .map(|_| mean + rng::standard_normal(&mut r))
+            .collect()
+    }
+
+    fn settings(threads: usize) -> ConfirmSettings {
+        ConfirmSettings {
+            max_regimes: 4,
+            min_len: 2,
+            calibration: CalibrationSettings {
+                permutations: 99,
+                threads,
+                ..CalibrationSettings::default()
+            },
+            ..ConfirmSettings::default()
+        }
+    }
+
+    fn run(values: &[f64], threads: usize) -> Confirmer<L2Cost> {
+        let mut c = Confirmer::new(L2Cost::new(1).unwrap(), settings(threads)).unwrap();
+        for (i, &x) in values.iter().enumerate() {
+            c.push(vec![x], format!("t{i}")).unwrap();
+        }
+        c
+    }
+
+    #[test]
+    fn a_clear_shift_is_confirmed_once_near_its_position_and_soon() {
+        let mut x = normals(20, 7, 0.0);
+        x.extend(normals(20, 8, 3.0));
+        let c = run(&x, 1);
+        let appeared: Vec<&Alarm> = c
+            .alarms()
+            .iter()
+            .filter(|a| a.kind == ChangeKind::Appeared)
+            .collect();
+        assert_eq!(appeared.len(), 1, "{:#?}", c.alarms());
+        let a = appeared[0];
+        assert!(a.change_point.abs_diff(20) <= 2, "{a:?}");
+        assert!(a.episode < 20 + 8, "confirmed late: {a:?}");
+        assert!(a.evidence.significant && a.evidence.p_value <= 0.05);
+        assert!(c.alarms().iter().all(|a| a.kind != ChangeKind::Withdrawn));
+        assert_eq!(c.confirmed().len(), 1);
+        // the same alarms whatever the thread count
+        assert_eq!(run(&x, 2).alarms(), c.alarms());
+    }
+
+    #[test]
+    fn change_free_signals_rarely_raise_an_alarm() {
+        // 30 change-free signals of 30 values; measured: see docs/detection.md. A per-history
+        // false-alarm rate of 0.05 gives ≥ 5 of 30 with probability 6%; ≥ 7 would be 0.3%.
+        let alarms = (0..30)
+            .filter(|&s| !run(&normals(30, 4000 + s, 0.0), 1).alarms().is_empty())
+            .count();
+        assert!(alarms <= 6, "{alarms} of 30 change-free signals raised an alarm");
+    }
+
+    #[test]
+    fn snapshot_and_restore_keep_the_calibration_state() {
+        let mut x = normals(15, 17, 0.0);
+        x.extend(normals(15, 18, 3.0));
+        let whole = run(&x, 1);
+        let half = run(&x[..16], 1);
+        let text = half.to_json().unwrap();
+        let mut restored =
+            Confirmer::<L2Cost>::from_json(std::path::Path::new("snap"), text).unwrap();
+        for (i, &v) in x.iter().enumerate().skip(16) {
+            restored.push(vec![v], format!("t{i}")).unwrap();
+        }
+        assert_eq!(restored.alarms(), whole.alarms());
+        assert_eq!(restored.confirmed(), whole.confirmed());
+        assert_eq!(restored.last_test(), whole.last_test());
+    }
+
+    #[test]
+    fn early_stopping_never_changes_the_decision() {
+        let mut stopped = 0;
+        for seed in 0..12 {
+            let mut x = normals(24, 300 + seed, 0.0);
+            // every third history has a shift of growing size
+            if seed % 3 == 0 {
+                for v in &mut x[12..] {
+                    *v += 0.5 * seed as f64;
+                }
+            }
+            let c = run(&x, 1);
+            let early = c.test_with(true).unwrap();
+            let full = c.test_with(false).unwrap();
+            assert_eq!(early.significant, full.significant, "seed {seed}");
+            assert_eq!(early.statistic, full.statistic);
+            assert_eq!(full.permutations, 99);
+            if early.permutations < 99 {
+                stopped += 1;
+                assert!(early.p_value > 0.05 && full.p_value > 0.05);
+            } else {
+                assert_eq!(early, full);
+            }
+        }
+        assert!(stopped >= 4, "only {stopped} of 12 tests stopped early");
+    }
+}
