@@ -84,6 +84,43 @@ impl IntervalCost for BehaviourCost {
         self.prefix.len().saturating_sub(1)
     }
 
+    /// The same maximised log-likelihood from a Cholesky solve of the normal equations, with
+    /// no solution built (SSE_j = Σa_j² − θ_jᵀXᵀa_j at the least-squares θ_j); an XᵀX that
+    /// needs a ridge goes through [`IntervalCost::fit`].
+    fn cost_value(&self, u: usize, v: usize) -> Result<f64> {
+        if u > v || v >= self.episodes() {
+            return Err(Error::Invalid(format!(
+                "interval {u}..={v} outside the {} episodes",
+                self.episodes()
+            )));
+        }
+        let (lo, hi) = (&self.prefix[u], &self.prefix[v + 1]);
+        let (dx, da) = (lo.state_dim + 1, lo.action_dim);
+        let mut l: Vec<f64> = hi.xx.iter().zip(&lo.xx).map(|(a, b)| a - b).collect();
+        if crate::linalg::cholesky(&mut l, dx).is_err() {
+            return Ok(self.fit(u, v)?.cost);
+        }
+        let mut sse = 0.0;
+        let mut xa = vec![0.0; dx];
+        let mut theta = vec![0.0; dx];
+        for j in 0..da {
+            for i in 0..dx {
+                xa[i] = hi.xa[i * da + j] - lo.xa[i * da + j];
+            }
+            theta.copy_from_slice(&xa);
+            crate::linalg::cholesky_solve(&l, dx, &mut theta);
+            let lin: f64 = theta.iter().zip(&xa).map(|(a, b)| a * b).sum();
+            sse += (hi.aa[j * da + j] - lo.aa[j * da + j] - lin).max(0.0);
+        }
+        let n = (hi.n - lo.n) as f64 * da as f64;
+        let sigma = (sse / n).sqrt().max(1e-12);
+        Ok(if sigma <= 1e-12 {
+            f64::INFINITY
+        } else {
+            0.5 * n * (1.0 + (2.0 * std::f64::consts::PI * sigma * sigma).ln())
+        })
+    }
+
     fn fit(&self, u: usize, v: usize) -> Result<IntervalFit<BehaviourSolution>> {
         if u > v || v >= self.episodes() {
             return Err(Error::Invalid(format!(
@@ -191,6 +228,30 @@ mod tests {
             );
             assert!((fit.solution.sigma - p.sigma).abs() <= 1e-9 * p.sigma);
         }
+    }
+
+    #[test]
+    fn the_lean_cost_value_equals_the_fitted_cost_and_resampling_rebuilds_the_history() {
+        let lqg = Lqg::planar();
+        let k = lqg.optimal_gain(&[0.5, 0.2, 0.3]).unwrap();
+        let eps = lqg.simulate(&k, 14, 3).episodes;
+        let cost = BehaviourCost::with_episodes(eps.clone()).unwrap();
+        for u in 0..14 {
+            for v in u..14 {
+                let (a, b) = (cost.cost_value(u, v).unwrap(), cost.fit(u, v).unwrap().cost);
+                assert!((a - b).abs() <= 1e-9 * b.abs().max(1.0), "C({u}, {v}): {a} vs {b}");
+            }
+        }
+        // reordered (with a repeat) = pushed in that order
+        let order = [5, 2, 2, 13, 0, 7];
+        let re = cost.resampled(&order).unwrap();
+        let pushed =
+            BehaviourCost::with_episodes(order.iter().map(|&i| eps[i].clone())).unwrap();
+        for (u, v) in [(0, 5), (1, 3), (2, 2), (3, 5)] {
+            let (a, b) = (re.fit(u, v).unwrap().cost, pushed.fit(u, v).unwrap().cost);
+            assert!((a - b).abs() <= 1e-9 * b.abs().max(1.0), "C({u}, {v}): {a} vs {b}");
+        }
+        assert!(cost.resampled(&[14]).is_err());
     }
 
     #[test]

@@ -78,6 +78,13 @@ pub trait IntervalCost {
     /// `v − u + 1 ≥ min_len` of the search asking.
     fn fit(&self, u: usize, v: usize) -> Result<IntervalFit<Self::Solution>>;
 
+    /// C(u, v) alone, for searches that need no solutions (the permutation tests of
+    /// [`crate::search::confirm`]): the value of `fit(u, v).cost` up to rounding. The default
+    /// calls [`IntervalCost::fit`]; a cost may compute it without building the solution.
+    fn cost_value(&self, u: usize, v: usize) -> Result<f64> {
+        Ok(self.fit(u, v)?.cost)
+    }
+
     /// The fits of every interval ending at `v` with at least `min_len` episodes: element `u`
     /// is `fit(u, v)` for `u = 0..=v+1−min_len`. The default calls [`IntervalCost::fit`] in
     /// order; a cost may compute them in parallel, but must return the same values.

@@ -36,7 +36,7 @@ use super::calibrate::{max_gain_per_regime, CalibrationSettings};
 use super::dynp::DpTable;
 use super::events::ChangeKind;
 use super::penalized::OpTable;
-use crate::cost::{IncrementalCost, RegimeSolution, Resample};
+use crate::cost::{IncrementalCost, IntervalCost, IntervalFit, NoSolution, Resample};
 use crate::error::{Error, Result};
 use crate::rng;
 
@@ -177,13 +177,44 @@ pub struct ConfirmStatus {
     pub alarms: Vec<Alarm>,
 }
 
+/// A cost seen through [`IntervalCost::cost_value`] only: the tests need costs, not
+/// solutions.
+struct CostOnly<'a, D>(&'a D);
+
+impl<D: IntervalCost> IntervalCost for CostOnly<'_, D> {
+    type Solution = NoSolution;
+
+    fn episodes(&self) -> usize {
+        self.0.episodes()
+    }
+
+    fn fit(&self, u: usize, v: usize) -> Result<IntervalFit<NoSolution>> {
+        Ok(IntervalFit {
+            cost: self.0.cost_value(u, v)?,
+            solution: NoSolution,
+        })
+    }
+}
+
+fn placeholder_cache() -> CostCache<NoSolution> {
+    CostCache::new(1).expect("min_len 1 is valid")
+}
+
+fn placeholder_dp() -> DpTable {
+    DpTable::new(1, 1).expect("K = 1, min_len 1 are valid")
+}
+
 /// The online calibrated test and the confirmation rule over a growing history (module docs).
 #[derive(Clone, Debug, Serialize, Deserialize)]
 #[serde(bound = "")]
 pub struct Confirmer<D: IncrementalCost + Resample> {
     settings: ConfirmSettings,
     cost: D,
-    cache: CostCache<D::Solution>,
+    /// C(u, v) of the observed order (costs only); not serialized, rebuilt from the cost on
+    /// restore.
+    #[serde(skip, default = "placeholder_cache")]
+    cache: CostCache<NoSolution>,
+    #[serde(skip, default = "placeholder_dp")]
     dp: DpTable,
     labels: Vec<String>,
     confirmed: Vec<ConfirmedChange>,
@@ -192,10 +223,7 @@ pub struct Confirmer<D: IncrementalCost + Resample> {
     last: Option<ChangeTest>,
 }
 
-impl<D: IncrementalCost + Resample + Sync> Confirmer<D>
-where
-    D::Solution: RegimeSolution + Sync,
-{
+impl<D: IncrementalCost + Resample + Sync> Confirmer<D> {
     /// A confirmer over an empty cost model.
     pub fn new(cost: D, settings: ConfirmSettings) -> Result<Self> {
         settings.validate()?;
@@ -221,10 +249,11 @@ where
     /// Adds one episode: the test of the history so far and the alarms it raises.
     pub fn push(&mut self, episode: D::Episode, label: impl Into<String>) -> Result<ConfirmStatus> {
         self.cost.push_episode(episode)?;
-        self.cache.extend_from(&self.cost)?;
+        let t = self.cost.episodes();
+        self.cache
+            .push_column(CostOnly(&self.cost).fit_column(t - 1, self.settings.min_len)?)?;
         self.dp.extend(&self.cache)?;
         self.labels.push(label.into());
-        let t = self.labels.len();
         let test = if t >= 2 * self.settings.min_len {
             Some(self.test()?)
         } else {
@@ -266,7 +295,7 @@ where
                 order.swap(i, rng::index(&mut r, i + 1));
             }
             let cost = self.cost.resampled(&order)?;
-            let cache = CostCache::from_cost(&cost, self.settings.min_len)?;
+            let cache = CostCache::from_cost(&CostOnly(&cost), self.settings.min_len)?;
             let dp = DpTable::build(&cache, self.settings.max_regimes)?;
             Ok(max_gain_per_regime(&dp.segmentations(&cache)?).0)
         };
@@ -477,7 +506,7 @@ where
 
     /// A confirmer from [`Confirmer::to_json`] output; `name` names the source in errors.
     pub fn from_json(name: &std::path::Path, value: serde_json::Value) -> Result<Self> {
-        let c: Self = serde_json::from_value(value).map_err(|e| Error::Snapshot {
+        let mut c: Self = serde_json::from_value(value).map_err(|e| Error::Snapshot {
             what: format!("{}, field `confirmer`", name.display()),
             detail: e.to_string(),
         })?;
@@ -485,17 +514,16 @@ where
             what: format!("{}, field `confirmer.settings`", name.display()),
             detail: e.to_string(),
         })?;
-        if c.cost.episodes() != c.labels.len()
-            || c.cache.episodes() != c.labels.len()
-            || c.dp.episodes() != c.labels.len()
-        {
+        if c.cost.episodes() != c.labels.len() {
             return Err(Error::Snapshot {
                 what: format!("{}, field `confirmer`", name.display()),
-                detail: "inconsistent snapshot: cost model, cache, DP and labels cover different \
+                detail: "inconsistent snapshot: the cost model and the labels cover different \
                          numbers of episodes"
                     .into(),
             });
         }
+        c.cache = CostCache::from_cost(&CostOnly(&c.cost), c.settings.min_len)?;
+        c.dp = DpTable::build(&c.cache, c.settings.max_regimes)?;
         Ok(c)
     }
 }
