@@ -23,9 +23,14 @@
 use serde::{Deserialize, Serialize};
 
 use crate::como::{build_dataset, ComoDataset, DailyTable, PipelineSettings};
+use crate::cost::behaviour::BehaviourCost;
 use crate::cost::sigma_girl::IntervalSolution;
+use crate::cost::{IntervalCost, RegimeSolution};
 use crate::error::{Error, Result};
-use crate::search::{RegimeShift, SegmentResult, Watch};
+use crate::search::{
+    Alarm, ChangeTest, ConfirmSettings, ConfirmStatus, Confirmer, RegimeShift, SegmentResult,
+    Watch,
+};
 use crate::uncertainty::{bootstrap_regimes, BootstrapSettings, WeightIntervals};
 use crate::watcher::{self, Status, WatcherSettings};
 
@@ -42,6 +47,12 @@ pub struct ReplaySettings {
     /// regime); `None`: no intervals.
     #[serde(default)]
     pub bootstrap: Option<BootstrapSettings>,
+    /// Confirmed alarms ([`crate::search::confirm`]: the calibrated permutation test after
+    /// every year, on the behaviour cost, and the settle rule); K and the minimum regime length
+    /// are the watcher's. `None`: no confirmation (every change of the watched answer is a
+    /// provisional event, today's `--penalty knee`).
+    #[serde(default)]
+    pub confirm: Option<ConfirmSettings>,
 }
 
 impl Default for ReplaySettings {
@@ -51,6 +62,7 @@ impl Default for ReplaySettings {
             pipeline: PipelineSettings::default(),
             watcher: WatcherSettings::default(),
             bootstrap: Some(BootstrapSettings::default()),
+            confirm: Some(ConfirmSettings::default()),
         }
     }
 }
@@ -62,7 +74,19 @@ impl ReplaySettings {
         self.watcher.validate()?;
         self.bootstrap
             .as_ref()
-            .map_or(Ok(()), BootstrapSettings::validate)
+            .map_or(Ok(()), BootstrapSettings::validate)?;
+        self.confirm
+            .as_ref()
+            .map_or(Ok(()), |c| self.confirm_settings(c).validate())
+    }
+
+    /// `confirm` with the watcher's K and minimum regime length.
+    fn confirm_settings(&self, c: &ConfirmSettings) -> ConfirmSettings {
+        ConfirmSettings {
+            max_regimes: self.watcher.engine.segment.max_regimes,
+            min_len: self.watcher.engine.segment.min_len,
+            ..c.clone()
+        }
     }
 }
 
@@ -83,9 +107,33 @@ pub struct ReplayResult {
     pub events: Vec<RegimeShift>,
     /// The engine's result on the whole history (= the batch search's).
     pub result: SegmentResult<IntervalSolution>,
-    /// Weight intervals of each regime of the selected (penalized) segmentation, in order
-    /// (empty without `settings.bootstrap`).
+    /// Weight intervals of each regime of the answer — the confirmed regimes with
+    /// confirmation, the selected (penalized) segmentation without — in order (empty without
+    /// `settings.bootstrap`).
     pub regime_intervals: Vec<WeightIntervals>,
+    /// With confirmation: the confirmed alarms, in order.
+    #[serde(default)]
+    pub alarms: Vec<Alarm>,
+    /// With confirmation: the calibrated test of every year (`None` before 2·min_len years).
+    #[serde(default)]
+    pub tests: Vec<Option<ChangeTest>>,
+    /// With confirmation: the confirmed regimes standing at the end, with their Σ-GIRL fits.
+    #[serde(default)]
+    pub confirmed: Option<ConfirmedRegimes>,
+}
+
+/// The answer of a replay with confirmation: the regimes between the confirmed changes
+/// standing at the end, each with the Σ-GIRL weights of its years.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[non_exhaustive]
+pub struct ConfirmedRegimes {
+    /// First episode of regimes 2..k.
+    pub change_points: Vec<usize>,
+    /// `(start, end)` of each regime (inclusive) and its Σ-GIRL fit (`None` when the interval
+    /// is not allowed).
+    pub regimes: Vec<(usize, usize)>,
+    pub weights: Vec<Option<Vec<f64>>>,
+    pub costs: Vec<f64>,
 }
 
 impl ReplayResult {
@@ -102,15 +150,16 @@ impl ReplayResult {
 
 /// Runs the pipeline on `table` (`what` names it in errors) and replays it.
 pub fn replay(table: &DailyTable, what: &str, settings: &ReplaySettings) -> Result<ReplayResult> {
-    replay_with(table, what, settings, |_| {})
+    replay_with(table, what, settings, |_, _| {})
 }
 
-/// [`replay`] calling `on_year(update)` after every push, as it happens.
+/// [`replay`] calling `on_year(update, confirmation)` after every push, as it happens
+/// (`confirmation` is `None` without `settings.confirm`).
 pub fn replay_with(
     table: &DailyTable,
     what: &str,
     settings: &ReplaySettings,
-    on_year: impl FnMut(&watcher::Update),
+    on_year: impl FnMut(&watcher::Update, Option<&ConfirmStatus>),
 ) -> Result<ReplayResult> {
     let data = build_dataset(table, what, settings.pipeline)?;
     replay_dataset(&data, what, settings, on_year)
@@ -121,7 +170,7 @@ pub fn replay_dataset(
     data: &ComoDataset,
     what: &str,
     settings: &ReplaySettings,
-    mut on_year: impl FnMut(&watcher::Update),
+    mut on_year: impl FnMut(&watcher::Update, Option<&ConfirmStatus>),
 ) -> Result<ReplayResult> {
     settings.validate()?;
     let episodes = &data.dataset.episodes;
@@ -136,20 +185,44 @@ pub fn replay_dataset(
     ws.engine.watch = Watch::Penalized;
     let mut w = watcher::sigma_girl(&ws, data.dataset.gamma)?;
     w.reserve(episodes.len());
+    let mut confirmer = match &settings.confirm {
+        Some(c) => Some(Confirmer::new(
+            BehaviourCost::new(),
+            settings.confirm_settings(c),
+        )?),
+        None => None,
+    };
     let mut statuses = Vec::with_capacity(episodes.len());
-    let source = episodes
-        .iter()
-        .cloned()
-        .zip(data.years.iter().map(i32::to_string));
-    w.watch(source, |u| {
-        on_year(u);
-        statuses.push(u.status.clone());
-    })?;
+    let mut tests = Vec::new();
+    for (e, year) in episodes.iter().zip(&data.years) {
+        let label = year.to_string();
+        let u = w.push(e.clone(), label.clone())?;
+        let c = match &mut confirmer {
+            Some(c) => Some(c.push(e.clone(), label)?),
+            None => None,
+        };
+        on_year(&u, c.as_ref());
+        statuses.push(u.status);
+        if let Some(c) = c {
+            tests.push(c.test);
+        }
+    }
     let result = w
         .result()
         .cloned()
         .ok_or_else(|| Error::Invalid(format!("{what}: the table has no years to replay")))?;
-    let regime_intervals = match (&settings.bootstrap, selected_regimes(&result)) {
+    let confirmed = match &confirmer {
+        Some(c) => Some(confirmed_regimes(
+            w.engine().cost(),
+            c.confirmed().iter().map(|c| c.position).collect(),
+        )?),
+        None => None,
+    };
+    let answer = match &confirmed {
+        Some(c) => Some(c.regimes.clone()),
+        None => selected_regimes(&result),
+    };
+    let regime_intervals = match (&settings.bootstrap, answer) {
         (Some(b), Some(regimes)) => {
             bootstrap_regimes(episodes, data.dataset.gamma, &regimes, &ws.irl, b)?
         }
@@ -161,6 +234,7 @@ pub fn replay_dataset(
             pipeline: settings.pipeline,
             watcher: ws,
             bootstrap: settings.bootstrap.clone(),
+            confirm: settings.confirm.as_ref().map(|c| settings.confirm_settings(c)),
         },
         years: data.years.clone(),
         feature_names: data.dataset.feature_names.clone(),
@@ -168,6 +242,37 @@ pub fn replay_dataset(
         events: w.events().to_vec(),
         result,
         regime_intervals,
+        alarms: confirmer.as_ref().map_or(Vec::new(), |c| c.alarms().to_vec()),
+        tests,
+        confirmed,
+    })
+}
+
+/// The regimes between `change_points` and their Σ-GIRL fits from the watcher's cost.
+fn confirmed_regimes(
+    cost: &crate::cost::sigma_girl::SigmaGirlCost,
+    change_points: Vec<usize>,
+) -> Result<ConfirmedRegimes> {
+    let t = cost.episodes();
+    let mut starts = vec![0];
+    starts.extend(&change_points);
+    let regimes: Vec<(usize, usize)> = starts
+        .iter()
+        .enumerate()
+        .map(|(j, &a)| (a, starts.get(j + 1).map_or(t, |&b| b) - 1))
+        .collect();
+    let fits = regimes
+        .iter()
+        .map(|&(a, b)| cost.fit(a, b))
+        .collect::<Result<Vec<_>>>()?;
+    Ok(ConfirmedRegimes {
+        change_points,
+        regimes,
+        weights: fits
+            .iter()
+            .map(|f| f.solution.weights().map(<[f64]>::to_vec))
+            .collect(),
+        costs: fits.iter().map(|f| f.cost).collect(),
     })
 }
 

@@ -26,6 +26,19 @@ fn fixture_replay() -> &'static ReplayResult {
     })
 }
 
+/// The replay of the fixture under today's knee rule, without confirmation.
+fn knee_replay() -> &'static ReplayResult {
+    static R: OnceLock<ReplayResult> = OnceLock::new();
+    R.get_or_init(|| {
+        let table = fixture_table().expect("the embedded fixture parses");
+        let settings = ReplaySettings {
+            confirm: None,
+            ..ReplaySettings::default()
+        };
+        replay(&table, "fixture", &settings).expect("replay runs")
+    })
+}
+
 fn truth() -> Value {
     let path = repo().join("fixtures/como/truth.json");
     let text = std::fs::read_to_string(&path).expect("fixtures/como/truth.json is shipped");
@@ -388,7 +401,8 @@ fn segment_data_on_the_como_table_equals_the_replay() {
 /// (measured; the 1952–1963 regime mixes two planted regimes and misses).
 #[test]
 fn every_selected_regime_has_weight_intervals_that_mostly_cover_the_planted_weights() {
-    let r = fixture_replay();
+    let r = knee_replay();
+    assert_eq!(r.result, fixture_replay().result, "confirmation changed the search");
     let seg = r.result.selected().unwrap();
     assert_eq!(r.regime_intervals.len(), seg.regimes.len());
     let planted = truth();
@@ -432,4 +446,44 @@ fn every_selected_regime_has_weight_intervals_that_mostly_cover_the_planted_weig
         summary.contains("flood 100% [") && summary.contains("[intervals: 90% episode-bootstrap"),
         "{summary}"
     );
+}
+
+/// The default replay confirms alarms: few, each with its evidence, the planted 1964 change
+/// among them (measured: 1964 confirmed in 1971 and withdrawn in 1992, when the 65-year history
+/// stops being significantly different from one regime), and its answer's regimes carry
+/// weight intervals.
+#[test]
+fn the_default_replay_raises_few_confirmed_alarms_each_with_its_evidence() {
+    let r = fixture_replay();
+    assert!(r.alarms.len() <= 8, "{} confirmed alarms", r.alarms.len());
+    assert_eq!(r.tests.len(), r.years.len());
+    let mut standing: Vec<usize> = Vec::new();
+    for a in &r.alarms {
+        assert!(a.confirmed && a.event == "regime_shift");
+        match a.kind {
+            regimewatch::search::events::ChangeKind::Appeared => {
+                assert!(a.evidence.significant && a.evidence.p_value <= 0.05, "{a:?}");
+                assert!(a.episode >= a.first_significant + 2, "settled in < 3 years: {a:?}");
+                standing.push(a.change_point);
+            }
+            _ => {
+                assert!(a.reason.starts_with("withdrawn"), "{a:?}");
+                standing.retain(|&c| c.abs_diff(a.change_point) > 2);
+            }
+        }
+        standing.sort_unstable();
+        assert_eq!(standing, a.change_points);
+        // the evidence is the test of the push that raised it
+        assert_eq!(r.tests[a.episode].as_ref(), Some(&a.evidence));
+    }
+    assert!(
+        r.alarms.iter().any(|a| r.year(a.change_point).abs_diff(1960) <= 4),
+        "the planted 1960 change is never confirmed: {:?}",
+        r.alarms
+    );
+    let c = r.confirmed.as_ref().expect("confirmation is on by default");
+    assert_eq!(c.regimes.len(), c.change_points.len() + 1);
+    assert_eq!(r.regime_intervals.len(), c.regimes.len());
+    // provisional events are marked as such
+    assert!(r.events.iter().all(|e| !e.confirmed));
 }

@@ -273,3 +273,48 @@ impl BootstrapArgs {
         Ok(Some(s))
     }
 }
+
+/// The confirmation of alarms (`replay`, `monitor`): the calibrated test after every episode
+/// and the settle rule (docs/detection.md).
+#[derive(Debug, clap::Args)]
+pub struct ConfirmArgs {
+    /// With `--penalty calibrated`: the largest acceptable probability α that a change-free
+    /// history's test is significant.
+    #[arg(long, default_value_t = 0.05)]
+    pub alarm_level: f64,
+    /// With `--penalty calibrated`: permutations per episode's test.
+    #[arg(long, default_value_t = 199)]
+    pub permutations: usize,
+    /// With `--penalty calibrated`: consecutive significant episodes before a change is
+    /// confirmed (and missing before it is withdrawn).
+    #[arg(long, default_value_t = 3)]
+    pub settle: usize,
+    /// With `--penalty calibrated`: how far (episodes) a change may move and stay the same.
+    #[arg(long, default_value_t = 2)]
+    pub tolerance: usize,
+}
+
+impl ConfirmArgs {
+    /// The confirmation settings with permutation seed `seed`, K and the minimum length; checked.
+    pub fn settings(
+        &self,
+        seed: u64,
+        max_regimes: usize,
+        min_len: usize,
+    ) -> anyhow::Result<regimewatch::search::ConfirmSettings> {
+        let s = regimewatch::search::ConfirmSettings {
+            max_regimes,
+            min_len,
+            calibration: regimewatch::search::CalibrationSettings {
+                alarm_level: self.alarm_level,
+                permutations: self.permutations,
+                seed,
+                threads: 0,
+            },
+            settle: self.settle,
+            tolerance: self.tolerance,
+        };
+        s.validate()?;
+        Ok(s)
+    }
+}

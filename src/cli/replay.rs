@@ -7,7 +7,7 @@ use std::path::PathBuf;
 
 use anyhow::Context;
 
-use super::args::{BootstrapArgs, IrlArgs};
+use super::args::{BootstrapArgs, ConfirmArgs, IrlArgs};
 use regimewatch::como::features::FEATURE_NAMES;
 use regimewatch::como::{DailyTable, FeatureScaling, PipelineSettings};
 use regimewatch::replay::{self, ReplaySettings};
@@ -46,9 +46,14 @@ pub struct ReplayArgs {
     /// Minimum regime length in years.
     #[arg(long, default_value_t = 2)]
     min_len: usize,
-    /// Penalty β per regime of the watched search, or `auto` (knee of the loss curve).
-    #[arg(long, default_value = "auto")]
+    /// `calibrated` (default): alarms only for changes confirmed by the calibrated test after
+    /// every year (the status line shows the provisional knee answer); `knee` (or `auto`):
+    /// today's knee of the loss curve, every change of it an (unconfirmed) event; or a fixed
+    /// penalty β per regime.
+    #[arg(long, default_value = "calibrated")]
     penalty: String,
+    #[command(flatten)]
+    confirm: ConfirmArgs,
     /// Discount factor γ.
     #[arg(long, default_value_t = regimewatch::como::pipeline::DEFAULT_GAMMA)]
     gamma: f64,
@@ -74,6 +79,11 @@ pub struct ReplayArgs {
 
 /// Runs `regimewatch replay`.
 pub fn run(args: ReplayArgs) -> anyhow::Result<()> {
+    let calibrated = args.penalty == "calibrated";
+    let penalty = match args.penalty.as_str() {
+        "calibrated" | "knee" => PenaltyMode::Auto,
+        other => other.parse::<PenaltyMode>()?,
+    };
     let settings = ReplaySettings {
         pipeline: PipelineSettings {
             gamma: args.gamma,
@@ -84,7 +94,7 @@ pub fn run(args: ReplayArgs) -> anyhow::Result<()> {
                 segment: SegmentSettings {
                     max_regimes: args.max_regimes,
                     min_len: args.min_len,
-                    penalty: args.penalty.parse::<PenaltyMode>()?,
+                    penalty,
                 },
                 watch: Watch::Penalized,
             },
@@ -92,6 +102,14 @@ pub fn run(args: ReplayArgs) -> anyhow::Result<()> {
             threads: 0,
         },
         bootstrap: args.bootstrap.settings()?,
+        confirm: if calibrated {
+            Some(
+                args.confirm
+                    .settings(args.bootstrap.seed, args.max_regimes, args.min_len)?,
+            )
+        } else {
+            None
+        },
     };
     settings.validate()?;
     let (table, what) = match &args.data {
@@ -121,18 +139,39 @@ pub fn run(args: ReplayArgs) -> anyhow::Result<()> {
     }
     let names: Vec<String> = FEATURE_NAMES.iter().map(|s| s.to_string()).collect();
     let year_labels: Vec<String> = table.years().iter().map(i32::to_string).collect();
-    let result = replay::replay_with(&table, &what, &settings, |update| {
+    let result = replay::replay_with(&table, &what, &settings, |update, confirm| {
         if !args.json {
-            bar.suspend(|| {
-                println!(
-                    "{}",
-                    report::replay::status_line(&update.status, &names, args.min_len)
-                );
-                if let Some(e) = &update.event {
-                    print!(
+            bar.suspend(|| match confirm {
+                Some(c) => {
+                    println!(
                         "{}",
-                        report::watch::shift_lines(e, &year_labels, &names, report::replay::UNIT)
+                        report::replay::status_line_confirmed(
+                            &update.status,
+                            c,
+                            &names,
+                            args.min_len
+                        )
                     );
+                    for a in &c.alarms {
+                        print!("{}", report::watch::alarm_lines(a, report::replay::UNIT));
+                    }
+                }
+                None => {
+                    println!(
+                        "{}",
+                        report::replay::status_line(&update.status, &names, args.min_len)
+                    );
+                    if let Some(e) = &update.event {
+                        print!(
+                            "{}",
+                            report::watch::shift_lines(
+                                e,
+                                &year_labels,
+                                &names,
+                                report::replay::UNIT
+                            )
+                        );
+                    }
                 }
             });
         }

@@ -18,6 +18,7 @@ use super::weights::named_with_intervals;
 use crate::replay::ReplayResult;
 use crate::search::Segmentation;
 use crate::uncertainty::WeightIntervals;
+use crate::search::ConfirmStatus;
 use crate::watcher::Status;
 
 /// What one episode of a Como replay is: a year.
@@ -29,6 +30,22 @@ pub fn status_line(status: &Status, names: &[String], min_len: usize) -> String 
     format!(
         "{}  {}",
         status.label,
+        regime_status(status, names, min_len, UNIT)
+    )
+}
+
+/// The status line of one year with confirmation: the calibrated test, the confirmed changes
+/// and the candidates, then the provisional (knee) answer.
+pub fn status_line_confirmed(
+    status: &Status,
+    confirm: &ConfirmStatus,
+    names: &[String],
+    min_len: usize,
+) -> String {
+    format!(
+        "{}  {} · provisional: {}",
+        status.label,
+        super::watch::confirm_status(confirm),
         regime_status(status, names, min_len, UNIT)
     )
 }
@@ -109,22 +126,92 @@ pub fn summary(r: &ReplayResult) -> String {
             choice.penalty
         );
     }
-    match res.penalized.as_ref().and_then(|p| p.segmentation.as_ref()) {
-        Some(s) => {
+    match (
+        &r.confirmed,
+        res.penalized.as_ref().and_then(|p| p.segmentation.as_ref()),
+    ) {
+        (Some(c), knee) => {
+            if let Some(s) = knee {
+                let _ = writeln!(
+                    out,
+                    "Provisional (knee): k = {} (not evidence of {} regimes: see the calibrated \
+                     test)",
+                    s.k, s.k
+                );
+            }
+            confirmed_lines(&mut out, c, r);
+        }
+        (None, Some(s)) => {
             let _ = writeln!(out, "Selected: k = {} regimes", s.k);
             regimes_lines(&mut out, s, r, &r.regime_intervals);
         }
-        None => {
+        (None, None) => {
             let _ = writeln!(out, "Selected: none (no allowed segmentation)");
         }
     }
     let _ = writeln!(
         out,
-        "\n{} regime-shift events; {} interval costs evaluated",
+        "\n{} regime-shift events{}; {} interval costs evaluated",
         r.events.len(),
+        if r.confirmed.is_some() {
+            " of the provisional answer (not alarms)"
+        } else {
+            ""
+        },
         res.diagnostics.intervals_evaluated
     );
     out
+}
+
+fn confirmed_lines(out: &mut String, c: &crate::replay::ConfirmedRegimes, r: &ReplayResult) {
+    let labels: Vec<String> = r.years.iter().map(i32::to_string).collect();
+    let last = r.tests.iter().rev().flatten().next();
+    let _ = writeln!(
+        out,
+        "\nConfirmed: {} regime{} ({} confirmed alarm{}, {} withdrawn){}",
+        c.regimes.len(),
+        if c.regimes.len() == 1 { "" } else { "s" },
+        r.alarms
+            .iter()
+            .filter(|a| a.kind == crate::search::events::ChangeKind::Appeared)
+            .count(),
+        if r.alarms.len() == 1 { "" } else { "s" },
+        r.alarms
+            .iter()
+            .filter(|a| a.kind == crate::search::events::ChangeKind::Withdrawn)
+            .count(),
+        match last {
+            Some(t) => format!(
+                "; last test p = {:.3} at α = {} ({})",
+                t.p_value,
+                t.alarm_level,
+                if t.significant {
+                    "significant"
+                } else {
+                    "no change detected: consistent with one regime"
+                }
+            ),
+            None => String::new(),
+        }
+    );
+    for (j, &(a, b)) in c.regimes.iter().enumerate() {
+        let ci = r.regime_intervals.get(j).map(|u| u.intervals.as_slice());
+        let _ = writeln!(
+            out,
+            "  {:<20} {}   (cost {:.4})",
+            span_text(&labels, a, b, UNIT),
+            named_with_intervals(&r.feature_names, c.weights[j].as_deref(), ci),
+            c.costs[j]
+        );
+    }
+    if let Some(u) = r.regime_intervals.first() {
+        let _ = writeln!(
+            out,
+            "  [intervals: {:.0}% episode-bootstrap percentile intervals, {} replicates per regime]",
+            100.0 * u.confidence,
+            u.replicates
+        );
+    }
 }
 
 /// The regimes of the optimal segmentation into exactly `k` regimes, as text (`None` if k is
@@ -152,10 +239,31 @@ pub fn to_json(r: &ReplayResult) -> Value {
     v["statuses"] = json!(r.statuses);
     v["source"] = json!(r.source);
     v["settings"] = json!(r.settings);
-    if let Some(regimes) = v["penalized"]["regimes"].as_array_mut() {
-        for (g, u) in regimes.iter_mut().zip(&r.regime_intervals) {
-            g["weights_ci"] = json!(u.intervals);
-            g["uncertainty"] = json!(u);
+    match &r.confirmed {
+        Some(c) => {
+            v["alarms"] = json!(r.alarms);
+            v["tests"] = json!(r.tests);
+            let labels = |i: usize| r.years[i].to_string();
+            v["confirmed"] = json!({
+                "change_points": c.change_points,
+                "change_labels": c.change_points.iter().map(|&i| labels(i)).collect::<Vec<_>>(),
+                "regimes": c.regimes.iter().enumerate().map(|(j, &(a, b))| {
+                    let u = r.regime_intervals.get(j);
+                    json!({
+                        "start": a, "end": b, "start_label": labels(a), "end_label": labels(b),
+                        "weights": c.weights[j], "cost": c.costs[j],
+                        "weights_ci": u.map(|u| &u.intervals), "uncertainty": u,
+                    })
+                }).collect::<Vec<_>>(),
+            });
+        }
+        None => {
+            if let Some(regimes) = v["penalized"]["regimes"].as_array_mut() {
+                for (g, u) in regimes.iter_mut().zip(&r.regime_intervals) {
+                    g["weights_ci"] = json!(u.intervals);
+                    g["uncertainty"] = json!(u);
+                }
+            }
         }
     }
     v

@@ -238,3 +238,51 @@ pub fn settings_text(s: &WatcherSettings) -> String {
         s.irl.policy.name()
     )
 }
+
+/// The confirmation part of a status line: `test p = 0.035 (significant) · confirmed: 1964 ·
+/// candidate 1989 (2/3)`.
+pub fn confirm_status(c: &crate::search::ConfirmStatus) -> String {
+    let mut parts = Vec::new();
+    match &c.test {
+        None => parts.push("test: waiting for 2 regimes' worth of episodes".to_string()),
+        Some(t) => parts.push(format!(
+            "test p = {:.3}{}",
+            t.p_value,
+            if t.significant { " (significant)" } else { "" }
+        )),
+    }
+    if c.confirmed.is_empty() {
+        parts.push("no confirmed change".into());
+    } else {
+        let list: Vec<&str> = c.confirmed.iter().map(|x| x.label.as_str()).collect();
+        parts.push(format!("confirmed: {}", list.join(", ")));
+    }
+    for k in &c.candidates {
+        parts.push(format!("candidate {} ({} in a row)", k.label, k.streak));
+    }
+    parts.join(" · ")
+}
+
+/// A confirmed alarm as text: `*** ALARM 1971: regime shift at 1964 confirmed (…reason…)`.
+pub fn alarm_lines(a: &crate::search::Alarm, unit: &str) -> String {
+    let what = match a.kind {
+        crate::search::events::ChangeKind::Withdrawn => "WITHDRAWN",
+        _ => "ALARM",
+    };
+    let standing = if a.change_points.is_empty() {
+        "none".to_string()
+    } else {
+        format!("{} change(s) standing", a.change_points.len())
+    };
+    let since = match a.kind {
+        crate::search::events::ChangeKind::Withdrawn => String::new(),
+        _ => format!(
+            " (first significant {} {unit} ago)",
+            a.episode - a.first_significant
+        ),
+    };
+    format!(
+        "*** {what} {}: regime shift at {}{since} — {}; {standing}\n",
+        a.label, a.change_label, a.reason
+    )
+}

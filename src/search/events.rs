@@ -69,6 +69,10 @@ pub struct RegimeSummary {
 pub struct RegimeShift {
     /// Always `"regime_shift"`.
     pub event: String,
+    /// Always `false`: a change of the watched answer is provisional; confirmed alarms are
+    /// [`crate::search::confirm::Alarm`]s.
+    #[serde(default)]
+    pub confirmed: bool,
     /// Index of the episode whose push caused the event (T − 1).
     pub episode: usize,
     /// Its label (e.g. the year).
@@ -196,6 +200,7 @@ pub(crate) fn detect<S: RegimeSolution>(
     let old_objective = rescore(cache, old, beta);
     Some(RegimeShift {
         event: "regime_shift".into(),
+        confirmed: false,
         episode: t - 1,
         label: label(t - 1),
         episodes: t,

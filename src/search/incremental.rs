@@ -249,6 +249,11 @@ impl<C: IncrementalCost> Engine<C> {
         }
     }
 
+    /// The cost model (its episodes and settings).
+    pub fn cost(&self) -> &C {
+        &self.cost
+    }
+
     /// The whole state as a versioned JSON snapshot.
     pub fn snapshot(&self) -> Result<String> {
         snapshot::to_json(self)
