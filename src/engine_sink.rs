@@ -15,6 +15,13 @@
 //! 3. the status (shown in the episode's status line): the watcher's [`crate::watcher::Status`]
 //!    as text ([`report::watch::regime_status`]) and JSON.
 //!
+//! With confirmation ([`crate::search::confirm`], the monitor's default `--penalty calibrated`)
+//! the sink also owns a [`Confirmer`] over the behaviour cost of the same episodes — the same
+//! one `replay` runs — and then only **confirmed** alarms become `regime_shift` events
+//! (`confirmed: true`, with the test that confirmed them as `evidence`); the watcher's
+//! provisional changes stay in the status (`provisional`), never as events. Replay and monitor
+//! fed the same episodes with the same settings raise the same confirmed alarms.
+//!
 //! The sink's state is the watcher's versioned snapshot (as its JSON text) plus the settings and
 //! γ; a restore refuses a snapshot made with other settings (a different K, minimum length,
 //! penalty, watch, IRL pipeline or γ would silently give another answer).
@@ -29,7 +36,9 @@ use std::path::Path;
 use serde::{Deserialize, Serialize};
 use serde_json::{json, Value};
 
+use crate::cost::behaviour::BehaviourCost;
 use crate::cost::sigma_girl::SigmaGirlCost;
+use crate::search::{ConfirmSettings, Confirmer};
 use crate::data::{ActionSpace, Episode};
 use crate::error::{Error, Result};
 use crate::report;
@@ -47,13 +56,28 @@ const UNIT: &str = "ep";
 /// Makes one [`NsSink`] per stream.
 pub struct NsSinkFactory {
     settings: WatcherSettings,
+    confirm: Option<ConfirmSettings>,
 }
 
 impl NsSinkFactory {
-    /// Checks the settings.
-    pub fn new(settings: WatcherSettings) -> Result<Self> {
+    /// Checks the settings; `confirm` (K and the minimum length are taken from `settings`)
+    /// turns confirmation on.
+    pub fn new(settings: WatcherSettings, confirm: Option<ConfirmSettings>) -> Result<Self> {
         settings.validate()?;
-        Ok(NsSinkFactory { settings })
+        let confirm = confirm.map(|c| with_search_of(&settings, c));
+        if let Some(c) = &confirm {
+            c.validate()?;
+        }
+        Ok(NsSinkFactory { settings, confirm })
+    }
+}
+
+/// `c` with the watcher's K and minimum regime length (as `replay` does).
+fn with_search_of(settings: &WatcherSettings, c: ConfirmSettings) -> ConfirmSettings {
+    ConfirmSettings {
+        max_regimes: settings.engine.segment.max_regimes,
+        min_len: settings.engine.segment.min_len,
+        ..c
     }
 }
 
@@ -81,6 +105,7 @@ impl SinkFactory for NsSinkFactory {
         Ok(Box::new(NsSink::new(
             &stream.service,
             self.settings.clone(),
+            self.confirm.clone(),
             gamma,
         )?))
     }
@@ -94,6 +119,11 @@ struct SinkState {
     settings: WatcherSettings,
     gamma: f64,
     engine: String,
+    /// The confirmation settings and the confirmer's state (absent without confirmation).
+    #[serde(default)]
+    confirm: Option<ConfirmSettings>,
+    #[serde(default)]
+    confirmer: Option<Value>,
 }
 
 /// The NS-Σ-GIRL watcher of one stream.
@@ -102,18 +132,41 @@ pub struct NsSink {
     settings: WatcherSettings,
     gamma: f64,
     watcher: Watcher<SigmaGirlCost>,
+    confirmer: Option<Confirmer<BehaviourCost>>,
+    /// The confirmer's status after the last episode.
+    confirm_status: Option<crate::search::ConfirmStatus>,
 }
 
 impl NsSink {
-    /// An empty watcher for the stream `service` with discount `gamma`.
-    pub fn new(service: &str, settings: WatcherSettings, gamma: f64) -> Result<Self> {
+    /// An empty watcher for the stream `service` with discount `gamma`; with `confirm`, a
+    /// confirmer beside it (K and the minimum length from `settings`).
+    pub fn new(
+        service: &str,
+        settings: WatcherSettings,
+        confirm: Option<ConfirmSettings>,
+        gamma: f64,
+    ) -> Result<Self> {
         let watcher = watcher::sigma_girl(&settings, gamma)?;
+        let confirmer = match confirm {
+            Some(c) => Some(Confirmer::new(
+                BehaviourCost::new(),
+                with_search_of(&settings, c),
+            )?),
+            None => None,
+        };
         Ok(NsSink {
             service: service.to_string(),
             settings,
             gamma,
             watcher,
+            confirmer,
+            confirm_status: None,
         })
+    }
+
+    /// The confirmer (its alarms), when confirmation is on.
+    pub fn confirmer(&self) -> Option<&Confirmer<BehaviourCost>> {
+        self.confirmer.as_ref()
     }
 
     /// The watcher (its result, events, labels, engine).
@@ -128,6 +181,22 @@ impl NsSink {
 
 impl EpisodeSink for NsSink {
     fn on_episode(&mut self, meta: &EpisodeMeta, episode: Episode) -> Result<Vec<SinkEvent>> {
+        if let Some(c) = &mut self.confirmer {
+            self.watcher.push(episode.clone(), meta.label.clone())?;
+            let status = c.push(episode, meta.label.clone())?;
+            let events = status
+                .alarms
+                .iter()
+                .map(|a| SinkEvent {
+                    kind: "regime_shift".into(),
+                    message: report::watch::alarm_lines(a, UNIT).trim_end().to_string(),
+                    detail: serde_json::to_value(a)
+                        .unwrap_or_else(|err| json!({ "serialization_error": err.to_string() })),
+                })
+                .collect();
+            self.confirm_status = Some(status);
+            return Ok(events);
+        }
         let update = self.watcher.push(episode, meta.label.clone())?;
         let Some(e) = update.event else {
             return Ok(Vec::new());
@@ -149,9 +218,28 @@ impl EpisodeSink for NsSink {
                 message: report::watch::no_episode_yet(self.min_len(), UNIT),
                 detail: json!({ "episodes": 0, "regimes": null }),
             },
-            Some(status) => SinkStatus {
-                message: report::watch::regime_status(status, &[], self.min_len(), UNIT),
-                detail: report::watch::status_json(status, labels),
+            Some(status) => match &self.confirm_status {
+                None => SinkStatus {
+                    message: report::watch::regime_status(status, &[], self.min_len(), UNIT),
+                    detail: report::watch::status_json(status, labels),
+                },
+                Some(c) => {
+                    let mut detail = report::watch::status_json(status, labels);
+                    detail["provisional"] = json!(true);
+                    detail["confirmation"] = json!({
+                        "test": c.test,
+                        "confirmed": c.confirmed,
+                        "candidates": c.candidates,
+                    });
+                    SinkStatus {
+                        message: format!(
+                            "{} · provisional: {}",
+                            report::watch::confirm_status(c),
+                            report::watch::regime_status(status, &[], self.min_len(), UNIT)
+                        ),
+                        detail,
+                    }
+                }
             },
         })
     }
@@ -161,6 +249,8 @@ impl EpisodeSink for NsSink {
             settings: self.settings.clone(),
             gamma: self.gamma,
             engine: self.watcher.snapshot()?,
+            confirm: self.confirmer.as_ref().map(|c| c.settings().clone()),
+            confirmer: self.confirmer.as_ref().map(|c| c.to_json()).transpose()?,
         })
         .map_err(|e| Error::Serialize {
             what: "NS-Σ-GIRL sink state".into(),
@@ -174,7 +264,20 @@ impl EpisodeSink for NsSink {
             what: name.clone(),
             detail: format!("does not parse: {e}"),
         })?;
-        if !state.settings.same_results_as(&self.settings) || state.gamma != self.gamma {
+        let confirm_here = self.confirmer.as_ref().map(|c| c.settings());
+        let same_confirm = match (state.confirm.as_ref(), confirm_here) {
+            (None, None) => true,
+            (Some(a), Some(b)) => a.settle == b.settle
+                && a.tolerance == b.tolerance
+                && a.calibration.alarm_level == b.calibration.alarm_level
+                && a.calibration.permutations == b.calibration.permutations
+                && a.calibration.seed == b.calibration.seed,
+            _ => false,
+        };
+        if !state.settings.same_results_as(&self.settings)
+            || state.gamma != self.gamma
+            || !same_confirm
+        {
             return Err(Error::Snapshot {
                 what: name,
                 detail: format!(
@@ -187,7 +290,23 @@ impl EpisodeSink for NsSink {
                 ),
             });
         }
-        self.watcher = Watcher::restore(Path::new(&name), &state.engine)?;
+        let watcher = Watcher::restore(Path::new(&name), &state.engine)?;
+        if let Some(value) = state.confirmer {
+            let c = Confirmer::from_json(Path::new(&name), value)?;
+            if c.episodes() != watcher.episodes() {
+                return Err(Error::Snapshot {
+                    what: name,
+                    detail: format!(
+                        "the confirmer covers {} episodes, the watcher {}",
+                        c.episodes(),
+                        watcher.episodes()
+                    ),
+                });
+            }
+            self.confirm_status = None;
+            self.confirmer = Some(c);
+        }
+        self.watcher = watcher;
         Ok(())
     }
 
@@ -197,6 +316,10 @@ impl EpisodeSink for NsSink {
             "episodes": self.watcher.episodes(),
             "labels": self.watcher.labels(),
             "regime_shifts": self.watcher.events().len(),
+            "confirmed_alarms": self.confirmer.as_ref().map(|c| c.alarms()),
+            "confirmed_change_points": self.confirmer.as_ref().map(|c| {
+                c.confirmed().iter().map(|x| x.position).collect::<Vec<_>>()
+            }),
             "segmentation": self.watcher.result().map(crate::report::segment::to_json),
         })
     }
@@ -253,7 +376,7 @@ mod tests {
     fn events_trace_the_watched_change_points_and_the_sink_ends_with_the_batch_result() {
         let (episodes, gamma) = history();
         let settings = fixed();
-        let mut sink = NsSink::new("s", settings.clone(), gamma).unwrap();
+        let mut sink = NsSink::new("s", settings.clone(), None, gamma).unwrap();
         let mut shifts = Vec::new();
         for (i, e) in episodes.iter().enumerate() {
             for ev in sink.on_episode(&meta(i), e.clone()).unwrap() {
@@ -323,8 +446,8 @@ mod tests {
     #[test]
     fn restore_then_continue_equals_an_uninterrupted_run() {
         let (episodes, gamma) = history();
-        let mut whole = NsSink::new("s", fixed(), gamma).unwrap();
-        let mut first = NsSink::new("s", fixed(), gamma).unwrap();
+        let mut whole = NsSink::new("s", fixed(), None, gamma).unwrap();
+        let mut first = NsSink::new("s", fixed(), None, gamma).unwrap();
         let mut events_whole = Vec::new();
         let mut events_split = Vec::new();
         for (i, e) in episodes.iter().enumerate() {
@@ -335,7 +458,7 @@ mod tests {
         }
         // through the JSON text, as the state file holds it
         let text = serde_json::to_string(&first.snapshot().unwrap()).unwrap();
-        let mut second = NsSink::new("s", fixed(), gamma).unwrap();
+        let mut second = NsSink::new("s", fixed(), None, gamma).unwrap();
         second
             .restore(serde_json::from_str(&text).unwrap())
             .unwrap();
@@ -354,14 +477,14 @@ mod tests {
     #[test]
     fn a_snapshot_made_with_other_settings_or_gamma_is_refused() {
         let (episodes, gamma) = history();
-        let mut sink = NsSink::new("s", fixed(), gamma).unwrap();
+        let mut sink = NsSink::new("s", fixed(), None, gamma).unwrap();
         for (i, e) in episodes.iter().take(4).enumerate() {
             sink.on_episode(&meta(i), e.clone()).unwrap();
         }
         let state = sink.snapshot().unwrap();
         let mut other = fixed();
         other.engine.segment.max_regimes = 5;
-        let mut s2 = NsSink::new("s", other, gamma).unwrap();
+        let mut s2 = NsSink::new("s", other, None, gamma).unwrap();
         let err = s2.restore(state.clone()).unwrap_err();
         assert!(matches!(err, Error::Snapshot { .. }), "{err:?}");
         let err = err.to_string();
@@ -369,19 +492,19 @@ mod tests {
             err.contains("other settings") && err.contains("K = 10") && err.contains("K = 5"),
             "{err}"
         );
-        let mut s3 = NsSink::new("s", fixed(), 0.5).unwrap();
+        let mut s3 = NsSink::new("s", fixed(), None, 0.5).unwrap();
         assert!(s3.restore(state.clone()).is_err());
         // threads change no value: accepted
         let mut threads = fixed();
         threads.threads = 2;
-        let mut s4 = NsSink::new("s", threads, gamma).unwrap();
+        let mut s4 = NsSink::new("s", threads, None, gamma).unwrap();
         s4.restore(state).unwrap();
         assert_eq!(s4.watcher().episodes(), 4);
     }
 
     #[test]
     fn a_stream_of_discrete_actions_is_refused_with_a_clear_error() {
-        let f = NsSinkFactory::new(WatcherSettings::default()).unwrap();
+        let f = NsSinkFactory::new(WatcherSettings::default(), None).unwrap();
         let info = |actions| StreamInfo {
             service: "grid".into(),
             decl: StreamDecl {
@@ -403,6 +526,6 @@ mod tests {
         assert!(f.create(&info(ActionSpace::Continuous { dim: 1 })).is_ok());
         let mut bad = WatcherSettings::default();
         bad.engine.segment.min_len = 0;
-        assert!(NsSinkFactory::new(bad).is_err());
+        assert!(NsSinkFactory::new(bad, None).is_err());
     }
 }

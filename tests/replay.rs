@@ -487,3 +487,51 @@ fn the_default_replay_raises_few_confirmed_alarms_each_with_its_evidence() {
     // provisional events are marked as such
     assert!(r.events.iter().all(|e| !e.confirmed));
 }
+
+/// The monitor's sink, fed the fixture's years one by one with the same settings, raises
+/// exactly the replay's confirmed alarms — also when it is snapshotted and restored halfway.
+#[test]
+fn the_monitor_sink_confirms_the_same_alarms_as_the_replay_across_a_restore() {
+    use regimewatch::engine_sink::NsSink;
+    use regimewatch::transport::sink::{EpisodeMeta, EpisodeSink};
+    let r = fixture_replay();
+    let settings = ReplaySettings::default();
+    let table = fixture_table().unwrap();
+    let data = build_dataset(&table, "fixture", settings.pipeline).unwrap();
+    let gamma = data.dataset.gamma;
+    let new_sink = || {
+        NsSink::new(
+            "como",
+            settings.watcher.clone(),
+            settings.confirm.clone(),
+            gamma,
+        )
+        .unwrap()
+    };
+    let mut sink = new_sink();
+    let mut alarms = Vec::new();
+    let half = data.years.len() / 2;
+    for (i, (e, y)) in data.dataset.episodes.iter().zip(&data.years).enumerate() {
+        if i == half {
+            let state = sink.snapshot().unwrap();
+            let text = serde_json::to_string(&state).unwrap();
+            sink = new_sink();
+            sink.restore(serde_json::from_str(&text).unwrap()).unwrap();
+        }
+        let meta = EpisodeMeta {
+            index: i as u64,
+            label: y.to_string(),
+            first_seq: 0,
+        };
+        for ev in sink.on_episode(&meta, e.clone()).unwrap() {
+            assert_eq!(ev.kind, "regime_shift");
+            assert_eq!(ev.detail["confirmed"], Value::Bool(true), "{}", ev.detail);
+            alarms.push(ev.detail);
+        }
+    }
+    assert_eq!(alarms, serde_json::to_value(&r.alarms).unwrap().as_array().unwrap().clone());
+    assert!(!alarms.is_empty(), "the fixture raises at least one confirmed alarm");
+    let status = sink.status().unwrap();
+    assert_eq!(status.detail["provisional"], Value::Bool(true));
+    assert!(status.message.contains("test p ="), "{}", status.message);
+}

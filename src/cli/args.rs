@@ -276,7 +276,7 @@ impl BootstrapArgs {
 
 /// The confirmation of alarms (`replay`, `monitor`): the calibrated test after every episode
 /// and the settle rule (docs/detection.md).
-#[derive(Debug, clap::Args)]
+#[derive(Clone, Debug, clap::Args)]
 pub struct ConfirmArgs {
     /// With `--penalty calibrated`: the largest acceptable probability α that a change-free
     /// history's test is significant.

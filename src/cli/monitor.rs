@@ -30,9 +30,17 @@ pub struct EngineArgs {
     /// Minimum regime length in episodes.
     #[arg(long, default_value_t = 2)]
     pub min_len: usize,
-    /// Penalty β per regime of the penalized search, or `auto` (knee of the loss curve).
-    #[arg(long, default_value = "auto")]
+    /// `calibrated` (default): `regime_shift` events only for changes confirmed by the
+    /// calibrated test after every episode (the status shows the provisional knee answer);
+    /// `knee` (or `auto`): every change of the knee answer is an (unconfirmed) event; or a
+    /// fixed penalty β per regime.
+    #[arg(long, default_value = "calibrated")]
     pub penalty: String,
+    #[command(flatten)]
+    pub confirm: super::args::ConfirmArgs,
+    /// With `--penalty calibrated`: the seed of the permutations.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
     /// Each interval's IRL pipeline (the same flags as `fit` and `segment`).
     #[command(flatten)]
     pub irl: IrlArgs,
@@ -56,7 +64,10 @@ impl EngineArgs {
                 segment: SegmentSettings {
                     max_regimes: self.max_regimes,
                     min_len: self.min_len,
-                    penalty: self.penalty.parse::<PenaltyMode>()?,
+                    penalty: match self.penalty.as_str() {
+                        "calibrated" | "knee" => PenaltyMode::Auto,
+                        other => other.parse::<PenaltyMode>()?,
+                    },
                 },
                 watch,
             },
@@ -82,7 +93,15 @@ impl EngineArgs {
 
     /// The sink these arguments describe.
     pub fn factory(&self) -> anyhow::Result<NsSinkFactory> {
-        Ok(NsSinkFactory::new(self.settings()?)?)
+        let confirm = if self.penalty == "calibrated" {
+            Some(
+                self.confirm
+                    .settings(self.seed, self.max_regimes, self.min_len)?,
+            )
+        } else {
+            None
+        };
+        Ok(NsSinkFactory::new(self.settings()?, confirm)?)
     }
 }
 
