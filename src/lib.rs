@@ -40,6 +40,8 @@ pub mod cluster;
 pub mod como;
 pub mod cost;
 pub mod data;
+#[cfg(all(feature = "como", feature = "testkit"))]
+pub mod detection;
 #[cfg(feature = "transport")]
 pub mod engine_sink;
 pub mod error;

@@ -915,42 +915,28 @@ fn como_the_monitor_decides_a_65_year_history_exactly_as_the_batch_search() {
             "ω on the simplex: {w:?}"
         );
     }
-    // the regime shifts trace the watched change points to the final ones
+    // by default only confirmed alarms are regime_shift events; each carries its evidence
     let shifts: Vec<&Value> = records
         .iter()
         .filter(|v| v["event"] == "regime_shift")
         .collect();
     let sink = &summary(&records, &s)["sink"];
-    assert_eq!(sink["regime_shifts"], shifts.len());
-    assert!(!shifts.is_empty());
-    for pair in shifts.windows(2) {
-        assert_eq!(pair[0]["new_change_points"], pair[1]["old_change_points"]);
+    let alarms = sink["confirmed_alarms"].as_array().unwrap();
+    assert_eq!(alarms.len(), shifts.len());
+    assert!(!shifts.is_empty(), "the fixture history confirms at least one change");
+    for (a, m) in alarms.iter().zip(&shifts) {
+        assert_eq!(m["confirmed"], Value::Bool(true), "{m}");
+        for key in ["kind", "change_point", "change_label", "evidence", "change_points"] {
+            assert_eq!(a[key], m[key], "summary alarm {a} vs event {m}");
+        }
+        assert_eq!(m["label"], d.labels[m["episode"].as_u64().unwrap() as usize]);
     }
-    let last = shifts.last().unwrap();
-    assert_eq!(
-        last["new_change_points"],
-        sink["segmentation"]["penalized"]["change_points"]
-    );
-    let labels: Vec<&str> = last["new_change_labels"]
-        .as_array()
-        .unwrap()
+    assert!(episodes[1..]
         .iter()
-        .map(|l| l.as_str().unwrap())
-        .collect();
-    assert!(
-        last["message"]
-            .as_str()
-            .unwrap()
-            .contains(&format!("change points now {} (were", labels.join(", "))),
-        "{last}"
-    );
-    assert_eq!(
-        last["label"],
-        d.labels[last["episode"].as_u64().unwrap() as usize]
-    );
+        .all(|e| e["status"]["provisional"] == Value::Bool(true)));
 
-    // `regimewatch replay` of the same table: the same segmentation and the same events
-    // (without the weight intervals, which only replay computes)
+    // `regimewatch replay` of the same table: the same segmentation and the same confirmed
+    // alarms (without the weight intervals, which only replay computes)
     let out = Command::new(BIN)
         .args([
             "replay",
@@ -971,13 +957,7 @@ fn como_the_monitor_decides_a_65_year_history_exactly_as_the_batch_search() {
             "replay's {key} differs from the monitor's"
         );
     }
-    let replay_events = replay["events"].as_array().unwrap();
-    assert_eq!(replay_events.len(), shifts.len());
-    for (r, m) in replay_events.iter().zip(&shifts) {
-        for key in ["new_change_points", "old_change_points", "regimes", "label"] {
-            assert_eq!(r[key], m[key], "replay event {r} vs monitor's {m}");
-        }
-    }
+    assert_eq!(&replay["alarms"], &sink["confirmed_alarms"]);
     cleanup();
 }
 

@@ -39,6 +39,9 @@ pub struct BenchArgs {
 enum BenchCommand {
     /// Publish → ingest and end-of-episode → decision latency between two processes.
     Latency(LatencyArgs),
+    /// Confirmed alarms and weight intervals on seeded histories with a known truth
+    /// (docs/detection.md).
+    Detection(DetectionArgs),
     /// The producer side of `bench latency` (started by it).
     #[command(hide = true)]
     Producer(ProducerArgs),
@@ -83,6 +86,109 @@ struct LatencyArgs {
 }
 
 #[derive(Debug, clap::Args)]
+struct DetectionArgs {
+    /// Histories per scenario.
+    #[arg(long, default_value_t = 10)]
+    histories: usize,
+    /// Seed of history 0 (history h uses seed + h).
+    #[arg(long, default_value_t = 50_000)]
+    seed: u64,
+    /// Scenarios to run (default: all four).
+    #[arg(long = "scenario", value_enum)]
+    scenarios: Vec<ScenarioArg>,
+    #[command(flatten)]
+    confirm: super::args::ConfirmArgs,
+    /// Bootstrap replicates of the weight intervals of each true regime (0: no coverage).
+    #[arg(long, value_name = "B", default_value_t = 200)]
+    bootstrap: usize,
+    /// A change point within ± this many episodes of a true change counts as found.
+    #[arg(long, default_value_t = 2)]
+    margin: usize,
+    /// Write the SVG figure here.
+    #[arg(long, value_name = "FILE.svg")]
+    svg: Option<PathBuf>,
+    /// One JSON object instead of the table.
+    #[arg(long)]
+    json: bool,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+enum ScenarioArg {
+    LqChangeFree,
+    LqStrongChange,
+    ComoChangeFree,
+    ComoFiveRegimes,
+}
+
+impl From<ScenarioArg> for regimewatch::detection::Scenario {
+    fn from(s: ScenarioArg) -> Self {
+        use regimewatch::detection::Scenario as S;
+        match s {
+            ScenarioArg::LqChangeFree => S::LqChangeFree,
+            ScenarioArg::LqStrongChange => S::LqStrongChange,
+            ScenarioArg::ComoChangeFree => S::ComoChangeFree,
+            ScenarioArg::ComoFiveRegimes => S::ComoFiveRegimes,
+        }
+    }
+}
+
+fn detection(a: DetectionArgs) -> anyhow::Result<()> {
+    use regimewatch::detection::{self, DetectionSettings, Scenario};
+    let defaults = regimewatch::search::ConfirmSettings::default();
+    let settings = DetectionSettings {
+        scenarios: if a.scenarios.is_empty() {
+            Scenario::ALL.to_vec()
+        } else {
+            a.scenarios.iter().map(|&s| s.into()).collect()
+        },
+        histories: a.histories,
+        seed: a.seed,
+        confirm: a
+            .confirm
+            .settings(1, defaults.max_regimes, defaults.min_len)?,
+        bootstrap: if a.bootstrap == 0 {
+            None
+        } else {
+            Some(regimewatch::uncertainty::BootstrapSettings {
+                replicates: a.bootstrap,
+                ..Default::default()
+            })
+        },
+        margin: a.margin,
+    };
+    let total = (settings.histories * settings.scenarios.len()) as u64;
+    let bar = if a.json || !std::io::IsTerminal::is_terminal(&std::io::stderr()) {
+        indicatif::ProgressBar::hidden()
+    } else {
+        indicatif::ProgressBar::new(total)
+    };
+    let results = detection::run(&settings, |_, _| bar.inc(1))?;
+    bar.finish_and_clear();
+    if let Some(path) = &a.svg {
+        let svg = regimewatch::report::figures::detection_svg(
+            &results,
+            settings.confirm.calibration.alarm_level,
+        )?;
+        std::fs::write(path, svg).with_context(|| format!("writing {}", path.display()))?;
+    }
+    if a.json {
+        println!(
+            "{}",
+            serde_json::to_string_pretty(&serde_json::json!({
+                "settings": settings,
+                "scenarios": results,
+            }))?
+        );
+    } else {
+        print!("{}", detection::table(&results, &settings));
+        if let Some(path) = &a.svg {
+            println!("figure: {}", path.display());
+        }
+    }
+    Ok(())
+}
+
+#[derive(Debug, clap::Args)]
 struct ProducerArgs {
     #[command(flatten)]
     work: Workload,
@@ -94,6 +200,7 @@ struct ProducerArgs {
 pub fn run(args: BenchArgs) -> anyhow::Result<()> {
     match args.command {
         BenchCommand::Latency(a) => latency(a),
+        BenchCommand::Detection(a) => detection(a),
         BenchCommand::Producer(a) => producer(a),
     }
 }
