@@ -45,7 +45,7 @@ fn segment_names_the_flag_of_a_bad_setting() {
     );
     refuses(
         &["segment", "--costs", MISSING, "--penalty", "abc"],
-        "error: --penalty abc: expected `auto` or a finite number",
+        "error: --penalty abc: expected `knee` (or `auto`), `calibrated` or a finite number",
     );
 }
 

@@ -46,12 +46,16 @@ pub enum PenaltyMode {
 impl std::str::FromStr for PenaltyMode {
     type Err = Error;
     fn from_str(s: &str) -> Result<Self> {
-        if s == "auto" {
+        if s == "auto" || s == "knee" {
             return Ok(PenaltyMode::Auto);
         }
         match s.parse::<f64>() {
             Ok(beta) if beta.is_finite() => Ok(PenaltyMode::Fixed(beta)),
-            _ => Err(Error::setting("penalty", s, "`auto` or a finite number")),
+            _ => Err(Error::setting(
+                "penalty",
+                s,
+                "`knee` (or `auto`), `calibrated` or a finite number",
+            )),
         }
     }
 }
