@@ -5,7 +5,7 @@
 
 use criterion::{criterion_group, criterion_main, Criterion};
 
-use regimewatch::cluster::{self, ClusterSettings, EmSettings, Expert, Likelihood, Method};
+use regimewatch::cluster::{self, ClusterSettings, EmSettings, Expert, Likelihood, Search};
 use regimewatch::data::jacobians::load_jacobians;
 use regimewatch::girl::{CovarianceKind, SimplexSettings};
 use regimewatch::gradient::Jacobians;
@@ -52,24 +52,24 @@ fn bench(c: &mut Criterion) {
             "em_hard_authors_100_restarts",
             Likelihood::Authors,
             true,
-            Method::Em,
+            Search::Em,
         ),
         (
             "em_hard_eq11_100_restarts",
             Likelihood::Eq11,
             true,
-            Method::Em,
+            Search::Em,
         ),
         (
             "exact_after_hard_em",
             Likelihood::Authors,
             true,
-            Method::Exact,
+            Search::Exact,
         ),
     ];
-    for (name, likelihood, hard, method) in variants {
+    for (name, likelihood, hard, search) in variants {
         let settings = ClusterSettings {
-            method,
+            search,
             em: EmSettings {
                 restarts: 100,
                 likelihood,
@@ -94,6 +94,7 @@ fn bench(c: &mut Criterion) {
         ("em_soft_authors_100_restarts", Likelihood::Authors),
     ] {
         let settings = ClusterSettings {
+            search: Search::Em,
             em: EmSettings {
                 restarts: 100,
                 likelihood,

@@ -3,7 +3,7 @@
 //! (gridworld known groups; highway against the published clustering).
 
 use regimewatch::cluster::{
-    self, exact, ClusterSettings, EmSettings, ExactSettings, Expert, GroupCache, Likelihood, Method,
+    self, exact, ClusterSettings, EmSettings, ExactSettings, Expert, GroupCache, Likelihood, Search,
 };
 use regimewatch::data::jacobians::load_jacobians;
 use regimewatch::girl::{CovarianceKind, SimplexSettings};
@@ -93,6 +93,7 @@ fn em_recovers_three_known_intentions_and_their_weights() {
                 hard,
                 ..EmSettings::default()
             },
+            search: Search::Em,
             ..ClusterSettings::default()
         };
         let c = cluster::cluster(&experts, 3, &settings).unwrap();
@@ -132,7 +133,11 @@ fn em_recovers_two_intentions_with_unequal_group_sizes() {
         );
         truth.push(j);
     }
-    let c = cluster::cluster(&experts, 2, &ClusterSettings::default()).unwrap();
+    let em = ClusterSettings {
+        search: Search::Em,
+        ..ClusterSettings::default()
+    };
+    let c = cluster::cluster(&experts, 2, &em).unwrap();
     assert!(same_partition(&c.labels, &truth), "{:?}", c.labels);
     for (i, &l) in c.labels.iter().enumerate() {
         assert!(l1(&c.clusters[l].weights, &INTENTIONS[truth[i]]) < 0.05);
@@ -223,6 +228,7 @@ fn em_with_restarts_reaches_the_exact_minimum_on_small_instances() {
                         seed,
                         ..EmSettings::default()
                     },
+                    search: Search::Em,
                     ..ClusterSettings::default()
                 };
                 let c = cluster::cluster_with_cache(&experts, k, &settings, &mut cache).unwrap();
@@ -243,7 +249,7 @@ fn em_with_restarts_reaches_the_exact_minimum_on_small_instances() {
 fn exact_method_is_never_worse_than_em_and_reports_its_search() {
     let (experts, _) = synthetic_experts(2, 3, 0.5, 99);
     let settings = ClusterSettings {
-        method: Method::Exact,
+        search: Search::Exact,
         em: EmSettings {
             restarts: 5,
             ..EmSettings::default()
@@ -281,7 +287,7 @@ fn same_seed_gives_bit_identical_results() {
 fn loss_curve_is_nonincreasing_in_k() {
     let (experts, _) = synthetic_experts(2, 3, 0.3, 8);
     let settings = ClusterSettings {
-        method: Method::Exact,
+        search: Search::Exact,
         em: EmSettings {
             restarts: 5,
             hard: true,
@@ -381,7 +387,8 @@ fn command_rejects_bad_arguments_with_messages() {
         "3",
         "--restarts",
         "5",
-        "--exact",
+        "--search",
+        "exact",
         "--json",
         "--expert",
         &a,
@@ -462,6 +469,7 @@ fn gridworld_known_intention_groups_are_recovered() {
                         lambda: 1.0,
                         ..EmSettings::default()
                     },
+                    search: Search::Em,
                     ..ClusterSettings::default()
                 };
                 let c = cluster::cluster(&experts, 2, &settings).unwrap();
@@ -514,7 +522,7 @@ fn highway_exact_search_matches_the_published_clusters_with_a_lower_loss() {
     let published_loss = published["total_loss"].as_f64().unwrap();
     let experts = highway_experts(&root, CovarianceKind::Authors);
     let settings = ClusterSettings {
-        method: Method::Exact,
+        search: Search::Exact,
         em: EmSettings {
             restarts: 100,
             hard: true,
@@ -568,6 +576,7 @@ fn highway_exact_search_matches_the_published_clusters_with_a_lower_loss() {
     }
     // Soft EM with the eq. 11 E-step lands on the same partition.
     let soft = ClusterSettings {
+        search: Search::Em,
         em: EmSettings {
             restarts: 10,
             ..EmSettings::default()
@@ -633,4 +642,249 @@ fn highway_kmeans_baseline_matches_the_published_table() {
         .collect();
     want.sort();
     assert_eq!(got, want);
+}
+
+/// The gridworld experts center, up and border of dataset 1 (100 trajectories each), the
+/// authors' covariance: the case of issue 13, where 100 soft-EM restarts put all three experts in
+/// one cluster (partition loss 25.4109) while the best partition is {center, up}, {border}
+/// (25.3818).
+fn gridworld_dataset_1(root: &std::path::Path) -> Vec<Expert> {
+    ["center", "up", "border"]
+        .iter()
+        .map(|w| {
+            let jac = load_jacobians(&root.join(format!("gridworld/{w}/dataset_1.npy"))).unwrap();
+            let (jac, _) = jac.filter_zero_params(1e-8).unwrap();
+            Expert::from_jacobians(
+                w,
+                &jac,
+                CovarianceKind::Authors,
+                &SimplexSettings::default(),
+            )
+            .unwrap()
+        })
+        .collect()
+}
+
+#[test]
+fn gridworld_default_search_is_exact_and_finds_the_least_loss_partition() {
+    let Some(root) = reference_or_skip("gridworld") else {
+        return;
+    };
+    let experts = gridworld_dataset_1(&root);
+    let c = cluster::cluster(&experts, 2, &ClusterSettings::default()).unwrap();
+    assert_eq!(c.search_requested, Search::Auto);
+    assert_eq!(c.search, Search::Exact, "S(3, 2) = 3 partitions");
+    assert_eq!(c.partitions, 3);
+    assert!(c.exact.is_some());
+    assert!(
+        (c.total_loss - 25.3818).abs() < 1e-3,
+        "total loss {}",
+        c.total_loss
+    );
+    let members: Vec<Vec<String>> = c.clusters.iter().map(|cl| cl.members.clone()).collect();
+    assert_eq!(members, vec![vec!["center", "up"], vec!["border"]]);
+    // EM's own answer (before the repair) is the one-cluster partition of the issue.
+    assert_eq!(c.em.empty_clusters, 1);
+    assert!(
+        (c.em.partition_loss - 25.4109).abs() < 1e-3,
+        "{}",
+        c.em.partition_loss
+    );
+}
+
+#[test]
+fn gridworld_em_never_returns_an_empty_cluster() {
+    let Some(root) = reference_or_skip("gridworld") else {
+        return;
+    };
+    let experts = gridworld_dataset_1(&root);
+    let settings = ClusterSettings {
+        search: Search::Em,
+        ..ClusterSettings::default()
+    };
+    let c = cluster::cluster(&experts, 2, &settings).unwrap();
+    assert_eq!(c.search, Search::Em);
+    assert!(c.exact.is_none());
+    assert!(
+        c.clusters.iter().all(|cl| !cl.members.is_empty()),
+        "{:?}",
+        c.clusters
+    );
+    // EM left a cluster empty; the repair's partition is no worse (here: the exact optimum).
+    assert_eq!(c.em.empty_clusters, 1);
+    assert!(c.em.repair_moves >= 1);
+    assert!(c.total_loss <= c.em.partition_loss * (1.0 + 1e-12));
+    assert!((c.em.repaired_loss - c.total_loss).abs() <= 1e-12 * c.total_loss);
+    assert!(
+        (c.total_loss - 25.3818).abs() < 1e-3,
+        "total loss {}",
+        c.total_loss
+    );
+    // The command reports the search in its JSON and its text header.
+    let g = root.join("gridworld");
+    let spec = |w: &str| format!("{w}={}", g.join(format!("{w}/dataset_1.npy")).display());
+    let base = [
+        "--jacobians".to_string(),
+        "--covariance".into(),
+        "authors".into(),
+        "-k".into(),
+        "2".into(),
+        "--expert".into(),
+        spec("center"),
+        "--expert".into(),
+        spec("up"),
+        "--expert".into(),
+        spec("border"),
+    ];
+    let args = |extra: &[&str]| -> Vec<String> {
+        base.iter()
+            .cloned()
+            .chain(extra.iter().map(|s| s.to_string()))
+            .collect()
+    };
+    let run = |a: Vec<String>| {
+        let a: Vec<&str> = a.iter().map(String::as_str).collect();
+        run_cli(&a)
+    };
+    let (ok, out, err) = run(args(&["--json"]));
+    assert!(ok, "{err}");
+    let v: serde_json::Value = serde_json::from_str(&out).unwrap();
+    assert_eq!(v["search"]["used"], "exact");
+    assert_eq!(v["search"]["requested"], "auto");
+    assert_eq!(v["search"]["partitions"], 3);
+    assert!((v["total_loss"].as_f64().unwrap() - 25.3818).abs() < 1e-3);
+    let (ok, out, err) = run(args(&["--search", "em", "--json"]));
+    assert!(ok, "{err}");
+    let v: serde_json::Value = serde_json::from_str(&out).unwrap();
+    assert_eq!(v["search"]["used"], "em");
+    assert_eq!(v["search"]["restarts"], 100);
+    assert_eq!(v["search"]["seed"], 0);
+    for cl in v["clusters"].as_array().unwrap() {
+        assert!(!cl["members"].as_array().unwrap().is_empty(), "{cl}");
+    }
+    let (ok, out, err) = run(args(&[]));
+    assert!(ok, "{err}");
+    let header = out.lines().next().unwrap();
+    assert!(
+        header.contains("search exact search (auto: S(m,k) = 3 ≤ 1000)"),
+        "{header}"
+    );
+    let (ok, out, _) = run(args(&["--search", "em"]));
+    assert!(ok);
+    let header = out.lines().next().unwrap();
+    assert!(
+        header.contains("search EM, 100 restarts, seed 0 (as asked)"),
+        "{header}"
+    );
+    assert!(!out.contains("(empty)"), "{out}");
+}
+
+#[test]
+fn the_repair_fills_empty_clusters_without_raising_the_loss() {
+    let (experts, truth) = synthetic_experts(2, 3, 0.05, 21);
+    let simplex = SimplexSettings::default();
+    let mut cache = GroupCache::new();
+    // Everyone in cluster 0: clusters 1 and 2 empty.
+    let all = vec![0; experts.len()];
+    let (before, _) = cluster::loss::partition_loss(&experts, &all, 3, &simplex, &mut cache);
+    let (labels, moves) = cluster::repair_empty(&experts, all, 3, &simplex, &mut cache);
+    assert!(moves >= 2);
+    for j in 0..3 {
+        assert!(labels.contains(&j), "{labels:?}");
+    }
+    let (after, _) = cluster::loss::partition_loss(&experts, &labels, 3, &simplex, &mut cache);
+    assert!(after <= before, "{after} > {before}");
+    // A local minimum of single moves: no expert (from a cluster of ≥ 2) lowers the loss by
+    // moving. (Not necessarily the truth: from everyone-in-one, single moves can stall.)
+    for i in 0..labels.len() {
+        if labels.iter().filter(|&&l| l == labels[i]).count() < 2 {
+            continue;
+        }
+        for to in (0..3).filter(|&h| h != labels[i]) {
+            let mut trial = labels.clone();
+            trial[i] = to;
+            let (l, _) = cluster::loss::partition_loss(&experts, &trial, 3, &simplex, &mut cache);
+            assert!(
+                l >= after * (1.0 - 1e-12),
+                "moving {i} to {to}: {l} < {after}"
+            );
+        }
+    }
+    // Started from a partition one move from the truth, it reaches the truth.
+    let mut near = truth.clone();
+    near[0] = truth[1];
+    let (labels, _) = cluster::repair_empty(&experts, near, 3, &simplex, &mut cache);
+    assert!(same_partition(&labels, &truth), "{labels:?} vs {truth:?}");
+}
+
+#[test]
+fn em_and_exact_agree_on_a_small_synthetic_case() {
+    let (experts, truth) = synthetic_experts(2, 2, 0.05, 31);
+    let run = |search| {
+        let settings = ClusterSettings {
+            search,
+            em: EmSettings {
+                restarts: 10,
+                ..EmSettings::default()
+            },
+            ..ClusterSettings::default()
+        };
+        cluster::cluster(&experts, 2, &settings).unwrap()
+    };
+    let (em, ex, auto) = (run(Search::Em), run(Search::Exact), run(Search::Auto));
+    assert_eq!(
+        (em.search, ex.search, auto.search),
+        (Search::Em, Search::Exact, Search::Exact)
+    );
+    assert!(same_partition(&em.labels, &truth), "{:?}", em.labels);
+    assert!(same_partition(&ex.labels, &em.labels));
+    assert!((em.total_loss - ex.total_loss).abs() <= 1e-9 * ex.total_loss);
+    assert_eq!(auto.labels, ex.labels);
+}
+
+/// The measurement behind [`cluster::AUTO_EXACT_MAX_PARTITIONS`] (docs/cluster.md): the time of
+/// the exact search without pruning (every partition summed, every group it needs solved) per
+/// partition, on synthetic experts and on the highway drivers.
+/// `cargo test --release --test cluster -- --ignored --nocapture exact_search_cost`
+#[test]
+#[ignore = "a measurement, run by hand"]
+fn exact_search_cost() {
+    let simplex = SimplexSettings::default();
+    let unpruned = ExactSettings {
+        prune: false,
+        ..ExactSettings::default()
+    };
+    let time = |experts: &[Expert], k: usize, what: &str| {
+        for (name, s) in [
+            ("unpruned", &unpruned),
+            ("pruned", &ExactSettings::default()),
+        ] {
+            let mut cache = GroupCache::new();
+            let t = std::time::Instant::now();
+            let r = exact::exact(experts, k, &simplex, s, &mut cache, None).unwrap();
+            let dt = t.elapsed().as_secs_f64();
+            eprintln!(
+                "{what} m={} k={k} {name}: S = {}, {:.3} s, {} groups solved, {:.1} µs/partition, \
+                 {:.2} ms/group",
+                experts.len(),
+                r.partitions,
+                dt,
+                r.groups_solved,
+                1e6 * dt / r.partitions as f64,
+                1e3 * dt / r.groups_solved.max(1) as f64
+            );
+        }
+    };
+    let (synthetic, _) = synthetic_experts(3, 3, 0.3, 2);
+    for k in [2, 3, 4] {
+        time(&synthetic[..8], k, "synthetic (d = 6, n = 40)");
+    }
+    if let Some(root) = reference_or_skip("gridworld") {
+        time(&gridworld_dataset_1(&root), 2, "gridworld dataset 1");
+    }
+    if let Some(root) = reference_or_skip("highway") {
+        let h = highway_experts(&root, CovarianceKind::Authors);
+        time(&h[..8], 3, "highway (first 8 drivers)");
+        time(&h, 2, "highway");
+    }
 }

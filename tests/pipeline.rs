@@ -100,22 +100,22 @@ fn a_one_expert_clustering_equals_fit_on_that_expert() {
         f.solution.weights
     );
     assert!((expert.individual_loss - f.solution.objective).abs() <= 1e-12 * f.solution.objective);
-    for method in [cluster::Method::Em, cluster::Method::Exact] {
+    for search in [cluster::Search::Em, cluster::Search::Exact] {
         let settings = ClusterSettings {
-            method,
+            search,
             ..ClusterSettings::default()
         };
         let c = cluster::cluster(std::slice::from_ref(&expert), 1, &settings).unwrap();
         assert_eq!(c.clusters.len(), 1);
         assert!(
             close(&c.clusters[0].weights, &f.solution.weights, 1e-9),
-            "{method:?}: {:?} vs fit {:?}",
+            "{search:?}: {:?} vs fit {:?}",
             c.clusters[0].weights,
             f.solution.weights
         );
         assert!(
             (c.total_loss - f.solution.objective).abs() <= 1e-9 * f.solution.objective,
-            "{method:?}: loss {} vs fit {}",
+            "{search:?}: loss {} vs fit {}",
             c.total_loss,
             f.solution.objective
         );

@@ -7,7 +7,7 @@ use anyhow::{bail, Context};
 
 use super::args::IrlArgs;
 use regimewatch::cluster::{
-    self, ClusterSettings, EmSettings, Expert, GroupCache, Init, Likelihood,
+    self, ClusterSettings, EmSettings, Expert, GroupCache, Init, Likelihood, Search,
 };
 use regimewatch::data::{self, LoadOptions};
 use regimewatch::report::cluster::{self as report, ClusterReport, Source};
@@ -32,9 +32,10 @@ pub struct ClusterArgs {
     /// EM restarts.
     #[arg(long, default_value_t = 100)]
     restarts: usize,
-    /// Exact search over all partitions (started from EM's answer).
-    #[arg(long)]
-    exact: bool,
+    /// Which search produces the partition: `auto` is exact when S(m, k) ≤ 1000 partitions,
+    /// else EM (docs/cluster.md).
+    #[arg(long, value_parser = super::args::choice::<Search>(), default_value_t = Search::Auto)]
+    search: Search,
     /// Hard assignments in EM (classification EM).
     #[arg(long)]
     hard: bool,
@@ -117,11 +118,7 @@ pub fn run(a: ClusterArgs) -> anyhow::Result<()> {
         }
     }
     let settings = ClusterSettings {
-        method: if a.exact {
-            cluster::Method::Exact
-        } else {
-            cluster::Method::Em
-        },
+        search: a.search,
         em: EmSettings {
             restarts: a.restarts,
             likelihood: a.likelihood,

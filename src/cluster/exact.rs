@@ -33,6 +33,9 @@ pub struct ExactSettings {
     pub prune: bool,
     /// Refuse when S(m, k) exceeds this.
     pub max_partitions: u128,
+    /// `--search auto` searches exactly when S(m, k) is at most this
+    /// ([`super::AUTO_EXACT_MAX_PARTITIONS`] by default; [`super::resolve_search`]).
+    pub auto_max_partitions: u128,
 }
 
 impl Default for ExactSettings {
@@ -40,6 +43,7 @@ impl Default for ExactSettings {
         ExactSettings {
             prune: true,
             max_partitions: 100_000_000,
+            auto_max_partitions: super::AUTO_EXACT_MAX_PARTITIONS,
         }
     }
 }
@@ -255,6 +259,10 @@ mod tests {
         assert_eq!(stirling2(5, 5), 1);
         assert_eq!(stirling2(5, 1), 1);
         assert_eq!(stirling2(3, 4), 0);
+        assert_eq!(stirling2(3, 2), 3);
+        // Saturates instead of overflowing (S(200, 100) is far above u128::MAX).
+        assert_eq!(stirling2(200, 100), u128::MAX);
+        assert_eq!(stirling2(200, 1), 1);
     }
 
     #[test]

@@ -8,9 +8,11 @@
 //! - [`exact`]: the global minimum over all partitions (branch and bound, memoised groups);
 //! - [`kmeans`]: the paper's baseline, k-means on feature expectations.
 //!
-//! [`cluster`] runs EM (and, with [`Method::Exact`], the exact search started from EM's
-//! answer) and returns a [`Clustering`]: the hard assignment, each cluster's Σ-GIRL weights
-//! re-solved on its members, the total loss and the diagnostics of how it was found.
+//! [`cluster`] runs EM, then — when [`Search`] resolves to exact (by default whenever there are
+//! at most [`AUTO_EXACT_MAX_PARTITIONS`] partitions, see [`resolve_search`]) — the exact search
+//! started from EM's answer, and returns a [`Clustering`]: the hard assignment (always k
+//! non-empty clusters), each cluster's Σ-GIRL weights re-solved on its members, the total loss,
+//! which search produced it and the diagnostics of how it was found.
 //! [`loss_curve`] does so for k = 1..K (the paper's Figure 9).
 
 pub mod em;
@@ -31,19 +33,55 @@ pub use loss::{GroupCache, GroupFit};
 use crate::error::{Error, Result};
 use crate::girl::SimplexSettings;
 
-/// EM alone, or the exact search (seeded with EM's answer as its first upper bound).
+/// Which search produces the partition.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
 #[serde(rename_all = "kebab-case")]
-pub enum Method {
+pub enum Search {
+    /// Exact when S(m, k) ≤ [`ExactSettings::auto_max_partitions`], else EM
+    /// ([`resolve_search`]).
     #[default]
-    Em,
+    Auto,
+    /// The exact search over every partition (seeded with EM's answer as its first bound).
     Exact,
+    /// EM alone (its hard assignment, empty clusters repaired).
+    Em,
+}
+
+crate::choice::choice!(Search, "search", [
+    Auto => "auto": "Exact when S(m, k) is at most the threshold (1000 partitions), else EM",
+    Exact => "exact": "The exact search over every partition (started from EM's answer)",
+    Em => "em": "EM alone (its hard assignment, empty clusters repaired)",
+]);
+
+/// The default of [`ExactSettings::auto_max_partitions`]: `auto` searches exactly when the m
+/// experts have at most this many partitions into k non-empty groups. Chosen from the measured
+/// cost of the exact search (docs/cluster.md, "Choosing the search").
+pub const AUTO_EXACT_MAX_PARTITIONS: u128 = 1000;
+
+/// The search `requested` resolves to for m experts and k clusters: [`Search::Exact`] or
+/// [`Search::Em`] as given; [`Search::Auto`] is exact when S(m, k) ≤ `max_partitions` (and
+/// m ≤ 64, the exact search's limit), else EM. S(m, k) saturates, so large m never overflows.
+///
+/// ```
+/// use regimewatch::cluster::{resolve_search, Search, AUTO_EXACT_MAX_PARTITIONS};
+///
+/// // S(3, 2) = 3 partitions: exact; S(12, 4) = 611 501: EM.
+/// assert_eq!(resolve_search(Search::Auto, 3, 2, AUTO_EXACT_MAX_PARTITIONS), Search::Exact);
+/// assert_eq!(resolve_search(Search::Auto, 12, 4, AUTO_EXACT_MAX_PARTITIONS), Search::Em);
+/// assert_eq!(resolve_search(Search::Em, 3, 2, AUTO_EXACT_MAX_PARTITIONS), Search::Em);
+/// ```
+pub fn resolve_search(requested: Search, m: usize, k: usize, max_partitions: u128) -> Search {
+    match requested {
+        Search::Auto if m <= 64 && exact::stirling2(m, k) <= max_partitions => Search::Exact,
+        Search::Auto => Search::Em,
+        other => other,
+    }
 }
 
 /// Clustering settings.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize, Default)]
 pub struct ClusterSettings {
-    pub method: Method,
+    pub search: Search,
     pub em: EmSettings,
     pub exact: ExactSettings,
     /// Simplex search of the final per-cluster fits and of the exact search's groups.
@@ -99,8 +137,15 @@ pub struct EmDiagnostics {
     pub reseeds: usize,
     pub mstep_solves: usize,
     pub mstep_hits: usize,
-    /// Partition loss of EM's hard assignment (equal to `total_loss` for EM alone).
+    /// Partition loss of EM's hard assignment before any repair (it may leave clusters empty).
     pub partition_loss: f64,
+    /// Clusters EM's hard assignment left without a member.
+    pub empty_clusters: usize,
+    /// Experts moved by the repair of those clusters (0 when none was empty).
+    pub repair_moves: usize,
+    /// Partition loss after the repair (equal to `partition_loss` when nothing was empty, and
+    /// never above it; equal to `total_loss` for EM alone).
+    pub repaired_loss: f64,
 }
 
 /// A clustering of the experts into k intentions.
@@ -108,7 +153,16 @@ pub struct EmDiagnostics {
 #[non_exhaustive]
 pub struct Clustering {
     pub k: usize,
-    pub method: Method,
+    /// The search that produced the partition: [`Search::Exact`] or [`Search::Em`].
+    pub search: Search,
+    /// The search asked for (`auto` resolves by `partitions`, see [`resolve_search`]).
+    pub search_requested: Search,
+    /// S(m, k), the number of partitions into k non-empty groups (saturating).
+    pub partitions: u128,
+    /// The `auto` threshold in force.
+    pub auto_max_partitions: u128,
+    /// Seed of EM's restarts.
+    pub seed: u64,
     /// Expert names, input order.
     pub names: Vec<String>,
     /// Cluster of each expert; clusters numbered by first member.
@@ -228,9 +282,21 @@ pub fn cluster_with_cache(
         .collect();
     let (em_partition_loss, _) =
         loss::partition_loss(experts, &em_labels, k, &settings.simplex, cache);
-    let (labels, exact_result) = match settings.method {
-        Method::Em => (em_labels.clone(), None),
-        Method::Exact => {
+    let empty_clusters = (0..k).filter(|j| !em_labels.contains(j)).count();
+    let (em_labels, repair_moves) = if empty_clusters > 0 {
+        repair_empty(experts, em_labels, k, &settings.simplex, cache)
+    } else {
+        (em_labels, 0)
+    };
+    let (repaired_loss, _) = if repair_moves > 0 {
+        loss::partition_loss(experts, &em_labels, k, &settings.simplex, cache)
+    } else {
+        (em_partition_loss, Vec::new())
+    };
+    let partitions = exact::stirling2(m, k);
+    let search = resolve_search(settings.search, m, k, settings.exact.auto_max_partitions);
+    let (labels, exact_result) = match search {
+        Search::Exact => {
             let r = exact::exact(
                 experts,
                 k,
@@ -241,6 +307,7 @@ pub fn cluster_with_cache(
             )?;
             (r.labels.clone(), Some(r))
         }
+        _ => (em_labels.clone(), None),
     };
     // Relabel clusters by first member; EM clusters with no member go last, in EM order.
     let mut order: Vec<usize> = Vec::with_capacity(k);
@@ -258,7 +325,7 @@ pub fn cluster_with_cache(
     let labels: Vec<usize> = labels.iter().map(|&l| new_of(l)).collect();
     let (total_loss, fits) = loss::partition_loss(experts, &labels, k, &settings.simplex, cache);
     // EM's cluster j maps to final index new_of(j) only when the final labels are EM's.
-    let em_perm: Vec<usize> = if settings.method == Method::Em {
+    let em_perm: Vec<usize> = if search == Search::Em {
         order.clone()
     } else {
         (0..k).collect()
@@ -275,13 +342,13 @@ pub fn cluster_with_cache(
                     weights: f.weights.clone(),
                     members,
                     loss: f.loss,
-                    alpha: (settings.method == Method::Em).then(|| run.best.alpha[em_perm[j]]),
+                    alpha: (search == Search::Em).then(|| run.best.alpha[em_perm[j]]),
                 },
                 None => Cluster {
                     weights: run.best.weights[em_perm[j]].clone(),
                     members,
                     loss: 0.0,
-                    alpha: (settings.method == Method::Em).then(|| run.best.alpha[em_perm[j]]),
+                    alpha: (search == Search::Em).then(|| run.best.alpha[em_perm[j]]),
                 },
             }
         })
@@ -311,10 +378,17 @@ pub fn cluster_with_cache(
         mstep_solves: run.mstep_solves,
         mstep_hits: run.mstep_hits,
         partition_loss: em_partition_loss,
+        empty_clusters,
+        repair_moves,
+        repaired_loss,
     };
     Ok(Clustering {
         k,
-        method: settings.method,
+        search,
+        search_requested: settings.search,
+        partitions,
+        auto_max_partitions: settings.exact.auto_max_partitions,
+        seed: settings.em.seed,
         names,
         labels,
         clusters,
@@ -325,6 +399,81 @@ pub fn cluster_with_cache(
         exact: exact_result,
         group_solves: cache.solves - solves_before,
     })
+}
+
+/// Gives every empty cluster of a hard assignment a member, then improves by single moves;
+/// returns the labels (k non-empty clusters, m ≥ k) and the number of moves made.
+///
+/// While a cluster is empty, the expert worst explained by its own cluster (largest
+/// f_i(ω_{r_i}), ω re-solved on the members; among clusters of ≥ 2 members) moves to it.
+/// Splitting a group never raises the loss (min_ω Σ_{A∪B} ≥ min_ω Σ_A + min_ω Σ_B), so the
+/// partition loss is at most EM's. Then steepest descent: the single move of one expert (from a
+/// cluster of ≥ 2 members) to another cluster that lowers the partition loss most, until none
+/// lowers it by more than 10⁻¹² relative (at most m·k moves). Group fits come from `cache`.
+pub fn repair_empty(
+    experts: &[Expert],
+    mut labels: Vec<usize>,
+    k: usize,
+    simplex: &SimplexSettings,
+    cache: &mut GroupCache,
+) -> (Vec<usize>, usize) {
+    let m = labels.len();
+    let members =
+        |labels: &[usize], j: usize| -> Vec<usize> { (0..m).filter(|&i| labels[i] == j).collect() };
+    let mut moves = 0;
+    while let Some(empty) = (0..k).find(|j| !labels.contains(j)) {
+        let mut worst: Option<(usize, f64)> = None;
+        for j in 0..k {
+            let g = members(&labels, j);
+            if g.len() < 2 {
+                continue;
+            }
+            let w = cache.fit(experts, &g, simplex).weights.clone();
+            for &i in &g {
+                let l = experts[i].loss(&w);
+                if worst.is_none_or(|(_, b)| l > b) {
+                    worst = Some((i, l));
+                }
+            }
+        }
+        // m ≥ k guarantees a cluster of ≥ 2 members while one is empty.
+        let Some((i, _)) = worst else { break };
+        labels[i] = empty;
+        moves += 1;
+    }
+    let group_loss = |labels: &[usize], j: usize, cache: &mut GroupCache| -> f64 {
+        let g = members(labels, j);
+        if g.is_empty() {
+            0.0
+        } else {
+            cache.fit(experts, &g, simplex).loss
+        }
+    };
+    for _ in 0..m * k {
+        let mut best: Option<(usize, usize, f64)> = None;
+        let current: Vec<f64> = (0..k).map(|j| group_loss(&labels, j, cache)).collect();
+        let total: f64 = current.iter().sum();
+        for i in 0..m {
+            let from = labels[i];
+            if labels.iter().filter(|&&l| l == from).count() < 2 {
+                continue;
+            }
+            for to in (0..k).filter(|&h| h != from) {
+                let mut trial = labels.clone();
+                trial[i] = to;
+                let delta = group_loss(&trial, from, cache) + group_loss(&trial, to, cache)
+                    - current[from]
+                    - current[to];
+                if delta < -1e-12 * total.abs() && best.is_none_or(|(_, _, d)| delta < d) {
+                    best = Some((i, to, delta));
+                }
+            }
+        }
+        let Some((i, to, _)) = best else { break };
+        labels[i] = to;
+        moves += 1;
+    }
+    (labels, moves)
 }
 
 /// One point of the loss-vs-k curve.
@@ -412,6 +561,30 @@ pub fn kmeans_baseline(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn auto_searches_exactly_up_to_the_threshold_and_switches_to_em_above_it() {
+        let t = AUTO_EXACT_MAX_PARTITIONS;
+        // S(8, 3) = 966 ≤ 1000 < S(8, 4) = 1701; S(11, 2) = 1023.
+        assert_eq!(resolve_search(Search::Auto, 8, 3, t), Search::Exact);
+        assert_eq!(resolve_search(Search::Auto, 8, 4, t), Search::Em);
+        assert_eq!(resolve_search(Search::Auto, 10, 2, t), Search::Exact);
+        assert_eq!(resolve_search(Search::Auto, 11, 2, t), Search::Em);
+        // The threshold itself is inclusive.
+        assert_eq!(resolve_search(Search::Auto, 8, 4, 1701), Search::Exact);
+        assert_eq!(resolve_search(Search::Auto, 8, 4, 1700), Search::Em);
+        // k = 1 and k = m have one partition, whatever m (within the exact search's 64).
+        assert_eq!(resolve_search(Search::Auto, 64, 64, t), Search::Exact);
+        assert_eq!(resolve_search(Search::Auto, 64, 1, t), Search::Exact);
+        assert_eq!(resolve_search(Search::Auto, 65, 1, t), Search::Em);
+        // Huge S(m, k) saturates instead of overflowing.
+        assert_eq!(resolve_search(Search::Auto, 60, 30, t), Search::Em);
+        // Explicit choices are kept.
+        assert_eq!(resolve_search(Search::Em, 3, 2, t), Search::Em);
+        assert_eq!(resolve_search(Search::Exact, 60, 30, t), Search::Exact);
+        assert_eq!("auto".parse::<Search>().unwrap(), Search::Auto);
+        assert_eq!(Search::Em.to_string(), "em");
+    }
 
     #[test]
     fn every_clustering_entry_point_checks_the_settings_first() {

@@ -2,7 +2,8 @@
 //! [`ClusterReport`].
 //!
 //! JSON: `{"k", "assignment": {NAME: cluster}, "clusters": [{"weights", "members", "loss",
-//! "alpha"}], "total_loss", "restarts", "method", "covariance", "source", "features",
+//! "alpha"}], "total_loss", "restarts", "search": {"used", "requested", "partitions",
+//! "auto_max_partitions", "restarts", "seed"}, "covariance", "source", "features",
 //! "experts": […], "em": {…}, "exact": {…}|null, "loss_curve": […]|null,
 //! "kmeans_baseline": {…}|null, "group_solves"}`.
 
@@ -11,7 +12,7 @@ use std::fmt::Write;
 use serde::{Deserialize, Serialize};
 use serde_json::{json, Value};
 
-use crate::cluster::{Clustering, CurvePoint, ExpertSummary, KMeansBaseline, Method};
+use crate::cluster::{Clustering, CurvePoint, ExpertSummary, KMeansBaseline, Search};
 use crate::girl::CovarianceKind;
 
 /// Where the experts' Jacobians came from.
@@ -33,6 +34,11 @@ pub struct ClusterReport<'a> {
     pub baseline: Option<KMeansBaseline>,
 }
 
+/// A count as a JSON number: exact up to u64::MAX, beyond that (a saturated S(m, k)) a float.
+fn count(x: u128) -> Value {
+    u64::try_from(x).map_or_else(|_| json!(x as f64), |v| json!(v))
+}
+
 /// The JSON object.
 pub fn json(r: &ClusterReport) -> Value {
     let c = r.clustering;
@@ -48,7 +54,14 @@ pub fn json(r: &ClusterReport) -> Value {
         "clusters": c.clusters,
         "total_loss": c.total_loss,
         "restarts": c.restarts,
-        "method": c.method,
+        "search": {
+            "used": c.search,
+            "requested": c.search_requested,
+            "partitions": count(c.partitions),
+            "auto_max_partitions": count(c.auto_max_partitions),
+            "restarts": c.restarts,
+            "seed": c.seed,
+        },
         "covariance": r.covariance,
         "source": r.source,
         "features": r.feature_names,
@@ -68,16 +81,34 @@ pub fn json(r: &ClusterReport) -> Value {
 pub fn text(r: &ClusterReport) -> String {
     let c = r.clustering;
     let mut s = String::new();
-    let method = match c.method {
-        Method::Em => "EM",
-        Method::Exact => "exact search",
+    let search = match c.search {
+        Search::Exact => "exact search".to_string(),
+        _ => format!("EM, {} restarts, seed {}", c.restarts, c.seed),
+    };
+    let why = match c.search_requested {
+        Search::Auto => format!(
+            "auto: S(m,k) = {} {} {}",
+            c.partitions,
+            if c.search == Search::Exact {
+                "≤"
+            } else {
+                ">"
+            },
+            c.auto_max_partitions
+        ),
+        _ => "as asked".to_string(),
     };
     let _ = writeln!(
         s,
-        "MI-Σ-GIRL: {} experts, k = {} ({method}; {} restarts, E-step {}{}; covariance {})",
+        "MI-Σ-GIRL: {} experts, k = {}; search {search} ({why})",
         c.names.len(),
         c.k,
+    );
+    let _ = writeln!(
+        s,
+        "EM: {} restarts, seed {}, E-step {}{}; covariance {}",
         c.restarts,
+        c.seed,
         c.em.likelihood.name(),
         if c.em.hard { ", hard" } else { "" },
         r.covariance.name()
@@ -104,7 +135,7 @@ pub fn text(r: &ClusterReport) -> String {
         writeln!(
         s,
         "EM: best restart {} ({} iterations, {}), {}/{} restarts converged, {} repeated starts; \
-         log-likelihood {}; EM partition loss {:.6}",
+         log-likelihood {}; EM partition loss {:.6}{}",
         em.best_restart,
         em.iterations,
         if em.converged { "converged" } else { "iteration cap" },
@@ -113,7 +144,15 @@ pub fn text(r: &ClusterReport) -> String {
         em.repeated_restarts,
         em.log_likelihood
             .map_or("n/a (singular covariance)".to_string(), |l| format!("{l:.4}")),
-        em.partition_loss
+        em.partition_loss,
+        if em.empty_clusters > 0 {
+            format!(
+                "; {} empty cluster(s) repaired ({} moves, partition loss {:.6})",
+                em.empty_clusters, em.repair_moves, em.repaired_loss
+            )
+        } else {
+            String::new()
+        }
     );
     if let Some(x) = &c.exact {
         let _ = writeln!(
