@@ -888,3 +888,27 @@ fn exact_search_cost() {
         time(&h, 2, "highway");
     }
 }
+
+#[test]
+fn the_evaluation_memo_returns_the_objective_bit_for_bit() {
+    use regimewatch::girl::SimplexObjective;
+    let (experts, _) = synthetic_experts(1, 2, 0.3, 41);
+    let e = &experts[0];
+    let mut rs = rng::seeded(5);
+    for _ in 0..200 {
+        let raw: Vec<f64> = (0..3).map(|_| rng::uniform(&mut rs)).collect();
+        let s: f64 = raw.iter().sum();
+        let w: Vec<f64> = raw.iter().map(|x| x / s).collect();
+        let direct = e.objective().value(&w);
+        let mut g_direct = [0.0; 3];
+        let vg_direct = e.objective().value_grad(&w, &mut g_direct);
+        // Value first (memo without gradient), then value and gradient, then both again.
+        for _ in 0..2 {
+            assert_eq!(e.loss(&w).to_bits(), direct.to_bits());
+            let mut g = [0.0; 3];
+            assert_eq!(e.loss_grad(&w, &mut g).to_bits(), vg_direct.to_bits());
+            assert_eq!(g.map(f64::to_bits), g_direct.map(f64::to_bits));
+            assert_eq!(vg_direct.to_bits(), direct.to_bits());
+        }
+    }
+}

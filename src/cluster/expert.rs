@@ -2,6 +2,9 @@
 //! its likelihood (eq. 11), its own Σ-GIRL solution ω̂_i, and f_i on the simplex search grid
 //! (computed once and reused by every weighted sum, see [`super::loss`]).
 
+use std::cell::RefCell;
+use std::collections::HashMap;
+
 use serde::{Deserialize, Serialize};
 
 use crate::data::Dataset;
@@ -37,6 +40,31 @@ pub struct Expert {
     /// [`girl::simplex::grid_points`] order.
     grid_values: Vec<f64>,
     grid_n: usize,
+    /// f_i (and ∇f_i once asked for) at the points evaluated so far, keyed by the exact bits of
+    /// ω: f_i never changes, while EM evaluates it again and again at the same ω — the E-step's
+    /// L_ij at the ω_j the M-step has just evaluated, the next M-step's start at that ω_j, the
+    /// KKT check at the end point of the refinement, restarts meeting at one fixed point. A
+    /// pure function's memo, so every result is bit for bit the same; cleared at
+    /// [`MEMO_CAP`] entries.
+    memo: RefCell<HashMap<MemoKey, (f64, Option<MemoGrad>)>>,
+}
+
+/// Entries of an expert's evaluation memo before it is cleared (≈ 2.5 MB per expert).
+pub const MEMO_CAP: usize = 1 << 14;
+
+/// The memo's key: the bits of ω (q ≤ 8; larger q is not memoised).
+type MemoKey = [u64; 8];
+type MemoGrad = [f64; 8];
+
+fn memo_key(w: &[f64]) -> Option<MemoKey> {
+    if w.len() > 8 {
+        return None;
+    }
+    let mut key = [0u64; 8];
+    for (k, x) in key.iter_mut().zip(w) {
+        *k = x.to_bits();
+    }
+    Some(key)
 }
 
 impl Expert {
@@ -89,6 +117,7 @@ impl Expert {
             objective,
             grid_values,
             grid_n,
+            memo: RefCell::new(HashMap::new()),
         })
     }
 
@@ -136,9 +165,43 @@ impl Expert {
         &self.objective
     }
 
-    /// f_i(ω): the expert's loss under the intention ω.
+    /// f_i(ω): the expert's loss under the intention ω (memoised, see [`MEMO_CAP`]).
     pub fn loss(&self, w: &[f64]) -> f64 {
-        self.objective.value(w)
+        let Some(key) = memo_key(w) else {
+            return self.objective.value(w);
+        };
+        if let Some(&(v, _)) = self.memo.borrow().get(&key) {
+            return v;
+        }
+        let v = self.objective.value(w);
+        self.remember(key, v, None);
+        v
+    }
+
+    /// f_i(ω) and ∇f_i(ω) into `grad` (memoised; the value is the one [`loss`](Self::loss)
+    /// gives: the objective computes it before, and independently of, the gradient).
+    pub fn loss_grad(&self, w: &[f64], grad: &mut [f64]) -> f64 {
+        let q = grad.len();
+        let Some(key) = memo_key(w).filter(|_| q <= 8) else {
+            return self.objective.value_grad(w, grad);
+        };
+        if let Some(&(v, Some(g))) = self.memo.borrow().get(&key) {
+            grad.copy_from_slice(&g[..q]);
+            return v;
+        }
+        let v = self.objective.value_grad(w, grad);
+        let mut g = [0.0; 8];
+        g[..q].copy_from_slice(grad);
+        self.remember(key, v, Some(g));
+        v
+    }
+
+    fn remember(&self, key: MemoKey, v: f64, g: Option<MemoGrad>) {
+        let mut memo = self.memo.borrow_mut();
+        if memo.len() >= MEMO_CAP {
+            memo.clear();
+        }
+        memo.insert(key, (v, g));
     }
 
     /// f_i at grid point `index` of the search grid, if `w` is that grid's resolution.

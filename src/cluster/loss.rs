@@ -102,7 +102,7 @@ impl SimplexObjective for WeightedSum<'_> {
         }
         self.terms
             .iter()
-            .map(|&(i, z)| z * self.experts[i].objective().value(w))
+            .map(|&(i, z)| z * self.experts[i].loss(w))
             .sum()
     }
 
@@ -111,7 +111,7 @@ impl SimplexObjective for WeightedSum<'_> {
         let mut gi = vec![0.0; self.q];
         let mut v = 0.0;
         for &(i, z) in &self.terms {
-            v += z * self.experts[i].objective().value_grad(w, &mut gi);
+            v += z * self.experts[i].loss_grad(w, &mut gi);
             for (g, x) in grad.iter_mut().zip(&gi) {
                 *g += z * x;
             }
