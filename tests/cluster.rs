@@ -766,14 +766,14 @@ fn gridworld_em_never_returns_an_empty_cluster() {
     assert!(ok, "{err}");
     let header = out.lines().next().unwrap();
     assert!(
-        header.contains("search exact search (auto: S(m,k) = 3 ≤ 1000)"),
+        header.contains("search: exact (auto: S(m,k) = 3 ≤ 1000)"),
         "{header}"
     );
     let (ok, out, _) = run(args(&["--search", "em"]));
     assert!(ok);
     let header = out.lines().next().unwrap();
     assert!(
-        header.contains("search EM, 100 restarts, seed 0 (as asked)"),
+        header.contains("search: EM, 100 restarts, seed 0 (as asked)"),
         "{header}"
     );
     assert!(!out.contains("(empty)"), "{out}");

@@ -82,7 +82,7 @@ pub fn text(r: &ClusterReport) -> String {
     let c = r.clustering;
     let mut s = String::new();
     let search = match c.search {
-        Search::Exact => "exact search".to_string(),
+        Search::Exact => "exact".to_string(),
         _ => format!("EM, {} restarts, seed {}", c.restarts, c.seed),
     };
     let why = match c.search_requested {
@@ -100,7 +100,7 @@ pub fn text(r: &ClusterReport) -> String {
     };
     let _ = writeln!(
         s,
-        "MI-Σ-GIRL: {} experts, k = {}; search {search} ({why})",
+        "MI-Σ-GIRL: {} experts, k = {}; search: {search} ({why})",
         c.names.len(),
         c.k,
     );
