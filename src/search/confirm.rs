@@ -98,13 +98,16 @@ pub struct ChangeTest {
     /// S_T and the k attaining it.
     pub statistic: f64,
     pub statistic_k: Option<usize>,
-    /// Permutation p-value (over the permutations drawn).
+    /// Family-wise permutation p-value over every look so far (min-p over t = 2·min_len..T).
     pub p_value: f64,
-    /// Permutations drawn (B, or fewer when the test stopped early).
+    /// The single-look permutation p-value of S_T (what `segment --penalty calibrated` reports
+    /// for the same episodes, up to the permutations drawn).
+    pub pointwise_p_value: f64,
+    /// Permutations B.
     pub permutations: usize,
     pub alarm_level: f64,
-    /// β_α, known when all B permutations were drawn.
-    pub threshold: Option<f64>,
+    /// β_α of the last look: the calibrated penalty of the segmentation.
+    pub threshold: f64,
     /// p ≤ α.
     pub significant: bool,
     /// Change points of the calibrated segmentation (empty unless significant).
@@ -196,6 +199,55 @@ impl<D: IntervalCost> IntervalCost for CostOnly<'_, D> {
     }
 }
 
+/// S_t = max_{k ≥ 2} (F(1, t) − F(k, t))/(k − 1) for every prefix t = first..=last of the DP's
+/// episodes (F(k, t): the optimum with k regimes over episodes 0..t; infeasible k skipped;
+/// 0 when none is feasible).
+fn gain_path(dp: &DpTable, first: usize, last: usize) -> Vec<f64> {
+    (first..=last)
+        .map(|t| {
+            let f1 = dp.optimum_at(1, t);
+            (2..=dp.max_regimes())
+                .filter_map(|k| {
+                    let fk = dp.optimum_at(k, t);
+                    (fk.is_finite() && f1.is_finite()).then(|| (f1 - fk) / (k - 1) as f64)
+                })
+                .fold(None, |best: Option<f64>, g| Some(best.map_or(g, |b| b.max(g))))
+                .unwrap_or(0.0)
+        })
+        .collect()
+}
+
+/// The min-p test over looks (Westfall–Young): `pool[0]` is the observed path, the others the
+/// permutations'. Each path's p-value at look j is its rank among the pool's values at j,
+/// p_ij = #{i' : S_i'j ≥ S_ij}/(B+1); its min-p is m_i = min_j p_ij; the observed path's
+/// family-wise p-value is #{i : m_i ≤ m_0}/(B+1). Returns it and the observed pointwise p at
+/// the last look.
+fn min_p(pool: &[Vec<f64>]) -> (f64, f64) {
+    let n = pool.len();
+    let looks = pool[0].len();
+    let mut m = vec![1.0f64; n];
+    let mut last = 1.0;
+    let mut column: Vec<f64> = Vec::with_capacity(n);
+    for j in 0..looks {
+        column.clear();
+        column.extend(pool.iter().map(|p| p[j]));
+        let mut sorted = column.clone();
+        sorted.sort_by(f64::total_cmp);
+        for (i, &x) in column.iter().enumerate() {
+            // #{values ≥ x} = n − #{values < x}
+            let below = sorted.partition_point(|&y| y < x);
+            let p = (n - below) as f64 / n as f64;
+            m[i] = m[i].min(p);
+            if i == 0 && j + 1 == looks {
+                last = p;
+            }
+        }
+    }
+    let p0 = m[0];
+    let count = m.iter().filter(|&&x| x <= p0).count();
+    (count as f64 / n as f64, last)
+}
+
 fn placeholder_cache() -> CostCache<NoSolution> {
     CostCache::new(1).expect("min_len 1 is valid")
 }
@@ -275,20 +327,14 @@ impl<D: IncrementalCost + Resample + Sync> Confirmer<D> {
 
     /// The calibrated test of the history so far (module docs, step 1).
     fn test(&self) -> Result<ChangeTest> {
-        self.test_with(true)
-    }
-
-    /// The test, stopping early once significance is impossible (`early_stop`) or drawing all
-    /// B permutations.
-    fn test_with(&self, early_stop: bool) -> Result<ChangeTest> {
         let cal = &self.settings.calibration;
         let t = self.cache.episodes();
+        let first = 2 * self.settings.min_len;
         let (statistic, statistic_k) = max_gain_per_regime(&self.dp.segmentations(&self.cache)?);
         let b_total = cal.permutations;
-        let slots = cal.alarm_level * (b_total + 1) as f64;
-        // Significant iff 1 + exceed ≤ α(B+1).
-        let max_exceed = (slots - 1.0 + 1e-9).floor().max(-1.0);
-        let null = |b: usize| -> Result<f64> {
+        // The path S_first..S_T of the observed order, then of each permutation.
+        let observed = gain_path(&self.dp, first, t);
+        let nulls: Vec<Result<Vec<f64>>> = crate::parallel::map(b_total, cal.threads, |b| {
             let mut order: Vec<usize> = (0..t).collect();
             let mut r = rng::stream(cal.seed, ((t as u64) << 32) | b as u64);
             for i in (1..t).rev() {
@@ -297,55 +343,40 @@ impl<D: IncrementalCost + Resample + Sync> Confirmer<D> {
             let cost = self.cost.resampled(&order)?;
             let cache = CostCache::from_cost(&CostOnly(&cost), self.settings.min_len)?;
             let dp = DpTable::build(&cache, self.settings.max_regimes)?;
-            Ok(max_gain_per_regime(&dp.segmentations(&cache)?).0)
-        };
-        let chunk = crate::parallel::resolve_threads(cal.threads).max(1) * 2;
-        let mut nulls = Vec::with_capacity(b_total);
-        let mut exceed = 0usize;
-        'draw: while nulls.len() < b_total {
-            let start = nulls.len();
-            let n = chunk.min(b_total - start);
-            let batch = crate::parallel::map(n, cal.threads, |i| null(start + i));
-            for s in batch {
-                let s = s?;
-                nulls.push(s);
-                if s >= statistic {
-                    exceed += 1;
-                    if early_stop && exceed as f64 > max_exceed {
-                        break 'draw;
-                    }
-                }
-            }
+            Ok(gain_path(&dp, first, t))
+        });
+        let mut pool = vec![observed];
+        for n in nulls {
+            pool.push(n?);
         }
-        let drawn = nulls.len();
-        let p_value = (1 + exceed) as f64 / (1 + drawn) as f64;
-        let significant = drawn == b_total && p_value <= cal.alarm_level;
-        let (threshold, change_points) = if drawn == b_total {
-            let mut sorted = nulls.clone();
-            sorted.sort_by(f64::total_cmp);
-            let m = (slots.floor() as usize).clamp(1, b_total);
-            let beta = sorted[b_total - m].max(0.0);
-            let cps = if significant {
-                OpTable::build(&self.cache, beta)?
-                    .result(&self.cache)?
-                    .segmentation
-                    .map(|s| s.change_points)
-                    .unwrap_or_default()
-            } else {
-                Vec::new()
-            };
-            (Some(beta), cps)
+        let (p_value, pointwise) = min_p(&pool);
+        let significant = p_value <= cal.alarm_level;
+        // β_α of the last look: the ⌊α(B+1)⌋-th largest S_T of the permutations.
+        let mut last: Vec<f64> = pool[1..]
+            .iter()
+            .map(|p| *p.last().expect("a path"))
+            .collect();
+        last.sort_by(f64::total_cmp);
+        let m = ((cal.alarm_level * (b_total + 1) as f64).floor() as usize).clamp(1, b_total);
+        let beta = last[b_total - m].max(0.0);
+        let change_points = if significant {
+            OpTable::build(&self.cache, beta)?
+                .result(&self.cache)?
+                .segmentation
+                .map(|s| s.change_points)
+                .unwrap_or_default()
         } else {
-            (None, Vec::new())
+            Vec::new()
         };
         Ok(ChangeTest {
             episodes: t,
             statistic,
             statistic_k,
             p_value,
-            permutations: drawn,
+            pointwise_p_value: pointwise,
+            permutations: b_total,
             alarm_level: cal.alarm_level,
-            threshold,
+            threshold: beta,
             significant,
             change_points,
         })
@@ -576,6 +607,7 @@ mod tests {
         assert!(a.change_point.abs_diff(20) <= 2, "{a:?}");
         assert!(a.episode < 20 + 8, "confirmed late: {a:?}");
         assert!(a.evidence.significant && a.evidence.p_value <= 0.05);
+        assert!(a.evidence.pointwise_p_value <= a.evidence.p_value);
         assert!(c.alarms().iter().all(|a| a.kind != ChangeKind::Withdrawn));
         assert_eq!(c.confirmed().len(), 1);
         // the same alarms whatever the thread count
@@ -610,29 +642,20 @@ mod tests {
     }
 
     #[test]
-    fn early_stopping_never_changes_the_decision() {
-        let mut stopped = 0;
-        for seed in 0..12 {
-            let mut x = normals(24, 300 + seed, 0.0);
-            // every third history has a shift of growing size
-            if seed % 3 == 0 {
-                for v in &mut x[12..] {
-                    *v += 0.5 * seed as f64;
-                }
-            }
-            let c = run(&x, 1);
-            let early = c.test_with(true).unwrap();
-            let full = c.test_with(false).unwrap();
-            assert_eq!(early.significant, full.significant, "seed {seed}");
-            assert_eq!(early.statistic, full.statistic);
-            assert_eq!(full.permutations, 99);
-            if early.permutations < 99 {
-                stopped += 1;
-                assert!(early.p_value > 0.05 && full.p_value > 0.05);
-            } else {
-                assert_eq!(early, full);
-            }
-        }
-        assert!(stopped >= 4, "only {stopped} of 12 tests stopped early");
+    fn the_min_p_over_looks_ranks_the_observed_path_among_the_permutations() {
+        // observed path extreme at one look only: family-wise p = 1/(B+1) when no permuted
+        // path is as extreme anywhere.
+        let pool = vec![
+            vec![0.0, 9.0, 0.0],
+            vec![1.0, 1.0, 1.0],
+            vec![2.0, 0.5, 0.5],
+            vec![0.5, 2.0, 2.0],
+        ];
+        let (p, last) = min_p(&pool);
+        assert_eq!(p, 0.25);
+        assert_eq!(last, 1.0); // 0.0 at the last look: every value is ≥ it
+        // an observed path that is never extreme has family-wise p = 1
+        let pool = vec![vec![0.0, 0.0], vec![1.0, 1.0], vec![2.0, 2.0]];
+        assert_eq!(min_p(&pool).0, 1.0);
     }
 }

@@ -142,6 +142,18 @@ impl DpTable {
         }
     }
 
+    /// F(k, t): the optimal total cost of the first `t` ≥ 1 episodes in exactly `k` regimes
+    /// (`+inf` when infeasible or out of range); `optimum_at(k, T) = optimum(k)`.
+    pub fn optimum_at(&self, k: usize, t: usize) -> f64 {
+        if k == 0 || k > self.max_regimes || t == 0 {
+            return f64::INFINITY;
+        }
+        self.values[k - 1]
+            .get(t - 1)
+            .copied()
+            .unwrap_or(f64::INFINITY)
+    }
+
     /// Regime starts of the optimal k-segmentation of 0..T, by back pointers.
     pub fn starts(&self, k: usize) -> Option<Vec<usize>> {
         if k == 0 || k > self.max_regimes || self.episodes == 0 {
