@@ -98,7 +98,7 @@ pub struct ChangeTest {
     /// S_T and the k attaining it.
     pub statistic: f64,
     pub statistic_k: Option<usize>,
-    /// Family-wise permutation p-value over every look so far (min-p over t = 2·min_len..T).
+    /// Family-wise permutation p-value over every look so far (standardized max-T over t = 2·min_len..T).
     pub p_value: f64,
     /// The single-look permutation p-value of S_T (what `segment --penalty calibrated` reports
     /// for the same episodes, up to the permutations drawn).
@@ -217,35 +217,32 @@ fn gain_path(dp: &DpTable, first: usize, last: usize) -> Vec<f64> {
         .collect()
 }
 
-/// The min-p test over looks (Westfall–Young): `pool[0]` is the observed path, the others the
-/// permutations'. Each path's p-value at look j is its rank among the pool's values at j,
-/// p_ij = #{i' : S_i'j ≥ S_ij}/(B+1); its min-p is m_i = min_j p_ij; the observed path's
-/// family-wise p-value is #{i : m_i ≤ m_0}/(B+1). Returns it and the observed pointwise p at
-/// the last look.
-fn min_p(pool: &[Vec<f64>]) -> (f64, f64) {
+/// The max-T test over looks (Westfall–Young, standardized): `pool[0]` is the observed path,
+/// the others the permutations'. At each look j the values are standardized by the pool's mean
+/// and standard deviation there, z_ij = (S_ij − mean_j)/sd_j (so that every look counts alike
+/// although S grows with t); each path's statistic is M_i = max_j z_ij, and the observed
+/// path's family-wise p-value is #{i : M_i ≥ M_0}/(B+1). Returns it and the observed
+/// pointwise p at the last look, #{i : S_i,last ≥ S_0,last}/(B+1). (Rank-based min-p would
+/// saturate: with B + 1 paths and dozens of looks, many permuted paths reach the smallest
+/// rank somewhere.)
+fn max_t(pool: &[Vec<f64>]) -> (f64, f64) {
     let n = pool.len();
     let looks = pool[0].len();
-    let mut m = vec![1.0f64; n];
-    let mut last = 1.0;
-    let mut column: Vec<f64> = Vec::with_capacity(n);
+    let mut m = vec![f64::NEG_INFINITY; n];
     for j in 0..looks {
-        column.clear();
-        column.extend(pool.iter().map(|p| p[j]));
-        let mut sorted = column.clone();
-        sorted.sort_by(f64::total_cmp);
-        for (i, &x) in column.iter().enumerate() {
-            // #{values ≥ x} = n − #{values < x}
-            let below = sorted.partition_point(|&y| y < x);
-            let p = (n - below) as f64 / n as f64;
-            m[i] = m[i].min(p);
-            if i == 0 && j + 1 == looks {
-                last = p;
-            }
+        let mean = pool.iter().map(|p| p[j]).sum::<f64>() / n as f64;
+        let var = pool.iter().map(|p| (p[j] - mean).powi(2)).sum::<f64>() / n as f64;
+        let sd = var.sqrt();
+        for (i, p) in pool.iter().enumerate() {
+            let z = if sd > 0.0 { (p[j] - mean) / sd } else { 0.0 };
+            m[i] = m[i].max(z);
         }
     }
-    let p0 = m[0];
-    let count = m.iter().filter(|&&x| x <= p0).count();
-    (count as f64 / n as f64, last)
+    let m0 = m[0];
+    let family = m.iter().filter(|&&x| x >= m0).count() as f64 / n as f64;
+    let last0 = pool[0][looks - 1];
+    let pointwise = pool.iter().filter(|p| p[looks - 1] >= last0).count() as f64 / n as f64;
+    (family, pointwise)
 }
 
 fn placeholder_cache() -> CostCache<NoSolution> {
@@ -349,7 +346,7 @@ impl<D: IncrementalCost + Resample + Sync> Confirmer<D> {
         for n in nulls {
             pool.push(n?);
         }
-        let (p_value, pointwise) = min_p(&pool);
+        let (p_value, pointwise) = max_t(&pool);
         let significant = p_value <= cal.alarm_level;
         // β_α of the last look: the ⌊α(B+1)⌋-th largest S_T of the permutations.
         let mut last: Vec<f64> = pool[1..]
@@ -642,20 +639,19 @@ mod tests {
     }
 
     #[test]
-    fn the_min_p_over_looks_ranks_the_observed_path_among_the_permutations() {
-        // observed path extreme at one look only: family-wise p = 1/(B+1) when no permuted
-        // path is as extreme anywhere.
+    fn the_max_t_over_looks_ranks_the_observed_path_among_the_permutations() {
+        // observed path extreme at one look only, the permutations never: p = 1/(B+1)
         let pool = vec![
             vec![0.0, 9.0, 0.0],
             vec![1.0, 1.0, 1.0],
-            vec![2.0, 0.5, 0.5],
-            vec![0.5, 2.0, 2.0],
+            vec![1.0, 2.0, 1.0],
+            vec![1.0, 1.0, 1.0],
         ];
-        let (p, last) = min_p(&pool);
+        let (p, last) = max_t(&pool);
         assert_eq!(p, 0.25);
         assert_eq!(last, 1.0); // 0.0 at the last look: every value is ≥ it
         // an observed path that is never extreme has family-wise p = 1
         let pool = vec![vec![0.0, 0.0], vec![1.0, 1.0], vec![2.0, 2.0]];
-        assert_eq!(min_p(&pool).0, 1.0);
+        assert_eq!(max_t(&pool).0, 1.0);
     }
 }
