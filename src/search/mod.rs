@@ -6,6 +6,8 @@
 //! - [`cache`]: the cost cache, C(u, v) and solutions for every interval of ≥ `min_len` episodes;
 //! - [`dynp`]: optimal segmentation for every number of regimes k = 1..K (prefix table C_k(0, v));
 //! - [`penalized`]: minimise Σ C + β·(number of regimes), optimal partitioning with optional PELT;
+//! - [`change_interval`]: intervals of plausible positions of each change (within-regime
+//!   bootstrap);
 //! - [`penalty`]: automatic β from the k-curve (knee rule + exact β interval from the hull);
 //! - [`run`]: the batch entry point [`run::run_segment`] and its result;
 //! - [`incremental`]: the streaming engine, `push(episode)` = one new column;
@@ -20,6 +22,7 @@ use serde::{Deserialize, Serialize};
 
 pub mod cache;
 pub mod calibrate;
+pub mod change_interval;
 pub mod dynp;
 pub mod events;
 pub mod incremental;
@@ -31,6 +34,7 @@ pub mod snapshot;
 
 pub use cache::CostCache;
 pub use calibrate::{calibrated_segment, Calibration, CalibrationSettings};
+pub use change_interval::{change_intervals, ChangeIntervalSettings, ChangeIntervals};
 pub use dynp::DpTable;
 pub use events::{RegimeShift, Watch};
 pub use incremental::{Engine, EngineSettings, PushOutcome};
