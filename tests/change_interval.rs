@@ -38,7 +38,11 @@ fn found_change<C: IntervalCost>(cost: &C, min_len: usize) -> usize {
         penalty: PenaltyMode::Fixed(0.0),
     };
     let r = run_segment(cost, &settings).unwrap();
-    r.segmentations[1].segmentation.as_ref().unwrap().change_points[0]
+    r.segmentations[1]
+        .segmentation
+        .as_ref()
+        .unwrap()
+        .change_points[0]
 }
 
 /// The interval of the found change on a scalar signal (L2 cost, regimes of ≥ 2).

@@ -5,6 +5,13 @@
 //! `year,month,day,level,release,inflow,demand`, or forced with `--como` — goes through the
 //! paper's pipeline, one episode per year): the Σ-GIRL cost (`--cost paper`, default) or the
 //! behaviour cost (`--cost behaviour`).
+//!
+//! With `--data`, each change point gets an interval of plausible positions
+//! (`search::change_interval`, `--bootstrap B` replicates at `--confidence`, `--bootstrap 0`
+//! turns them off): for every segmentation under the behaviour cost (cheap: prefix sums), for
+//! the selected segmentation only under the Σ-GIRL cost (each replicate refits ~2·n Σ-GIRL
+//! intervals; docs/detection.md gives the times). A precomputed matrix has no episodes to
+//! resample, so `--costs` gives none.
 
 use std::path::PathBuf;
 
@@ -12,15 +19,16 @@ use anyhow::Context;
 
 use super::args::{DataArgs, IrlArgs};
 use super::replay::ScalingArg;
-use regimewatch::cost::behaviour::BehaviourCost;
+use regimewatch::cost::behaviour::{BehaviourCost, BehaviourSolution};
 use regimewatch::cost::matrix::MatrixCost;
 use regimewatch::cost::sigma_girl::{SigmaGirlCost, SigmaGirlCostSettings};
 use regimewatch::cost::{IntervalCost, RegimeSolution};
 use regimewatch::data::Episode;
 use regimewatch::report;
+use regimewatch::report::segment::ResultIntervals;
 use regimewatch::search::{
-    calibrated_segment, run_segment, Calibration, CalibrationSettings, PenaltyMode, SegmentResult,
-    SegmentSettings,
+    calibrated_segment, change_intervals, run_segment, Calibration, CalibrationSettings,
+    ChangeIntervalSettings, ChangeIntervals, PenaltyMode, SegmentResult, SegmentSettings,
 };
 
 /// The interval cost of `--data`.
@@ -72,9 +80,16 @@ pub struct SegmentArgs {
     /// With `--penalty calibrated`: the number of permutations.
     #[arg(long, default_value_t = 199)]
     permutations: usize,
-    /// With `--penalty calibrated`: the seed of the permutations.
+    /// The seed of the permutations (`--penalty calibrated`) and of the change-point bootstrap.
     #[arg(long, default_value_t = 1)]
     seed: u64,
+    /// Confidence level of the change-point intervals.
+    #[arg(long, default_value_t = 0.9)]
+    confidence: f64,
+    /// Bootstrap replicates (within each regime) for the change-point intervals (0: no
+    /// intervals).
+    #[arg(long, value_name = "B", default_value_t = 200)]
+    bootstrap: usize,
     /// Print one JSON object instead of the table.
     #[arg(long)]
     json: bool,
@@ -98,11 +113,21 @@ pub fn run(args: SegmentArgs) -> anyhow::Result<()> {
         seed: args.seed,
         threads: 0,
     };
+    let intervals = (args.bootstrap > 0).then(|| ChangeIntervalSettings {
+        confidence: args.confidence,
+        replicates: args.bootstrap,
+        seed: args.seed,
+        threads: 0,
+    });
     // Checked before any data loads (errors name the flag through `cli::flag_of`).
     settings.validate()?;
     if calibrated {
         calibration.validate()?;
     }
+    if let Some(i) = &intervals {
+        i.validate()?;
+    }
+    let intervals = intervals.as_ref();
     anyhow::ensure!(
         calibrated || args.cost != CostArg::Both,
         "--cost both compares two calibrated tests: add --penalty calibrated"
@@ -116,7 +141,10 @@ pub fn run(args: SegmentArgs) -> anyhow::Result<()> {
                  not have: pass --data, or a number or `auto`"
             );
             let cost = MatrixCost::from_npy(path)?;
-            print_result(&run_segment(&cost, &settings)?, None, &[], args.json)
+            let none = ResultIntervals::none(
+                "a precomputed cost matrix (--costs) has no episodes to resample; pass --data",
+            );
+            print_result(&run_segment(&cost, &settings)?, None, &none, &[], args.json)
                 .with_context(|| format!("segmenting {}", path.display()))
         }
         (None, Some(path)) => {
@@ -138,21 +166,24 @@ pub fn run(args: SegmentArgs) -> anyhow::Result<()> {
             match args.cost {
                 CostArg::Paper => {
                     let cost_settings = sigma_girl()?;
+                    let make = |eps| SigmaGirlCost::with_episodes(cost_settings.clone(), eps);
                     segment_data(
-                        data.episodes,
-                        |eps| SigmaGirlCost::with_episodes(cost_settings.clone(), eps),
+                        &data.episodes,
+                        make,
                         &settings,
                         calibration.as_ref(),
+                        |r| result_intervals(&data.episodes, make, r, (intervals, Scope::Selected)),
                         &labels,
                         args.json,
                     )
                     .with_context(what)
                 }
                 CostArg::Behaviour => segment_data(
-                    data.episodes,
+                    &data.episodes,
                     BehaviourCost::with_episodes,
                     &settings,
                     calibration.as_ref(),
+                    |r| behaviour_intervals(&data.episodes, r, intervals),
                     &labels,
                     args.json,
                 )
@@ -162,6 +193,8 @@ pub fn run(args: SegmentArgs) -> anyhow::Result<()> {
                         .as_ref()
                         .context("--cost both compares two calibrated tests")?;
                     let cost_settings = sigma_girl()?;
+                    let intention_cost =
+                        |eps| SigmaGirlCost::with_episodes(cost_settings.clone(), eps);
                     let (rb, cb) = calibrated_segment(
                         &data.episodes,
                         BehaviourCost::with_episodes,
@@ -169,11 +202,15 @@ pub fn run(args: SegmentArgs) -> anyhow::Result<()> {
                         c,
                     )
                     .with_context(what)?;
-                    let (ri, ci) = calibrated_segment(
+                    let ib =
+                        behaviour_intervals(&data.episodes, &rb, intervals).with_context(what)?;
+                    let (ri, ci) = calibrated_segment(&data.episodes, intention_cost, &settings, c)
+                        .with_context(what)?;
+                    let ii = result_intervals(
                         &data.episodes,
-                        |eps| SigmaGirlCost::with_episodes(cost_settings.clone(), eps),
-                        &settings,
-                        c,
+                        intention_cost,
+                        &ri,
+                        (intervals, Scope::Selected),
                     )
                     .with_context(what)?;
                     let verdict = report::segment::behaviour_and_intention(&cb, &ci);
@@ -183,8 +220,8 @@ pub fn run(args: SegmentArgs) -> anyhow::Result<()> {
                             v
                         };
                         let v = serde_json::json!({
-                            "behaviour": with(report::segment::to_json(&rb), &cb),
-                            "intention": with(report::segment::to_json(&ri), &ci),
+                            "behaviour": with(report::segment::to_json_with_intervals(&rb, &ib), &cb),
+                            "intention": with(report::segment::to_json_with_intervals(&ri, &ii), &ci),
                             "verdict": verdict,
                         });
                         println!("{}", serde_json::to_string_pretty(&v)?);
@@ -192,12 +229,12 @@ pub fn run(args: SegmentArgs) -> anyhow::Result<()> {
                         println!("Behaviour (--cost behaviour):");
                         print!(
                             "{}",
-                            report::segment::to_table_calibrated(&rb, &labels, &cb)
+                            report::segment::to_table_with_intervals(&rb, &labels, Some(&cb), &ib)
                         );
                         println!("\nIntention (--cost paper, Σ-GIRL):");
                         print!(
                             "{}",
-                            report::segment::to_table_calibrated(&ri, &labels, &ci)
+                            report::segment::to_table_with_intervals(&ri, &labels, Some(&ci), &ii)
                         );
                         println!("\nVerdict: {verdict}");
                     }
@@ -211,12 +248,93 @@ pub fn run(args: SegmentArgs) -> anyhow::Result<()> {
     }
 }
 
-/// Search the cost `make_cost` builds from the episodes (calibrated or not), then print.
+/// Which segmentations get change-point intervals.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Scope {
+    /// Every feasible k and the selected segmentation (cheap costs).
+    EveryK,
+    /// The selected segmentation only (and the k whose change points are the same): the
+    /// Σ-GIRL cost refits ~2·n intervals per replicate.
+    Selected,
+}
+
+/// The change-point intervals of `result` (settings `None`: `--bootstrap 0`). Segmentations
+/// with the same change points share one computation.
+fn result_intervals<E: Clone + Sync, C: IntervalCost>(
+    episodes: &[E],
+    make_cost: impl Fn(Vec<E>) -> regimewatch::Result<C> + Sync,
+    result: &SegmentResult<C::Solution>,
+    (settings, scope): (Option<&ChangeIntervalSettings>, Scope),
+) -> anyhow::Result<ResultIntervals> {
+    let Some(settings) = settings else {
+        return Ok(ResultIntervals::none("turned off (--bootstrap 0)"));
+    };
+    let mut done: Vec<(Vec<usize>, ChangeIntervals)> = Vec::new();
+    let mut of = |cps: &[usize]| -> anyhow::Result<ChangeIntervals> {
+        if let Some((_, ci)) = done.iter().find(|(c, _)| c == cps) {
+            return Ok(ci.clone());
+        }
+        let ci = change_intervals(episodes, &make_cost, cps, result.min_len, settings)
+            .with_context(|| format!("change-point intervals of {cps:?}"))?;
+        done.push((cps.to_vec(), ci.clone()));
+        Ok(ci)
+    };
+    let selected = result
+        .selected()
+        .map(|s| of(&s.change_points))
+        .transpose()?;
+    let selected_cps = result.selected().map(|s| s.change_points.as_slice());
+    let mut by_k = Vec::with_capacity(result.segmentations.len());
+    for k in &result.segmentations {
+        by_k.push(match &k.segmentation {
+            Some(s)
+                if scope == Scope::EveryK || Some(s.change_points.as_slice()) == selected_cps =>
+            {
+                Some(of(&s.change_points)?)
+            }
+            _ => None,
+        });
+    }
+    Ok(ResultIntervals {
+        by_k,
+        selected,
+        computed_for: match scope {
+            Scope::EveryK => "every segmentation".into(),
+            Scope::Selected => "the selected segmentation only (Σ-GIRL cost)".into(),
+        },
+        missing: None,
+    })
+}
+
+/// The change-point intervals of a behaviour-cost result, for every segmentation: the
+/// replicates resample the episodes' least-squares statistics (the same costs as resampling
+/// the episodes, without a pass over their steps per replicate).
+fn behaviour_intervals(
+    episodes: &[Episode],
+    result: &SegmentResult<BehaviourSolution>,
+    settings: Option<&ChangeIntervalSettings>,
+) -> anyhow::Result<ResultIntervals> {
+    let stats = episodes
+        .iter()
+        .enumerate()
+        .map(|(t, e)| BehaviourCost::episode_stats(e, t))
+        .collect::<regimewatch::Result<Vec<_>>>()?;
+    result_intervals(
+        &stats,
+        BehaviourCost::with_episode_stats,
+        result,
+        (settings, Scope::EveryK),
+    )
+}
+
+/// Search the cost `make_cost` builds from the episodes (calibrated or not), add the
+/// change-point intervals `intervals` computes, then print.
 fn segment_data<C>(
-    episodes: Vec<Episode>,
+    episodes: &[Episode],
     make_cost: impl Fn(Vec<Episode>) -> regimewatch::Result<C> + Sync,
     settings: &SegmentSettings,
     calibration: Option<&CalibrationSettings>,
+    intervals: impl FnOnce(&SegmentResult<C::Solution>) -> anyhow::Result<ResultIntervals>,
     labels: &[String],
     json: bool,
 ) -> anyhow::Result<()>
@@ -224,41 +342,42 @@ where
     C: IntervalCost,
     C::Solution: RegimeSolution,
 {
-    match calibration {
+    let (result, calibration) = match calibration {
         None => {
             let n = episodes.len();
-            let cost = make_cost(episodes)
+            let cost = make_cost(episodes.to_vec())
                 .with_context(|| format!("building the interval cost on {n} episodes"))?;
-            print_result(&run_segment(&cost, settings)?, None, labels, json)
+            (run_segment(&cost, settings)?, None)
         }
         Some(c) => {
-            let (result, calibration) = calibrated_segment(&episodes, make_cost, settings, c)?;
-            print_result(&result, Some(&calibration), labels, json)
+            let (result, calibration) = calibrated_segment(episodes, &make_cost, settings, c)?;
+            (result, Some(calibration))
         }
-    }
+    };
+    let intervals = intervals(&result)?;
+    print_result(&result, calibration.as_ref(), &intervals, labels, json)
 }
 
-/// The shared tail of every cost source: print the result (and the calibration).
+/// The shared tail of every cost source: print the result (with its change-point intervals
+/// and the calibration).
 fn print_result<S: RegimeSolution>(
     result: &SegmentResult<S>,
     calibration: Option<&Calibration>,
+    intervals: &ResultIntervals,
     labels: &[String],
     json: bool,
 ) -> anyhow::Result<()> {
     if json {
-        let mut v = report::segment::to_json(result);
+        let mut v = report::segment::to_json_with_intervals(result, intervals);
         if let Some(c) = calibration {
             v["calibration"] = serde_json::to_value(c)?;
         }
         println!("{}", serde_json::to_string_pretty(&v)?);
     } else {
-        match calibration {
-            None => print!("{}", report::segment::to_table(result, labels)),
-            Some(c) => print!(
-                "{}",
-                report::segment::to_table_calibrated(result, labels, c)
-            ),
-        }
+        print!(
+            "{}",
+            report::segment::to_table_with_intervals(result, labels, calibration, intervals)
+        );
     }
     Ok(())
 }

@@ -75,6 +75,47 @@ impl BehaviourCost {
         }
         Ok(c)
     }
+
+    /// The least-squares statistics of one episode, what the cost keeps of it (continuous
+    /// actions only; `t` numbers the episode in the error).
+    pub fn episode_stats(e: &Episode, t: usize) -> Result<GaussianStats> {
+        GaussianStats::of_episode(e).ok_or_else(|| {
+            Error::Invalid(format!(
+                "episode {t}: the behaviour cost fits a linear-Gaussian policy and needs \
+                 continuous actions"
+            ))
+        })
+    }
+
+    /// A history of episodes given by their statistics ([`BehaviourCost::episode_stats`]):
+    /// the same cost, bit for bit, as [`BehaviourCost::with_episodes`] on the episodes, without
+    /// a pass over their steps (resampling reuses the statistics).
+    pub fn with_episode_stats(stats: impl IntoIterator<Item = GaussianStats>) -> Result<Self> {
+        let mut c = Self::new();
+        for s in stats {
+            c.push_stats(s)?;
+        }
+        Ok(c)
+    }
+
+    fn push_stats(&mut self, stats: GaussianStats) -> Result<()> {
+        let t = self.episodes();
+        if let Some(last) = self.prefix.last() {
+            if (last.state_dim, last.action_dim) != (stats.state_dim, stats.action_dim) {
+                return Err(Error::Invalid(format!(
+                    "episode {t} has (state, action) dimensions ({}, {}), the history ({}, {})",
+                    stats.state_dim, stats.action_dim, last.state_dim, last.action_dim
+                )));
+            }
+        } else {
+            self.prefix
+                .push(GaussianStats::zeros(stats.state_dim, stats.action_dim));
+        }
+        let mut next = self.prefix.last().expect("nonempty").clone();
+        next.add(&stats);
+        self.prefix.push(next);
+        Ok(())
+    }
 }
 
 impl IntervalCost for BehaviourCost {
@@ -128,28 +169,8 @@ impl IncrementalCost for BehaviourCost {
     type Episode = Episode;
 
     fn push_episode(&mut self, e: Episode) -> Result<()> {
-        let t = self.episodes();
-        let stats = GaussianStats::of_episode(&e).ok_or_else(|| {
-            Error::Invalid(format!(
-                "episode {t}: the behaviour cost fits a linear-Gaussian policy and needs \
-                 continuous actions"
-            ))
-        })?;
-        if let Some(last) = self.prefix.last() {
-            if (last.state_dim, last.action_dim) != (stats.state_dim, stats.action_dim) {
-                return Err(Error::Invalid(format!(
-                    "episode {t} has (state, action) dimensions ({}, {}), the history ({}, {})",
-                    stats.state_dim, stats.action_dim, last.state_dim, last.action_dim
-                )));
-            }
-        } else {
-            self.prefix
-                .push(GaussianStats::zeros(stats.state_dim, stats.action_dim));
-        }
-        let mut next = self.prefix.last().expect("nonempty").clone();
-        next.add(&stats);
-        self.prefix.push(next);
-        Ok(())
+        let stats = Self::episode_stats(&e, self.episodes())?;
+        self.push_stats(stats)
     }
 }
 

@@ -13,13 +13,97 @@
 //! ```
 //!
 //! `change_points` are the 0-based first episodes of regimes 2..k; `end` is inclusive.
+//!
+//! With change-point intervals ([`ResultIntervals`], `search::change_interval`) each
+//! segmentation they were computed for gains `"change_points_ci": [[lo, hi], …]` (one pair per
+//! change point, 0-based episodes, inclusive) and the object gains
+//! `"change_intervals": {"method", "confidence", "replicates", "seed", "computed_for"}`; where
+//! they were not computed the fields are absent.
 
 use std::fmt::Write as _;
 
 use serde_json::{json, Value};
 
 use crate::cost::RegimeSolution;
-use crate::search::{KSegmentation, SegmentResult, Segmentation};
+use crate::search::{ChangeIntervals, KSegmentation, SegmentResult, Segmentation};
+
+/// The change-point intervals of a segmentation result, as reports show them.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct ResultIntervals {
+    /// The intervals of the optimal segmentation into k regimes at index k − 1 (`None`: not
+    /// computed, or k infeasible).
+    pub by_k: Vec<Option<ChangeIntervals>>,
+    /// The intervals of the selected (penalized) segmentation.
+    pub selected: Option<ChangeIntervals>,
+    /// Which segmentations have intervals, e.g. "every segmentation" (JSON `computed_for`).
+    pub computed_for: String,
+    /// Why there are no intervals (shown in the text; the JSON fields are then absent).
+    pub missing: Option<String>,
+}
+
+impl ResultIntervals {
+    /// No intervals, for the reason given.
+    pub fn none(why: impl Into<String>) -> Self {
+        ResultIntervals {
+            missing: Some(why.into()),
+            ..Default::default()
+        }
+    }
+
+    /// Any computed intervals (for the method, level and replicates they share).
+    fn any(&self) -> Option<&ChangeIntervals> {
+        self.selected
+            .as_ref()
+            .or_else(|| self.by_k.iter().flatten().next())
+    }
+}
+
+/// `to_json(result)` with the change-point intervals added (module docs).
+pub fn to_json_with_intervals<S: RegimeSolution>(
+    result: &SegmentResult<S>,
+    intervals: &ResultIntervals,
+) -> Value {
+    let mut v = to_json(result);
+    add_intervals(&mut v, intervals);
+    v
+}
+
+/// Adds `change_points_ci` to the segmentations of a [`to_json`] object that have intervals,
+/// and the shared `change_intervals` description.
+pub fn add_intervals(v: &mut Value, intervals: &ResultIntervals) {
+    let Some(first) = intervals.any() else {
+        return;
+    };
+    if let Some(segs) = v["segmentations"].as_array_mut() {
+        for (s, ci) in segs.iter_mut().zip(&intervals.by_k) {
+            if let Some(ci) = ci {
+                s["change_points_ci"] = json!(ci.intervals);
+            }
+        }
+    }
+    if let Some(ci) = &intervals.selected {
+        if v["penalized"].is_object() {
+            v["penalized"]["change_points_ci"] = json!(ci.intervals);
+        }
+    }
+    v["change_intervals"] = json!({
+        "method": first.method,
+        "confidence": first.confidence,
+        "replicates": first.replicates,
+        "seed": first.seed,
+        "computed_for": intervals.computed_for,
+    });
+}
+
+/// A change point and its interval as text: `name [lo–hi]`, where lo and hi are shown by their
+/// labels when there are labels (`43 (1989) [1987–1991]`).
+fn with_interval(name: String, ci: Option<[usize; 2]>, labels: &[String]) -> String {
+    let label = |i: usize| labels.get(i).cloned().unwrap_or_else(|| i.to_string());
+    match ci {
+        Some([lo, hi]) => format!("{name} [{}–{}]", label(lo), label(hi)),
+        None => name,
+    }
+}
 
 fn segmentation_json<S: RegimeSolution>(s: &Segmentation<S>) -> Value {
     json!({
@@ -70,7 +154,23 @@ pub fn to_json<S: RegimeSolution>(result: &SegmentResult<S>) -> Value {
 
 /// A readable table; `labels[i]` (e.g. a year) is shown next to episode i when given.
 pub fn to_table<S: RegimeSolution>(result: &SegmentResult<S>, labels: &[String]) -> String {
-    table(result, labels, None)
+    table(result, labels, None, None)
+}
+
+/// [`to_table`] (or [`to_table_calibrated`] when `calibration` is given) showing the
+/// change-point intervals next to the change points, or why there are none.
+pub fn to_table_with_intervals<S: RegimeSolution>(
+    result: &SegmentResult<S>,
+    labels: &[String],
+    calibration: Option<&crate::search::Calibration>,
+    intervals: &ResultIntervals,
+) -> String {
+    let given_as = calibration.map(|_| "calibrated: see below");
+    let mut out = table(result, labels, given_as, Some(intervals));
+    if let Some(c) = calibration {
+        out.push_str(&calibration_text(c));
+    }
+    out
 }
 
 /// [`to_table`] of a search whose penalty was calibrated, followed by the calibration's evidence.
@@ -79,7 +179,7 @@ pub fn to_table_calibrated<S: RegimeSolution>(
     labels: &[String],
     calibration: &crate::search::Calibration,
 ) -> String {
-    let mut out = table(result, labels, Some("calibrated: see below"));
+    let mut out = table(result, labels, Some("calibrated: see below"), None);
     out.push_str(&calibration_text(calibration));
     out
 }
@@ -88,7 +188,10 @@ fn table<S: RegimeSolution>(
     result: &SegmentResult<S>,
     labels: &[String],
     given_as: Option<&str>,
+    intervals: Option<&ResultIntervals>,
 ) -> String {
+    let ci_of =
+        |ci: Option<&ChangeIntervals>, j: usize| ci.and_then(|c| c.intervals.get(j).copied());
     let name = |i: usize| match labels.get(i) {
         Some(l) => format!("{i} ({l})"),
         None => i.to_string(),
@@ -103,7 +206,15 @@ fn table<S: RegimeSolution>(
     for k in &result.segmentations {
         match &k.segmentation {
             Some(s) => {
-                let cps: Vec<String> = s.change_points.iter().map(|&c| name(c)).collect();
+                let ci = intervals
+                    .and_then(|i| i.by_k.get(k.k - 1))
+                    .and_then(Option::as_ref);
+                let cps: Vec<String> = s
+                    .change_points
+                    .iter()
+                    .enumerate()
+                    .map(|(j, &c)| with_interval(name(c), ci_of(ci, j), labels))
+                    .collect();
                 let cps = if cps.is_empty() {
                     "—".into()
                 } else {
@@ -163,6 +274,33 @@ fn table<S: RegimeSolution>(
         }
         None => {
             let _ = writeln!(out, "Selected: none (no allowed segmentation)");
+        }
+    }
+    if let Some(iv) = intervals {
+        match (iv.missing.as_deref(), &iv.selected, result.selected()) {
+            (Some(why), _, _) => {
+                let _ = writeln!(out, "No change-point intervals: {why}");
+            }
+            (None, Some(ci), Some(s)) if !s.change_points.is_empty() => {
+                let cps: Vec<String> = s
+                    .change_points
+                    .iter()
+                    .enumerate()
+                    .map(|(j, &c)| with_interval(name(c), ci_of(Some(ci), j), labels))
+                    .collect();
+                let _ = writeln!(
+                    out,
+                    "Change points with {:.0}% intervals: {}\n  [{} of {} replicates, seed {}; \
+                     intervals for {}]",
+                    100.0 * ci.confidence,
+                    cps.join(", "),
+                    ci.method,
+                    ci.replicates,
+                    ci.seed,
+                    iv.computed_for
+                );
+            }
+            _ => {}
         }
     }
     let d = &result.diagnostics;

@@ -305,7 +305,10 @@ mod tests {
         }
         assert!(matches!(run(&[30], 0, &ok), Err(Error::Setting { .. })));
         for cps in [&[1usize][..], &[59], &[60], &[30, 31], &[40, 30]] {
-            assert!(matches!(run(cps, 2, &ok), Err(Error::Invalid(_))), "{cps:?}");
+            assert!(
+                matches!(run(cps, 2, &ok), Err(Error::Invalid(_))),
+                "{cps:?}"
+            );
         }
         // No change points: nothing to locate.
         assert!(run(&[], 2, &ok).unwrap().intervals.is_empty());
