@@ -17,6 +17,12 @@
 //! batch search's own column updates, that result is bit for bit the one
 //! [`crate::search::run_segment`] gives on the same table (tested in `tests/replay.rs`).
 //!
+//! With `settings.bootstrap`, the selected segmentation also gets an interval of plausible
+//! years for each change point ([`crate::search::change_interval`], the Σ-GIRL cost), from
+//! at most [`CHANGE_INTERVAL_REPLICATES`] replicates: each replicate refits ~2·n Σ-GIRL
+//! intervals, and 200 of them would take the replay from ~4 s to ~25 s on two cores
+//! (docs/detection.md, "Change-point intervals").
+//!
 //! Defaults (the paper's): γ = 0.9999, raw features, Ledoit–Wolf covariance, optimal baseline,
 //! σ = 1 for the BC policy, K = 10, regimes of at least 2 years, automatic penalty.
 
@@ -24,10 +30,18 @@ use serde::{Deserialize, Serialize};
 
 use crate::como::{build_dataset, ComoDataset, DailyTable, PipelineSettings};
 use crate::cost::sigma_girl::IntervalSolution;
+use crate::cost::sigma_girl::SigmaGirlCost;
 use crate::error::{Error, Result};
-use crate::search::{RegimeShift, SegmentResult, Watch};
+use crate::search::{
+    change_intervals, ChangeIntervalSettings, ChangeIntervals, RegimeShift, SegmentResult, Watch,
+};
 use crate::uncertainty::{bootstrap_regimes, BootstrapSettings, WeightIntervals};
 use crate::watcher::{self, Status, WatcherSettings};
+
+/// The most bootstrap replicates the change-point intervals of a replay use (the weight
+/// intervals use all of `bootstrap.replicates`): the Σ-GIRL change intervals cost about
+/// 0.1 s of two cores per replicate on the 65-year fixture.
+pub const CHANGE_INTERVAL_REPLICATES: usize = 50;
 
 /// Everything a replay is configured by.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -86,6 +100,11 @@ pub struct ReplayResult {
     /// Weight intervals of each regime of the selected (penalized) segmentation, in order
     /// (empty without `settings.bootstrap`).
     pub regime_intervals: Vec<WeightIntervals>,
+    /// [lo, hi] (0-based episodes, inclusive) of each change point of the selected
+    /// segmentation, in order (empty without `settings.bootstrap`).
+    pub change_points_ci: Vec<[usize; 2]>,
+    /// How `change_points_ci` was obtained (`None` without `settings.bootstrap`).
+    pub change_intervals: Option<ChangeIntervals>,
 }
 
 impl ReplayResult {
@@ -155,6 +174,27 @@ pub fn replay_dataset(
         }
         _ => Vec::new(),
     };
+    let change = match (&settings.bootstrap, result.selected()) {
+        (Some(b), Some(s)) => {
+            // The watcher's own interval cost (its threads are unused: the replicates call
+            // `fit` directly, in parallel).
+            let cost_settings = ws.cost_settings(data.dataset.gamma);
+            let ci = ChangeIntervalSettings {
+                confidence: b.confidence,
+                replicates: b.replicates.min(CHANGE_INTERVAL_REPLICATES),
+                seed: b.seed,
+                threads: b.threads,
+            };
+            Some(change_intervals(
+                episodes,
+                |eps| SigmaGirlCost::with_episodes(cost_settings.clone(), eps),
+                &s.change_points,
+                result.min_len,
+                &ci,
+            )?)
+        }
+        _ => None,
+    };
     Ok(ReplayResult {
         source: what.to_string(),
         settings: ReplaySettings {
@@ -168,6 +208,10 @@ pub fn replay_dataset(
         events: w.events().to_vec(),
         result,
         regime_intervals,
+        change_points_ci: change
+            .as_ref()
+            .map_or_else(Vec::new, |c| c.intervals.clone()),
+        change_intervals: change,
     })
 }
 

@@ -11,7 +11,7 @@ use regimewatch::cost::sigma_girl::SigmaGirlCost;
 use regimewatch::replay::{replay, ReplayResult, ReplaySettings};
 use regimewatch::report;
 use regimewatch::search::run_segment;
-use serde_json::Value;
+use serde_json::{json, Value};
 
 fn repo() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR"))
@@ -369,8 +369,11 @@ fn a_malformed_data_file_gives_an_error_naming_file_line_and_column() {
 
 #[test]
 fn segment_data_on_the_como_table_equals_the_replay() {
+    // The replay's change intervals use at most CHANGE_INTERVAL_REPLICATES replicates: with as
+    // many, segment's intervals of the same change points are the same, bit for bit.
+    let replicates = regimewatch::replay::CHANGE_INTERVAL_REPLICATES.to_string();
     let out = binary()
-        .args(["segment", "--json", "--data"])
+        .args(["segment", "--json", "--bootstrap", &replicates, "--data"])
         .arg(repo().join("fixtures/como/daily.csv"))
         .output()
         .unwrap();
@@ -380,7 +383,74 @@ fn segment_data_on_the_como_table_equals_the_replay() {
         String::from_utf8_lossy(&out.stderr)
     );
     let v: Value = serde_json::from_slice(&out.stdout).unwrap();
-    assert_eq!(v, report::segment::to_json(&fixture_replay().result));
+    let r = fixture_replay();
+    assert_eq!(
+        v,
+        report::segment::to_json_with_intervals(&r.result, &report::replay::result_intervals(r))
+    );
+    assert_eq!(
+        v["penalized"]["change_points_ci"],
+        json!(r.change_points_ci)
+    );
+}
+
+/// Every change of the selected segmentation has an interval of plausible years, and the
+/// JSON, the text and the figure show them.
+#[test]
+fn the_selected_change_points_have_intervals_in_json_text_and_figure() {
+    let r = fixture_replay();
+    let seg = r.result.selected().unwrap();
+    assert_eq!(r.change_points_ci.len(), seg.change_points.len());
+    let ci = r.change_intervals.as_ref().unwrap();
+    assert_eq!(
+        ci.replicates,
+        regimewatch::replay::CHANGE_INTERVAL_REPLICATES
+    );
+    assert_eq!(ci.failed, vec![0; seg.change_points.len()]);
+    for (j, (&c, &[lo, hi])) in seg
+        .change_points
+        .iter()
+        .zip(&r.change_points_ci)
+        .enumerate()
+    {
+        // Within the span between the neighbouring changes, regimes of ≥ min_len years.
+        let a = if j == 0 { 0 } else { seg.change_points[j - 1] };
+        let b = seg
+            .change_points
+            .get(j + 1)
+            .copied()
+            .unwrap_or(r.years.len());
+        assert!(
+            a + 2 <= lo && lo <= hi && hi + 2 <= b,
+            "{c}: [{lo}, {hi}] in {a}..{b}"
+        );
+    }
+    let v = report::replay::to_json(r);
+    assert_eq!(
+        v["penalized"]["change_points_ci"],
+        json!(r.change_points_ci)
+    );
+    assert_eq!(v["change_intervals"]["method"], "within-regime bootstrap");
+    let k = seg.k;
+    assert_eq!(
+        v["segmentations"][k - 1]["change_points_ci"],
+        json!(r.change_points_ci)
+    );
+    let text = report::replay::summary(r);
+    let [lo, hi] = r.change_points_ci[0];
+    let first = format!(
+        "{} [{}–{}]",
+        r.years[seg.change_points[0]], r.years[lo], r.years[hi]
+    );
+    assert!(text.contains(&first), "{text}");
+    let svg = report::figures::regimes_svg(
+        &r.result,
+        &r.years,
+        &r.feature_names,
+        &report::replay::result_intervals(r),
+    )
+    .unwrap();
+    assert!(svg.contains("grey bands: 90% intervals"), "title");
 }
 
 /// The weight intervals of the selected regimes: one per regime, inside the simplex's box, and

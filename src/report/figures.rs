@@ -4,7 +4,9 @@
 //! - [`regimes_svg`] (`regimes.svg`): the optimal regimes for every number of regimes k, one
 //!   row per k, as the paper's Fig. 20. Each regime is a bar over its years, coloured by the
 //!   objective that dominates its weights ω; the first year of every regime after the first is
-//!   written on the bar; the selected k is marked.
+//!   written on the bar; the selected k is marked. Where change-point intervals were computed
+//!   (`search::change_interval`), each change's interval of plausible years is a grey band
+//!   over its row.
 //! - [`weights_svg`] (`weights.svg`): the weights of each regime of the selected k as stacked
 //!   bars over the years (deficit, flood, drought, in percent), change years marked.
 //! - [`loss_svg`] (`loss.svg`): the total cost Σ C of the optimal k-regime segmentation against
@@ -138,6 +140,7 @@ pub fn regimes_svg<S: RegimeSolution>(
     result: &SegmentResult<S>,
     years: &[i32],
     names: &[String],
+    intervals: &super::segment::ResultIntervals,
 ) -> Result<String> {
     let kmax = result.segmentations.len().max(1) as i32;
     let (x0, x1) = year_span(years);
@@ -155,11 +158,17 @@ pub fn regimes_svg<S: RegimeSolution>(
                 .flat_map(|s| s.regimes.iter()),
         );
         let legend = feature_legend(names, q, "mostly ");
-        let body = header(
-            &root,
-            "When did the operator's priorities change? The best split into k regimes, for every k",
-            &legend,
-        )?;
+        let title = match intervals.by_k.iter().flatten().next() {
+            Some(ci) => format!(
+                "When did the operator's priorities change? The best split into k regimes, for \
+                 every k (grey bands: {:.0}% intervals of the change years)",
+                100.0 * ci.confidence
+            ),
+            None => "When did the operator's priorities change? The best split into k regimes, \
+                     for every k"
+                .to_string(),
+        };
+        let body = header(&root, &title, &legend)?;
         let mut chart = ChartBuilder::on(&body)
             .margin(12)
             .margin_top(4)
@@ -221,15 +230,31 @@ pub fn regimes_svg<S: RegimeSolution>(
                         fill.mix(0.85).filled(),
                     )))
                     .map_err(e)?;
-                if i > 0 {
+            }
+            // Each change's interval of plausible years: a band over the bars, under the labels.
+            let ci = intervals.by_k.get(ks.k - 1).and_then(Option::as_ref);
+            for &[lo, hi] in ci.map_or(&[][..], |c| c.intervals.as_slice()) {
+                if let (Some(&ylo), Some(&yhi)) = (years.get(lo), years.get(hi)) {
                     chart
-                        .draw_series(std::iter::once(Text::new(
-                            years[r.start].to_string(),
-                            (a + 0.25, SegmentValue::CenterOf(row)),
-                            label_style.clone(),
+                        .draw_series(std::iter::once(Rectangle::new(
+                            [
+                                (ylo as f64, SegmentValue::Exact(row)),
+                                (yhi as f64 + 1.0, SegmentValue::Exact(row + 1)),
+                            ],
+                            BLACK.mix(0.22).filled(),
                         )))
                         .map_err(e)?;
                 }
+            }
+            for r in seg.regimes.iter().skip(1) {
+                let a = years[r.start] as f64 + 0.12;
+                chart
+                    .draw_series(std::iter::once(Text::new(
+                        years[r.start].to_string(),
+                        (a + 0.25, SegmentValue::CenterOf(row)),
+                        label_style.clone(),
+                    )))
+                    .map_err(e)?;
             }
         }
         // White gaps between the rows.
@@ -480,7 +505,12 @@ pub fn write_all(r: &ReplayResult, dir: &Path) -> Result<Vec<PathBuf>> {
     let mut files = vec![
         (
             "regimes.svg",
-            regimes_svg(&r.result, &r.years, &r.feature_names)?,
+            regimes_svg(
+                &r.result,
+                &r.years,
+                &r.feature_names,
+                &super::replay::result_intervals(r),
+            )?,
         ),
         ("loss.svg", loss_svg(&r.result)?),
     ];

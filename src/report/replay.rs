@@ -7,7 +7,9 @@
 //! JSON: the `segment --json` object ([`super::segment::to_json`]) plus
 //! `"start_year"`, `"events"` (the `regime_shift` events, docs/search.md), `"years"` (the
 //! calendar year of each episode), `"statuses"` (one per year, [`crate::watcher::Status`]), `"source"` and
-//! `"settings"`.
+//! `"settings"`; with the bootstrap, the selected regimes' `"weights_ci"` and the selected
+//! segmentation's `"change_points_ci"` (`penalized.change_points_ci` and on the matching k of
+//! `segmentations`, as `segment --json` gives them) and `"change_intervals"`.
 
 use std::fmt::Write as _;
 
@@ -113,6 +115,24 @@ pub fn summary(r: &ReplayResult) -> String {
         Some(s) => {
             let _ = writeln!(out, "Selected: k = {} regimes", s.k);
             regimes_lines(&mut out, s, r, &r.regime_intervals);
+            if let Some(ci) = &r.change_intervals {
+                let changes: Vec<String> = s
+                    .change_points
+                    .iter()
+                    .zip(&ci.intervals)
+                    .map(|(&c, &[lo, hi])| format!("{} [{}–{}]", y(c), y(lo), y(hi)))
+                    .collect();
+                if !changes.is_empty() {
+                    let _ = writeln!(
+                        out,
+                        "  changes: {}\n  [change years: {:.0}% within-regime bootstrap \
+                         intervals, {} replicates]",
+                        changes.join(", "),
+                        100.0 * ci.confidence,
+                        ci.replicates
+                    );
+                }
+            }
         }
         None => {
             let _ = writeln!(out, "Selected: none (no allowed segmentation)");
@@ -158,5 +178,29 @@ pub fn to_json(r: &ReplayResult) -> Value {
             g["uncertainty"] = json!(u);
         }
     }
+    super::segment::add_intervals(&mut v, &result_intervals(r));
     v
+}
+
+/// The replay's change-point intervals in the form `segment` reports them: on the selected
+/// segmentation and on the k whose change points are the same.
+pub fn result_intervals(r: &ReplayResult) -> super::segment::ResultIntervals {
+    let Some(ci) = &r.change_intervals else {
+        return super::segment::ResultIntervals::none("no bootstrap (--bootstrap 0)");
+    };
+    let selected = r.result.selected().map(|s| s.change_points.as_slice());
+    super::segment::ResultIntervals {
+        by_k: r
+            .result
+            .segmentations
+            .iter()
+            .map(|k| {
+                let same = k.segmentation.as_ref().map(|s| s.change_points.as_slice()) == selected;
+                (same && selected.is_some()).then(|| ci.clone())
+            })
+            .collect(),
+        selected: Some(ci.clone()),
+        computed_for: "the selected segmentation only (Σ-GIRL cost)".into(),
+        missing: None,
+    }
 }
