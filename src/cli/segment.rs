@@ -113,7 +113,7 @@ pub fn run(args: SegmentArgs) -> anyhow::Result<()> {
         seed: args.seed,
         threads: 0,
     };
-    let intervals = (args.bootstrap > 0).then(|| ChangeIntervalSettings {
+    let intervals = (args.bootstrap > 0).then_some(ChangeIntervalSettings {
         confidence: args.confidence,
         replicates: args.bootstrap,
         seed: args.seed,

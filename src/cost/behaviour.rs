@@ -186,6 +186,24 @@ mod tests {
     }
 
     #[test]
+    fn a_history_from_episode_statistics_is_the_history_from_the_episodes_bit_for_bit() {
+        let eps = episodes(-0.7, 9, 5);
+        let a = BehaviourCost::with_episodes(eps.clone()).unwrap();
+        let stats: Vec<_> = eps
+            .iter()
+            .enumerate()
+            .map(|(t, e)| BehaviourCost::episode_stats(e, t).unwrap())
+            .collect();
+        let b = BehaviourCost::with_episode_stats(stats).unwrap();
+        for (u, v) in [(0, 8), (3, 4), (2, 7)] {
+            assert_eq!(
+                a.fit(u, v).unwrap().cost.to_bits(),
+                b.fit(u, v).unwrap().cost.to_bits()
+            );
+        }
+    }
+
+    #[test]
     fn the_cost_from_prefix_sums_is_the_maximised_gaussian_log_likelihood_of_a_fresh_fit() {
         let eps = episodes(-0.9, 12, 3);
         let cost = BehaviourCost::with_episodes(eps.clone()).unwrap();
