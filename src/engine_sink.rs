@@ -267,11 +267,7 @@ impl EpisodeSink for NsSink {
         let confirm_here = self.confirmer.as_ref().map(|c| c.settings());
         let same_confirm = match (state.confirm.as_ref(), confirm_here) {
             (None, None) => true,
-            (Some(a), Some(b)) => a.settle == b.settle
-                && a.tolerance == b.tolerance
-                && a.calibration.alarm_level == b.calibration.alarm_level
-                && a.calibration.permutations == b.calibration.permutations
-                && a.calibration.seed == b.calibration.seed,
+            (Some(a), Some(b)) => a.same_results_as(b),
             _ => false,
         };
         if !state.settings.same_results_as(&self.settings)

@@ -292,6 +292,10 @@ pub struct ConfirmArgs {
     /// With `--penalty calibrated`: how far (episodes) a change may move and stay the same.
     #[arg(long, default_value_t = 2)]
     pub tolerance: usize,
+    /// With `--penalty calibrated`: permute blocks of this many consecutive episodes (1: whole
+    /// episodes).
+    #[arg(long, default_value_t = 1)]
+    pub block: usize,
 }
 
 impl ConfirmArgs {
@@ -313,6 +317,7 @@ impl ConfirmArgs {
             },
             settle: self.settle,
             tolerance: self.tolerance,
+            block: self.block,
         };
         s.validate()?;
         Ok(s)

@@ -7,7 +7,9 @@
 //! JSON: the `segment --json` object ([`super::segment::to_json`]) plus
 //! `"start_year"`, `"events"` (the `regime_shift` events, docs/search.md), `"years"` (the
 //! calendar year of each episode), `"statuses"` (one per year, [`crate::watcher::Status`]), `"source"` and
-//! `"settings"`.
+//! `"settings"`; with the bootstrap, the selected regimes' `"weights_ci"` and the selected
+//! segmentation's `"change_points_ci"` (`penalized.change_points_ci` and on the matching k of
+//! `segmentations`, as `segment --json` gives them) and `"change_intervals"`.
 
 use std::fmt::Write as _;
 
@@ -144,6 +146,24 @@ pub fn summary(r: &ReplayResult) -> String {
         (None, Some(s)) => {
             let _ = writeln!(out, "Selected: k = {} regimes", s.k);
             regimes_lines(&mut out, s, r, &r.regime_intervals);
+            if let Some(ci) = &r.change_intervals {
+                let changes: Vec<String> = s
+                    .change_points
+                    .iter()
+                    .zip(&ci.intervals)
+                    .map(|(&c, &[lo, hi])| format!("{} [{}–{}]", y(c), y(lo), y(hi)))
+                    .collect();
+                if !changes.is_empty() {
+                    let _ = writeln!(
+                        out,
+                        "  changes: {}\n  [change years: {:.0}% within-regime bootstrap \
+                         intervals, {} replicates]",
+                        changes.join(", "),
+                        100.0 * ci.confidence,
+                        ci.replicates
+                    );
+                }
+            }
         }
         (None, None) => {
             let _ = writeln!(out, "Selected: none (no allowed segmentation)");
@@ -166,16 +186,18 @@ pub fn summary(r: &ReplayResult) -> String {
 fn confirmed_lines(out: &mut String, c: &crate::replay::ConfirmedRegimes, r: &ReplayResult) {
     let labels: Vec<String> = r.years.iter().map(i32::to_string).collect();
     let last = r.tests.iter().rev().flatten().next();
+    let appeared = r
+        .alarms
+        .iter()
+        .filter(|a| a.kind == crate::search::events::ChangeKind::Appeared)
+        .count();
     let _ = writeln!(
         out,
         "\nConfirmed: {} regime{} ({} confirmed alarm{}, {} withdrawn){}",
         c.regimes.len(),
         if c.regimes.len() == 1 { "" } else { "s" },
-        r.alarms
-            .iter()
-            .filter(|a| a.kind == crate::search::events::ChangeKind::Appeared)
-            .count(),
-        if r.alarms.len() == 1 { "" } else { "s" },
+        appeared,
+        if appeared == 1 { "" } else { "s" },
         r.alarms
             .iter()
             .filter(|a| a.kind == crate::search::events::ChangeKind::Withdrawn)
@@ -194,6 +216,28 @@ fn confirmed_lines(out: &mut String, c: &crate::replay::ConfirmedRegimes, r: &Re
             None => String::new(),
         }
     );
+    if !c.change_points.is_empty() {
+        let y = |i: usize| labels[i].clone();
+        let changes: Vec<String> = match &r.change_intervals {
+            Some(ci) => c
+                .change_points
+                .iter()
+                .zip(&ci.intervals)
+                .map(|(&p, &[lo, hi])| format!("{} [{}–{}]", y(p), y(lo), y(hi)))
+                .collect(),
+            None => c.change_points.iter().map(|&p| y(p)).collect(),
+        };
+        let _ = writeln!(out, "  confirmed changes: {}", changes.join(", "));
+        if let Some(ci) = &r.change_intervals {
+            let _ = writeln!(
+                out,
+                "  [change years: {:.0}% within-regime bootstrap intervals (behaviour cost), {} \
+                 replicates]",
+                100.0 * ci.confidence,
+                ci.replicates
+            );
+        }
+    }
     for (j, &(a, b)) in c.regimes.iter().enumerate() {
         let ci = r.regime_intervals.get(j).map(|u| u.intervals.as_slice());
         let _ = writeln!(
@@ -247,6 +291,8 @@ pub fn to_json(r: &ReplayResult) -> Value {
             v["confirmed"] = json!({
                 "change_points": c.change_points,
                 "change_labels": c.change_points.iter().map(|&i| labels(i)).collect::<Vec<_>>(),
+                "change_points_ci": r.change_intervals.as_ref().map(|ci| &ci.intervals),
+                "change_intervals": r.change_intervals,
                 "regimes": c.regimes.iter().enumerate().map(|(j, &(a, b))| {
                     let u = r.regime_intervals.get(j);
                     json!({
@@ -266,5 +312,35 @@ pub fn to_json(r: &ReplayResult) -> Value {
             }
         }
     }
+    super::segment::add_intervals(&mut v, &result_intervals(r));
     v
+}
+
+/// The replay's change-point intervals in the form `segment` reports them: on the selected
+/// segmentation and on the k whose change points are the same.
+pub fn result_intervals(r: &ReplayResult) -> super::segment::ResultIntervals {
+    if r.confirmed.is_some() {
+        return super::segment::ResultIntervals::none(
+            "with confirmation the change-year intervals are those of the confirmed changes \
+             (`confirmed.change_points_ci`)",
+        );
+    }
+    let Some(ci) = &r.change_intervals else {
+        return super::segment::ResultIntervals::none("no bootstrap (--bootstrap 0)");
+    };
+    let selected = r.result.selected().map(|s| s.change_points.as_slice());
+    super::segment::ResultIntervals {
+        by_k: r
+            .result
+            .segmentations
+            .iter()
+            .map(|k| {
+                let same = k.segmentation.as_ref().map(|s| s.change_points.as_slice()) == selected;
+                (same && selected.is_some()).then(|| ci.clone())
+            })
+            .collect(),
+        selected: Some(ci.clone()),
+        computed_for: "the selected segmentation only (Σ-GIRL cost)".into(),
+        missing: None,
+    }
 }

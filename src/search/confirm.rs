@@ -4,15 +4,19 @@
 //! far — is S_T = max_k (F(1) − F(k))/(k − 1) larger than it would be if the episodes were
 //! exchangeable? — and keeps a change only when the answer has been "yes, here" for a while:
 //!
-//! 1. **Significance at α.** S_T is compared with S on random permutations of the T episodes
-//!    seen (permutation b of episode count T draws from ChaCha8 stream `T·2³² + b` of the seed,
-//!    so the answer does not depend on the thread count or on when the confirmer was
-//!    restored). With B permutations the history is *significant* iff
-//!    p = (1 + #{S_b ≥ S_T})/(B + 1) ≤ α. The permutations are drawn in order and the test
-//!    stops as soon as #{S_b ≥ S_T} > α(B + 1) − 1 (from then on p > α whatever the remaining
-//!    draws give; the reported p is then (1 + #exceed)/(1 + #drawn)). A significant history is
-//!    segmented by the penalized search at the calibrated β_α (the ⌊α(B + 1)⌋-th largest S_b),
-//!    exactly as `segment --penalty calibrated` does.
+//! 1. **Significance at α, over every look.** The statistic of each prefix t = 2·min_len..T,
+//!    S_t = max_k (F(1, t) − F(k, t))/(k − 1), is computed for the observed order and for B
+//!    random permutations of the T episodes seen (permutation b of episode count T draws from
+//!    ChaCha8 stream `T·2³² + b` of the seed, so the answer does not depend on the thread count
+//!    or on when the confirmer was restored; with `block` > 1 blocks of consecutive episodes
+//!    are permuted, keeping year-to-year dependence in the null). A test at α after every
+//!    episode would look at the data dozens of times; so the looks are combined by the
+//!    standardized max-T of Westfall and Young: at each look the B + 1 paths are standardized
+//!    by their mean and standard deviation there, each path's statistic is the maximum of its
+//!    standardized values over the looks, and the observed history is *significant* iff
+//!    p = #{paths whose maximum ≥ the observed one}/(B + 1) ≤ α. A significant history is
+//!    segmented by the penalized search at the calibrated β_α of the last look (the
+//!    ⌊α(B + 1)⌋-th largest permuted S_T), as `segment --penalty calibrated` does.
 //! 2. **Settled position.** A change point of the calibrated segmentation becomes a *candidate*;
 //!    it is **confirmed** — and only then raises a `regime_shift` alarm — once the calibrated
 //!    segmentation has had a change point within ±`tolerance` episodes of it after `settle`
@@ -22,12 +26,12 @@
 //!    ±`tolerance` of it; while it stands its position follows the nearest calibrated change
 //!    point (within the tolerance).
 //!
-//! Under no change, the probability that a given episode's test is significant is ≤ α; an alarm
-//! additionally needs `settle` consecutive significant tests agreeing on the position, so the
-//! per-history false-alarm rate is measured, not assumed (docs/detection.md). The cost per
-//! episode is up to B + 1 cost tables of the history so far (a cost that rebuilds from prefix
-//! sums, like the behaviour cost, makes that milliseconds); stopping early makes change-free
-//! stretches cheap.
+//! Under no change and exchangeable episodes, the probability that the test at T is significant
+//! is ≤ α for every look up to T together; an alarm additionally needs `settle` consecutive
+//! significant tests agreeing on the position. The tests at successive T are not one sequential
+//! test, so the per-history false-alarm rate is measured, not assumed (docs/detection.md). The
+//! cost per episode is B + 1 cost tables of the history so far (a cost that rebuilds from prefix
+//! sums, like the behaviour cost, makes that milliseconds).
 
 use serde::{Deserialize, Serialize};
 
@@ -55,6 +59,15 @@ pub struct ConfirmSettings {
     /// How far (episodes) a change point may move and still count as the same change
     /// (default 2).
     pub tolerance: usize,
+    /// Permute blocks of this many consecutive episodes (default 1: whole episodes). Blocks
+    /// keep the dependence between neighbouring episodes (a reservoir carries storage from one
+    /// year to the next) in the null.
+    #[serde(default = "one")]
+    pub block: usize,
+}
+
+fn one() -> usize {
+    1
 }
 
 impl Default for ConfirmSettings {
@@ -65,11 +78,22 @@ impl Default for ConfirmSettings {
             calibration: CalibrationSettings::default(),
             settle: 3,
             tolerance: 2,
+            block: 1,
         }
     }
 }
 
 impl ConfirmSettings {
+    /// Whether `other` gives the same results (every setting but the worker threads equal).
+    pub fn same_results_as(&self, other: &ConfirmSettings) -> bool {
+        let strip = |c: &ConfirmSettings| {
+            let mut c = c.clone();
+            c.calibration.threads = 0;
+            c
+        };
+        strip(self) == strip(other)
+    }
+
     /// Checks K ≥ 1, the minimum length ≥ 1, the calibration and settle ≥ 1.
     pub fn validate(&self) -> Result<()> {
         if self.max_regimes == 0 {
@@ -77,6 +101,9 @@ impl ConfirmSettings {
         }
         if self.min_len == 0 {
             return Err(Error::setting("min_len", 0, "a minimum regime length ≥ 1"));
+        }
+        if self.block == 0 {
+            return Err(Error::setting("block", 0, "blocks of at least 1 episode"));
         }
         if self.settle == 0 {
             return Err(Error::setting(
@@ -332,11 +359,16 @@ impl<D: IncrementalCost + Resample + Sync> Confirmer<D> {
         // The path S_first..S_T of the observed order, then of each permutation.
         let observed = gain_path(&self.dp, first, t);
         let nulls: Vec<Result<Vec<f64>>> = crate::parallel::map(b_total, cal.threads, |b| {
-            let mut order: Vec<usize> = (0..t).collect();
+            let block = self.settings.block;
+            let mut blocks: Vec<usize> = (0..t.div_ceil(block)).collect();
             let mut r = rng::stream(cal.seed, ((t as u64) << 32) | b as u64);
-            for i in (1..t).rev() {
-                order.swap(i, rng::index(&mut r, i + 1));
+            for i in (1..blocks.len()).rev() {
+                blocks.swap(i, rng::index(&mut r, i + 1));
             }
+            let order: Vec<usize> = blocks
+                .iter()
+                .flat_map(|&k| k * block..((k + 1) * block).min(t))
+                .collect();
             let cost = self.cost.resampled(&order)?;
             let cache = CostCache::from_cost(&CostOnly(&cost), self.settings.min_len)?;
             let dp = DpTable::build(&cache, self.settings.max_regimes)?;
