@@ -25,6 +25,7 @@ use regimewatch::cost::sigma_girl::{SigmaGirlCost, SigmaGirlCostSettings};
 use regimewatch::cost::{IntervalCost, RegimeSolution};
 use regimewatch::data::Episode;
 use regimewatch::report;
+use regimewatch::uncertainty::{bootstrap_regimes, BootstrapSettings, WeightIntervals};
 use regimewatch::report::segment::ResultIntervals;
 use regimewatch::search::{
     calibrated_segment, change_intervals, run_segment, Calibration, CalibrationSettings,
@@ -55,7 +56,7 @@ pub struct SegmentArgs {
     #[command(flatten)]
     irl: IrlArgs,
     /// The interval cost of `--data`.
-    #[arg(long, value_enum, default_value_t = CostArg::Paper)]
+    #[arg(long, value_enum, default_value_t = CostArg::Behaviour)]
     cost: CostArg,
     /// `--data` is a Lake Como daily table (detected from its header when not given).
     #[arg(long)]
@@ -69,11 +70,13 @@ pub struct SegmentArgs {
     /// Minimum regime length in episodes.
     #[arg(long, default_value_t = 2)]
     min_len: usize,
-    /// Penalty β per regime of the penalized search: `auto` (knee of the k-curve), a number, or
-    /// `calibrated` (with `--data`: permutations of whole episodes set β so that change-free
-    /// data report a change with probability ≤ --alarm-level).
-    #[arg(long, default_value = "auto")]
-    penalty: String,
+    /// Penalty β per regime of the penalized search: `calibrated` (permutations of whole
+    /// episodes set β so that change-free data report a change with probability ≤
+    /// --alarm-level; the default with `--cost behaviour` and `both`), `knee` (alias `auto`:
+    /// the knee of the k-curve; the default with `--cost paper` and `--costs`, where
+    /// calibration costs B + 1 batch runs or is impossible), or a number.
+    #[arg(long)]
+    penalty: Option<String>,
     /// With `--penalty calibrated`: the largest acceptable false-alarm probability α.
     #[arg(long, default_value_t = 0.05)]
     alarm_level: f64,
@@ -97,14 +100,30 @@ pub struct SegmentArgs {
 
 /// Runs `regimewatch segment`.
 pub fn run(args: SegmentArgs) -> anyhow::Result<()> {
-    let calibrated = args.penalty == "calibrated";
+    let penalty = match &args.penalty {
+        Some(p) => p.clone(),
+        None if args.costs.is_none() && args.cost != CostArg::Paper => "calibrated".into(),
+        None => {
+            eprintln!(
+                "note: the knee rule chooses k (--penalty knee); it is not a test of whether the \
+                 changes are real{}",
+                if args.costs.is_some() {
+                    " (a precomputed cost matrix has no episodes to permute)"
+                } else {
+                    ": --penalty calibrated tests them (B + 1 batch runs of the Σ-GIRL cost)"
+                }
+            );
+            "knee".into()
+        }
+    };
+    let calibrated = penalty == "calibrated";
     let settings = SegmentSettings {
         max_regimes: args.max_regimes,
         min_len: args.min_len,
         penalty: if calibrated {
             PenaltyMode::Auto // replaced by the calibrated β
         } else {
-            args.penalty.parse::<PenaltyMode>()?
+            penalty.parse::<PenaltyMode>()?
         },
     };
     let calibration = CalibrationSettings {
@@ -178,16 +197,30 @@ pub fn run(args: SegmentArgs) -> anyhow::Result<()> {
                     )
                     .with_context(what)
                 }
-                CostArg::Behaviour => segment_data(
-                    &data.episodes,
-                    BehaviourCost::with_episodes,
-                    &settings,
-                    calibration.as_ref(),
-                    |r| behaviour_intervals(&data.episodes, r, intervals),
-                    &labels,
-                    args.json,
-                )
-                .with_context(what),
+                CostArg::Behaviour => {
+                    let (result, cal) = behaviour_segment(
+                        &data.episodes,
+                        &settings,
+                        calibration.as_ref(),
+                    )
+                    .with_context(what)?;
+                    let ci = behaviour_intervals(&data.episodes, &result, intervals)
+                        .with_context(what)?;
+                    let bootstrap = (args.bootstrap > 0).then(|| BootstrapSettings {
+                        replicates: args.bootstrap,
+                        confidence: args.confidence,
+                        seed: args.seed,
+                        threads: 0,
+                    });
+                    let weights = regime_weights(
+                        &data,
+                        &args.irl.settings()?,
+                        bootstrap.as_ref(),
+                        &result,
+                    )
+                    .with_context(what)?;
+                    print_behaviour(&result, cal.as_ref(), &ci, &weights, &data, args.json)
+                }
                 CostArg::Both => {
                     let c = calibration
                         .as_ref()
@@ -356,6 +389,137 @@ where
     };
     let intervals = intervals(&result)?;
     print_result(&result, calibration.as_ref(), &intervals, labels, json)
+}
+
+/// The behaviour cost's segmentation, calibrated or not.
+fn behaviour_segment(
+    episodes: &[Episode],
+    settings: &SegmentSettings,
+    calibration: Option<&CalibrationSettings>,
+) -> anyhow::Result<(SegmentResult<BehaviourSolution>, Option<Calibration>)> {
+    Ok(match calibration {
+        None => (
+            run_segment(&BehaviourCost::with_episodes(episodes.to_vec())?, settings)?,
+            None,
+        ),
+        Some(c) => {
+            let (r, cal) = calibrated_segment(episodes, BehaviourCost::with_episodes, settings, c)?;
+            (r, Some(cal))
+        }
+    })
+}
+
+/// What each regime of a behaviour segmentation balances: Σ-GIRL on the regime's episodes
+/// (the `fit` pipeline of the IRL flags), with episode-bootstrap intervals.
+struct RegimeWeights {
+    /// Per selected regime: (start, end), the fit's ω or why there is none, the intervals.
+    regimes: Vec<((usize, usize), Result<Vec<f64>, String>, Option<WeightIntervals>)>,
+}
+
+fn regime_weights(
+    data: &regimewatch::data::Dataset,
+    irl: &regimewatch::fit::IrlSettings,
+    bootstrap: Option<&BootstrapSettings>,
+    result: &SegmentResult<BehaviourSolution>,
+) -> anyhow::Result<RegimeWeights> {
+    let Some(s) = result.selected() else {
+        return Ok(RegimeWeights {
+            regimes: Vec::new(),
+        });
+    };
+    let spans: Vec<(usize, usize)> = s.regimes.iter().map(|r| (r.start, r.end)).collect();
+    let fits: Vec<Result<Vec<f64>, String>> = spans
+        .iter()
+        .map(|&(a, b)| {
+            regimewatch::fit::fit_episodes(
+                &data.episodes[a..=b],
+                data.gamma,
+                &data.state_names,
+                data.feature_names.clone(),
+                irl,
+            )
+            .map(|f| f.solution.weights)
+            .map_err(|e| e.to_string())
+        })
+        .collect();
+    let intervals = match bootstrap {
+        Some(b) if fits.iter().all(Result::is_ok) => {
+            bootstrap_regimes(&data.episodes, data.gamma, &spans, irl, b)?
+                .into_iter()
+                .map(Some)
+                .collect()
+        }
+        _ => vec![None; spans.len()],
+    };
+    Ok(RegimeWeights {
+        regimes: spans
+            .into_iter()
+            .zip(fits)
+            .zip(intervals)
+            .map(|((s, f), u)| (s, f, u))
+            .collect(),
+    })
+}
+
+fn print_behaviour(
+    result: &SegmentResult<BehaviourSolution>,
+    calibration: Option<&Calibration>,
+    intervals: &ResultIntervals,
+    weights: &RegimeWeights,
+    data: &regimewatch::data::Dataset,
+    json: bool,
+) -> anyhow::Result<()> {
+    if json {
+        let mut v = report::segment::to_json_with_intervals(result, intervals);
+        if let Some(c) = calibration {
+            v["calibration"] = serde_json::to_value(c)?;
+        }
+        if let Some(regimes) = v["penalized"]["regimes"].as_array_mut() {
+            for (g, (_, w, u)) in regimes.iter_mut().zip(&weights.regimes) {
+                match w {
+                    Ok(w) => g["weights"] = serde_json::json!(w),
+                    Err(why) => g["weights_note"] = serde_json::json!(why),
+                }
+                g["weights_method"] = serde_json::json!("sigma-girl on the regime's episodes");
+                if let Some(u) = u {
+                    g["weights_ci"] = serde_json::json!(u.intervals);
+                    g["uncertainty"] = serde_json::json!(u);
+                }
+            }
+        }
+        println!("{}", serde_json::to_string_pretty(&v)?);
+        return Ok(());
+    }
+    print!(
+        "{}",
+        report::segment::to_table_with_intervals(result, &data.labels, calibration, intervals)
+    );
+    if !weights.regimes.is_empty() {
+        println!("\nWhat each selected regime balances (Σ-GIRL on its episodes):");
+        for ((a, b), w, u) in &weights.regimes {
+            let span = report::watch::span_text(&data.labels, *a, *b, "ep");
+            match w {
+                Ok(w) => println!(
+                    "  {span:<24} {}",
+                    report::weights::named_with_intervals(
+                        &data.feature_names,
+                        Some(w),
+                        u.as_ref().map(|u| u.intervals.as_slice())
+                    )
+                ),
+                Err(why) => println!("  {span:<24} no weights: {why}"),
+            }
+        }
+        if let Some(Some(u)) = weights.regimes.first().map(|r| &r.2) {
+            println!(
+                "  [intervals: {:.0}% episode-bootstrap percentile intervals, {} replicates per \
+                 regime]",
+                100.0 * u.confidence,
+                u.replicates
+            );
+        }
+    }
+    Ok(())
 }
 
 /// The shared tail of every cost source: print the result (with its change-point intervals
