@@ -331,9 +331,10 @@ pub fn run(
                     seed: b.seed.wrapping_add(seed),
                     ..b.clone()
                 };
-                for (u, (_, _, w)) in bootstrap_regimes(&hist.episodes, hist.gamma, &spans, &irl, &b)?
-                    .iter()
-                    .zip(&hist.regimes)
+                for (u, (_, _, w)) in
+                    bootstrap_regimes(&hist.episodes, hist.gamma, &spans, &irl, &b)?
+                        .iter()
+                        .zip(&hist.regimes)
                 {
                     for (&[lo, hi], &x) in u.intervals.iter().zip(w) {
                         r.intervals += 1;

@@ -38,10 +38,10 @@ use serde_json::{json, Value};
 
 use crate::cost::behaviour::BehaviourCost;
 use crate::cost::sigma_girl::SigmaGirlCost;
-use crate::search::{ConfirmSettings, Confirmer};
 use crate::data::{ActionSpace, Episode};
 use crate::error::{Error, Result};
 use crate::report;
+use crate::search::{ConfirmSettings, Confirmer};
 use crate::transport::sink::{
     EpisodeMeta, EpisodeSink, SinkEvent, SinkFactory, SinkStatus, StreamInfo,
 };

@@ -35,8 +35,8 @@ use crate::cost::sigma_girl::SigmaGirlCost;
 use crate::cost::{IntervalCost, RegimeSolution};
 use crate::error::{Error, Result};
 use crate::search::{
-    change_intervals, Alarm, ChangeIntervalSettings, ChangeIntervals, ChangeTest,
-    ConfirmSettings, ConfirmStatus, Confirmer, RegimeShift, SegmentResult, Watch,
+    change_intervals, Alarm, ChangeIntervalSettings, ChangeIntervals, ChangeTest, ConfirmSettings,
+    ConfirmStatus, Confirmer, RegimeShift, SegmentResult, Watch,
 };
 use crate::uncertainty::{bootstrap_regimes, BootstrapSettings, WeightIntervals};
 use crate::watcher::{self, Status, WatcherSettings};
@@ -290,7 +290,10 @@ pub fn replay_dataset(
             pipeline: settings.pipeline,
             watcher: ws,
             bootstrap: settings.bootstrap.clone(),
-            confirm: settings.confirm.as_ref().map(|c| settings.confirm_settings(c)),
+            confirm: settings
+                .confirm
+                .as_ref()
+                .map(|c| settings.confirm_settings(c)),
         },
         years: data.years.clone(),
         feature_names: data.dataset.feature_names.clone(),
@@ -302,7 +305,9 @@ pub fn replay_dataset(
             .as_ref()
             .map_or_else(Vec::new, |c| c.intervals.clone()),
         change_intervals: change,
-        alarms: confirmer.as_ref().map_or(Vec::new(), |c| c.alarms().to_vec()),
+        alarms: confirmer
+            .as_ref()
+            .map_or(Vec::new(), |c| c.alarms().to_vec()),
         tests,
         confirmed,
     })

@@ -923,13 +923,25 @@ fn como_the_monitor_decides_a_65_year_history_exactly_as_the_batch_search() {
     let sink = &summary(&records, &s)["sink"];
     let alarms = sink["confirmed_alarms"].as_array().unwrap();
     assert_eq!(alarms.len(), shifts.len());
-    assert!(!shifts.is_empty(), "the fixture history confirms at least one change");
+    assert!(
+        !shifts.is_empty(),
+        "the fixture history confirms at least one change"
+    );
     for (a, m) in alarms.iter().zip(&shifts) {
         assert_eq!(m["confirmed"], Value::Bool(true), "{m}");
-        for key in ["kind", "change_point", "change_label", "evidence", "change_points"] {
+        for key in [
+            "kind",
+            "change_point",
+            "change_label",
+            "evidence",
+            "change_points",
+        ] {
             assert_eq!(a[key], m[key], "summary alarm {a} vs event {m}");
         }
-        assert_eq!(m["label"], d.labels[m["episode"].as_u64().unwrap() as usize]);
+        assert_eq!(
+            m["label"],
+            d.labels[m["episode"].as_u64().unwrap() as usize]
+        );
     }
     assert!(episodes[1..]
         .iter()

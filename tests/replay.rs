@@ -386,7 +386,15 @@ fn segment_data_on_the_como_table_equals_the_replay() {
     // many, segment's intervals of the same change points are the same, bit for bit.
     let replicates = regimewatch::replay::CHANGE_INTERVAL_REPLICATES.to_string();
     let out = binary()
-        .args(["segment", "--json", "--bootstrap", &replicates, "--data"])
+        .args([
+            "segment",
+            "--cost",
+            "paper",
+            "--json",
+            "--bootstrap",
+            &replicates,
+            "--data",
+        ])
         .arg(repo().join("fixtures/como/daily.csv"))
         .output()
         .unwrap();
@@ -396,7 +404,7 @@ fn segment_data_on_the_como_table_equals_the_replay() {
         String::from_utf8_lossy(&out.stderr)
     );
     let v: Value = serde_json::from_slice(&out.stdout).unwrap();
-    let r = fixture_replay();
+    let r = knee_replay();
     assert_eq!(
         v,
         report::segment::to_json_with_intervals(&r.result, &report::replay::result_intervals(r))
@@ -411,7 +419,7 @@ fn segment_data_on_the_como_table_equals_the_replay() {
 /// JSON, the text and the figure show them.
 #[test]
 fn the_selected_change_points_have_intervals_in_json_text_and_figure() {
-    let r = fixture_replay();
+    let r = knee_replay();
     let seg = r.result.selected().unwrap();
     assert_eq!(r.change_points_ci.len(), seg.change_points.len());
     let ci = r.change_intervals.as_ref().unwrap();
@@ -472,7 +480,11 @@ fn the_selected_change_points_have_intervals_in_json_text_and_figure() {
 #[test]
 fn every_selected_regime_has_weight_intervals_that_mostly_cover_the_planted_weights() {
     let r = knee_replay();
-    assert_eq!(r.result, fixture_replay().result, "confirmation changed the search");
+    assert_eq!(
+        r.result,
+        fixture_replay().result,
+        "confirmation changed the search"
+    );
     let seg = r.result.selected().unwrap();
     assert_eq!(r.regime_intervals.len(), seg.regimes.len());
     let planted = truth();
@@ -532,8 +544,14 @@ fn the_default_replay_raises_few_confirmed_alarms_each_with_its_evidence() {
         assert!(a.confirmed && a.event == "regime_shift");
         match a.kind {
             regimewatch::search::events::ChangeKind::Appeared => {
-                assert!(a.evidence.significant && a.evidence.p_value <= 0.05, "{a:?}");
-                assert!(a.episode >= a.first_significant + 2, "settled in < 3 years: {a:?}");
+                assert!(
+                    a.evidence.significant && a.evidence.p_value <= 0.05,
+                    "{a:?}"
+                );
+                assert!(
+                    a.episode >= a.first_significant + 2,
+                    "settled in < 3 years: {a:?}"
+                );
                 standing.push(a.change_point);
             }
             _ => {
@@ -547,7 +565,9 @@ fn the_default_replay_raises_few_confirmed_alarms_each_with_its_evidence() {
         assert_eq!(r.tests[a.episode].as_ref(), Some(&a.evidence));
     }
     assert!(
-        r.alarms.iter().any(|a| r.year(a.change_point).abs_diff(1960) <= 4),
+        r.alarms
+            .iter()
+            .any(|a| r.year(a.change_point).abs_diff(1960) <= 4),
         "the planted 1960 change is never confirmed: {:?}",
         r.alarms
     );
@@ -599,8 +619,18 @@ fn the_monitor_sink_confirms_the_same_alarms_as_the_replay_across_a_restore() {
             alarms.push(ev.detail);
         }
     }
-    assert_eq!(alarms, serde_json::to_value(&r.alarms).unwrap().as_array().unwrap().clone());
-    assert!(!alarms.is_empty(), "the fixture raises at least one confirmed alarm");
+    assert_eq!(
+        alarms,
+        serde_json::to_value(&r.alarms)
+            .unwrap()
+            .as_array()
+            .unwrap()
+            .clone()
+    );
+    assert!(
+        !alarms.is_empty(),
+        "the fixture raises at least one confirmed alarm"
+    );
     let status = sink.status().unwrap();
     assert_eq!(status.detail["provisional"], Value::Bool(true));
     assert!(status.message.contains("test p ="), "{}", status.message);

@@ -101,7 +101,15 @@ fn both_costs_give_a_behaviour_and_an_intention_verdict() {
     );
     // without calibration the comparison is refused with a clear message
     let out = Command::new(env!("CARGO_BIN_EXE_regimewatch"))
-        .args(["segment", "--cost", "both", "--data", "x.csv"])
+        .args([
+            "segment",
+            "--cost",
+            "both",
+            "--penalty",
+            "knee",
+            "--data",
+            "x.csv",
+        ])
         .output()
         .unwrap();
     assert!(!out.status.success());

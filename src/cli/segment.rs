@@ -25,12 +25,12 @@ use regimewatch::cost::sigma_girl::{SigmaGirlCost, SigmaGirlCostSettings};
 use regimewatch::cost::{IntervalCost, RegimeSolution};
 use regimewatch::data::Episode;
 use regimewatch::report;
-use regimewatch::uncertainty::{bootstrap_regimes, BootstrapSettings, WeightIntervals};
 use regimewatch::report::segment::ResultIntervals;
 use regimewatch::search::{
     calibrated_segment, change_intervals, run_segment, Calibration, CalibrationSettings,
     ChangeIntervalSettings, ChangeIntervals, PenaltyMode, SegmentResult, SegmentSettings,
 };
+use regimewatch::uncertainty::{bootstrap_regimes, BootstrapSettings, WeightIntervals};
 
 /// The interval cost of `--data`.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
@@ -198,12 +198,9 @@ pub fn run(args: SegmentArgs) -> anyhow::Result<()> {
                     .with_context(what)
                 }
                 CostArg::Behaviour => {
-                    let (result, cal) = behaviour_segment(
-                        &data.episodes,
-                        &settings,
-                        calibration.as_ref(),
-                    )
-                    .with_context(what)?;
+                    let (result, cal) =
+                        behaviour_segment(&data.episodes, &settings, calibration.as_ref())
+                            .with_context(what)?;
                     let ci = behaviour_intervals(&data.episodes, &result, intervals)
                         .with_context(what)?;
                     let bootstrap = (args.bootstrap > 0).then(|| BootstrapSettings {
@@ -212,13 +209,9 @@ pub fn run(args: SegmentArgs) -> anyhow::Result<()> {
                         seed: args.seed,
                         threads: 0,
                     });
-                    let weights = regime_weights(
-                        &data,
-                        &args.irl.settings()?,
-                        bootstrap.as_ref(),
-                        &result,
-                    )
-                    .with_context(what)?;
+                    let weights =
+                        regime_weights(&data, &args.irl.settings()?, bootstrap.as_ref(), &result)
+                            .with_context(what)?;
                     print_behaviour(&result, cal.as_ref(), &ci, &weights, &data, args.json)
                 }
                 CostArg::Both => {
@@ -413,7 +406,11 @@ fn behaviour_segment(
 /// (the `fit` pipeline of the IRL flags), with episode-bootstrap intervals.
 struct RegimeWeights {
     /// Per selected regime: (start, end), the fit's ω or why there is none, the intervals.
-    regimes: Vec<((usize, usize), Result<Vec<f64>, String>, Option<WeightIntervals>)>,
+    regimes: Vec<(
+        (usize, usize),
+        Result<Vec<f64>, String>,
+        Option<WeightIntervals>,
+    )>,
 }
 
 fn regime_weights(

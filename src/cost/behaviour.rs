@@ -278,17 +278,22 @@ mod tests {
         for u in 0..14 {
             for v in u..14 {
                 let (a, b) = (cost.cost_value(u, v).unwrap(), cost.fit(u, v).unwrap().cost);
-                assert!((a - b).abs() <= 1e-9 * b.abs().max(1.0), "C({u}, {v}): {a} vs {b}");
+                assert!(
+                    (a - b).abs() <= 1e-9 * b.abs().max(1.0),
+                    "C({u}, {v}): {a} vs {b}"
+                );
             }
         }
         // reordered (with a repeat) = pushed in that order
         let order = [5, 2, 2, 13, 0, 7];
         let re = cost.resampled(&order).unwrap();
-        let pushed =
-            BehaviourCost::with_episodes(order.iter().map(|&i| eps[i].clone())).unwrap();
+        let pushed = BehaviourCost::with_episodes(order.iter().map(|&i| eps[i].clone())).unwrap();
         for (u, v) in [(0, 5), (1, 3), (2, 2), (3, 5)] {
             let (a, b) = (re.fit(u, v).unwrap().cost, pushed.fit(u, v).unwrap().cost);
-            assert!((a - b).abs() <= 1e-9 * b.abs().max(1.0), "C({u}, {v}): {a} vs {b}");
+            assert!(
+                (a - b).abs() <= 1e-9 * b.abs().max(1.0),
+                "C({u}, {v}): {a} vs {b}"
+            );
         }
         assert!(cost.resampled(&[14]).is_err());
     }

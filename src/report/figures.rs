@@ -593,12 +593,15 @@ pub fn detection_svg(
                 })
                 .collect();
             chart
-                .draw_series(bars.iter().map(|&(x, v)| {
-                    Rectangle::new([(x, 0.0), (x + 0.22, v)], color.filled())
-                }))
+                .draw_series(
+                    bars.iter()
+                        .map(|&(x, v)| Rectangle::new([(x, 0.0), (x + 0.22, v)], color.filled())),
+                )
                 .map_err(e)?
                 .label(label)
-                .legend(move |(x, y)| Rectangle::new([(x, y - 5), (x + 12, y + 5)], color.filled()));
+                .legend(move |(x, y)| {
+                    Rectangle::new([(x, y - 5), (x + 12, y + 5)], color.filled())
+                });
         }
         chart
             .draw_series(LineSeries::new(

@@ -18,9 +18,9 @@ use serde_json::{json, Value};
 use super::watch::{regime_status, span_text};
 use super::weights::named_with_intervals;
 use crate::replay::ReplayResult;
+use crate::search::ConfirmStatus;
 use crate::search::Segmentation;
 use crate::uncertainty::WeightIntervals;
-use crate::search::ConfirmStatus;
 use crate::watcher::Status;
 
 /// What one episode of a Como replay is: a year.

@@ -238,7 +238,9 @@ fn gain_path(dp: &DpTable, first: usize, last: usize) -> Vec<f64> {
                     let fk = dp.optimum_at(k, t);
                     (fk.is_finite() && f1.is_finite()).then(|| (f1 - fk) / (k - 1) as f64)
                 })
-                .fold(None, |best: Option<f64>, g| Some(best.map_or(g, |b| b.max(g))))
+                .fold(None, |best: Option<f64>, g| {
+                    Some(best.map_or(g, |b| b.max(g)))
+                })
                 .unwrap_or(0.0)
         })
         .collect()
@@ -458,7 +460,13 @@ impl<D: IncrementalCost + Resample + Sync> Confirmer<D> {
                     s.settle, test.p_value, test.alarm_level
                 )
             };
-            alarms.push((c.position, c.label, c.confirmed_at, ChangeKind::Withdrawn, reason));
+            alarms.push((
+                c.position,
+                c.label,
+                c.confirmed_at,
+                ChangeKind::Withdrawn,
+                reason,
+            ));
         }
         let mut candidates = Vec::new();
         for (j, &cp) in cps.iter().enumerate() {
@@ -650,7 +658,10 @@ mod tests {
         let alarms = (0..30)
             .filter(|&s| !run(&normals(30, 4000 + s, 0.0), 1).alarms().is_empty())
             .count();
-        assert!(alarms <= 6, "{alarms} of 30 change-free signals raised an alarm");
+        assert!(
+            alarms <= 6,
+            "{alarms} of 30 change-free signals raised an alarm"
+        );
     }
 
     #[test]
@@ -682,7 +693,7 @@ mod tests {
         let (p, last) = max_t(&pool);
         assert_eq!(p, 0.25);
         assert_eq!(last, 1.0); // 0.0 at the last look: every value is ≥ it
-        // an observed path that is never extreme has family-wise p = 1
+                               // an observed path that is never extreme has family-wise p = 1
         let pool = vec![vec![0.0, 0.0], vec![1.0, 1.0], vec![2.0, 2.0]];
         assert_eq!(max_t(&pool).0, 1.0);
     }
