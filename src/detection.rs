@@ -130,6 +130,8 @@ pub struct ScenarioResult {
     pub intervals_covering: usize,
     pub intervals: usize,
     pub mean_interval_width: f64,
+    /// Per history: the change points of its confirmed (appeared) alarms, in order.
+    pub alarm_positions: Vec<Vec<usize>>,
     /// Wall-clock seconds for the scenario.
     pub seconds: f64,
 }
@@ -268,6 +270,7 @@ pub fn run(
             intervals_covering: 0,
             intervals: 0,
             mean_interval_width: 0.0,
+            alarm_positions: Vec::new(),
             seconds: 0.0,
         };
         let mut f1_sum = 0.0;
@@ -288,6 +291,13 @@ pub fn run(
             for (e, l) in hist.episodes.iter().zip(&hist.labels) {
                 c.push(e.clone(), l.clone())?;
             }
+            r.alarm_positions.push(
+                c.alarms()
+                    .iter()
+                    .filter(|a| a.kind == ChangeKind::Appeared)
+                    .map(|a| a.change_point)
+                    .collect(),
+            );
             let mut false_here = 0;
             let mut found = vec![None::<usize>; hist.change_points.len()];
             for a in c.alarms() {
@@ -364,12 +374,13 @@ pub fn table(results: &[ScenarioResult], settings: &DetectionSettings) -> String
     let _ = writeln!(
         s,
         "Detection benchmark: {} histories per scenario (seeds {}..{}), confirmed alarms at α = {} \
-         ({} permutations, settle {}, tolerance ±{}), matches within ±{} episodes",
+         ({} permutations, blocks of {}, settle {}, tolerance ±{}), matches within ±{} episodes",
         settings.histories,
         settings.seed,
         settings.seed + settings.histories as u64 - 1,
         settings.confirm.calibration.alarm_level,
         settings.confirm.calibration.permutations,
+        settings.confirm.block,
         settings.confirm.settle,
         settings.confirm.tolerance,
         settings.margin
