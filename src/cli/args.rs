@@ -283,7 +283,7 @@ pub struct ConfirmArgs {
     #[arg(long, default_value_t = 0.05)]
     pub alarm_level: f64,
     /// With `--penalty calibrated`: permutations per episode's test.
-    #[arg(long, default_value_t = 199)]
+    #[arg(long, default_value_t = 99)]
     pub permutations: usize,
     /// With `--penalty calibrated`: consecutive significant episodes before a change is
     /// confirmed (and missing before it is withdrawn).

@@ -125,9 +125,11 @@ impl IntervalCost for BehaviourCost {
         self.prefix.len().saturating_sub(1)
     }
 
-    /// The same maximised log-likelihood from a Cholesky solve of the normal equations, with
-    /// no solution built (SSE_j = Σa_j² − θ_jᵀXᵀa_j at the least-squares θ_j); an XᵀX that
-    /// needs a ridge goes through [`IntervalCost::fit`].
+    /// The same maximised log-likelihood with no solution built: one Cholesky factorisation
+    /// of the augmented moment matrix M = [[XᵀX, XᵀA], [AᵀX, AᵀA]] ((dx+da)², lower triangle),
+    /// whose trailing block L₂₂ satisfies L₂₂L₂₂ᵀ = AᵀA − AᵀX(XᵀX)⁻¹XᵀA (the Schur
+    /// complement), so SSE = Σ_j SSE_j = ‖L₂₂‖²_F. A failed factorisation (an XᵀX that needs
+    /// a ridge, or an exact fit) goes through [`IntervalCost::fit`].
     fn cost_value(&self, u: usize, v: usize) -> Result<f64> {
         if u > v || v >= self.episodes() {
             return Err(Error::Invalid(format!(
@@ -137,21 +139,41 @@ impl IntervalCost for BehaviourCost {
         }
         let (lo, hi) = (&self.prefix[u], &self.prefix[v + 1]);
         let (dx, da) = (lo.state_dim + 1, lo.action_dim);
-        let mut l: Vec<f64> = hi.xx.iter().zip(&lo.xx).map(|(a, b)| a - b).collect();
-        if crate::linalg::cholesky(&mut l, dx).is_err() {
+        let m = dx + da;
+        // Small designs (m ≤ 10, every one this project ships) work on the stack: the
+        // permutation tests evaluate millions of intervals.
+        const SMALL: usize = 10;
+        let mut stack = [0.0; SMALL * SMALL];
+        let mut heap;
+        let l: &mut [f64] = if m <= SMALL {
+            &mut stack[..m * m]
+        } else {
+            heap = vec![0.0; m * m];
+            &mut heap
+        };
+        for r in 0..dx {
+            for c in 0..=r {
+                l[r * m + c] = hi.xx[r * dx + c] - lo.xx[r * dx + c];
+            }
+        }
+        for j in 0..da {
+            let r = dx + j;
+            for c in 0..dx {
+                l[r * m + c] = hi.xa[c * da + j] - lo.xa[c * da + j];
+            }
+            for k in 0..=j {
+                l[r * m + dx + k] = hi.aa[j * da + k] - lo.aa[j * da + k];
+            }
+        }
+        if crate::linalg::cholesky(l, m).is_err() {
             return Ok(self.fit(u, v)?.cost);
         }
         let mut sse = 0.0;
-        let mut xa = vec![0.0; dx];
-        let mut theta = vec![0.0; dx];
         for j in 0..da {
-            for i in 0..dx {
-                xa[i] = hi.xa[i * da + j] - lo.xa[i * da + j];
+            for k in 0..=j {
+                let x = l[(dx + j) * m + dx + k];
+                sse += x * x;
             }
-            theta.copy_from_slice(&xa);
-            crate::linalg::cholesky_solve(&l, dx, &mut theta);
-            let lin: f64 = theta.iter().zip(&xa).map(|(a, b)| a * b).sum();
-            sse += (hi.aa[j * da + j] - lo.aa[j * da + j] - lin).max(0.0);
         }
         let n = (hi.n - lo.n) as f64 * da as f64;
         let sigma = (sse / n).sqrt().max(1e-12);

@@ -75,7 +75,12 @@ impl Default for ConfirmSettings {
         ConfirmSettings {
             max_regimes: 10,
             min_len: 2,
-            calibration: CalibrationSettings::default(),
+            // 99 rather than the batch test's 199: the online test runs after every episode,
+            // B cost tables each time (docs/detection.md, "Confirmed alarms": latency).
+            calibration: CalibrationSettings {
+                permutations: 99,
+                ..CalibrationSettings::default()
+            },
             settle: 3,
             tolerance: 2,
             block: 1,
