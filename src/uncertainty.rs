@@ -91,6 +91,9 @@ pub struct WeightIntervals {
     pub seed: u64,
     /// Bootstrap standard deviation of each weight.
     pub std: Vec<f64>,
+    /// The replicates' ω (for figures; not serialized).
+    #[serde(skip)]
+    pub draws: Vec<Vec<f64>>,
 }
 
 impl WeightIntervals {
@@ -215,6 +218,7 @@ fn summarize(
         failed,
         seed: settings.seed,
         std,
+        draws: ok,
     })
 }
 

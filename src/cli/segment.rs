@@ -203,7 +203,7 @@ pub fn run(args: SegmentArgs) -> anyhow::Result<()> {
                             .with_context(what)?;
                     let ci = behaviour_intervals(&data.episodes, &result, intervals)
                         .with_context(what)?;
-                    let bootstrap = (args.bootstrap > 0).then(|| BootstrapSettings {
+                    let bootstrap = (args.bootstrap > 0).then_some(BootstrapSettings {
                         replicates: args.bootstrap,
                         confidence: args.confidence,
                         seed: args.seed,
@@ -405,13 +405,15 @@ fn behaviour_segment(
 /// What each regime of a behaviour segmentation balances: Σ-GIRL on the regime's episodes
 /// (the `fit` pipeline of the IRL flags), with episode-bootstrap intervals.
 struct RegimeWeights {
-    /// Per selected regime: (start, end), the fit's ω or why there is none, the intervals.
-    regimes: Vec<(
-        (usize, usize),
-        Result<Vec<f64>, String>,
-        Option<WeightIntervals>,
-    )>,
+    regimes: Vec<RegimeWeight>,
 }
+
+/// One selected regime: (start, end), the fit's ω or why there is none, the intervals.
+type RegimeWeight = (
+    (usize, usize),
+    Result<Vec<f64>, String>,
+    Option<WeightIntervals>,
+);
 
 fn regime_weights(
     data: &regimewatch::data::Dataset,
