@@ -164,6 +164,51 @@ impl NsSink {
         })
     }
 
+    /// The regimes between the confirmed changes standing, each with the Σ-GIRL weights of its
+    /// episodes and their 90% episode-bootstrap intervals (200 replicates, seed 1; resampled
+    /// from the episodes the interval cost keeps), as JSON.
+    fn confirmed_regimes(&self, c: &Confirmer<BehaviourCost>) -> Value {
+        use crate::cost::{IntervalCost, RegimeSolution};
+        let cost = self.watcher.engine().cost();
+        let t = cost.episodes();
+        if t == 0 {
+            return json!([]);
+        }
+        let labels = self.watcher.labels();
+        let mut starts = vec![0];
+        starts.extend(c.confirmed().iter().map(|x| x.position));
+        let spans: Vec<(usize, usize)> = starts
+            .iter()
+            .enumerate()
+            .map(|(j, &a)| (a, starts.get(j + 1).map_or(t, |&b| b) - 1))
+            .collect();
+        let intervals = crate::uncertainty::bootstrap_cost_regimes(
+            cost,
+            &spans,
+            &crate::uncertainty::BootstrapSettings::default(),
+        );
+        spans
+            .iter()
+            .enumerate()
+            .map(|(j, &(a, b))| {
+                let fit = cost.fit(a, b);
+                let mut v = json!({
+                    "start": a, "end": b,
+                    "start_label": labels.get(a), "end_label": labels.get(b),
+                    "weights": fit.as_ref().ok().and_then(|f| f.solution.weights().map(<[f64]>::to_vec)),
+                });
+                match &intervals {
+                    Ok(u) => {
+                        v["weights_ci"] = json!(u[j].intervals);
+                        v["uncertainty"] = json!(u[j]);
+                    }
+                    Err(e) => v["weights_ci_note"] = json!(e.to_string()),
+                }
+                v
+            })
+            .collect()
+    }
+
     /// The confirmer (its alarms), when confirmation is on.
     pub fn confirmer(&self) -> Option<&Confirmer<BehaviourCost>> {
         self.confirmer.as_ref()
@@ -316,6 +361,7 @@ impl EpisodeSink for NsSink {
             "confirmed_change_points": self.confirmer.as_ref().map(|c| {
                 c.confirmed().iter().map(|x| x.position).collect::<Vec<_>>()
             }),
+            "confirmed_regimes": self.confirmer.as_ref().map(|c| self.confirmed_regimes(c)),
             "segmentation": self.watcher.result().map(crate::report::segment::to_json),
         })
     }

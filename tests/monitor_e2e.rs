@@ -946,6 +946,19 @@ fn como_the_monitor_decides_a_65_year_history_exactly_as_the_batch_search() {
     assert!(episodes[1..]
         .iter()
         .all(|e| e["status"]["provisional"] == Value::Bool(true)));
+    // the summary's answer: the confirmed regimes with weights and 90% intervals
+    let regimes = sink["confirmed_regimes"].as_array().unwrap();
+    let standing = sink["confirmed_change_points"].as_array().unwrap();
+    assert_eq!(regimes.len(), standing.len() + 1);
+    for g in regimes {
+        let ci: Vec<[f64; 2]> = serde_json::from_value(g["weights_ci"].clone()).unwrap();
+        assert_eq!(ci.len(), 3, "{g}");
+        assert!(
+            ci.iter()
+                .all(|&[lo, hi]| 0.0 <= lo && lo <= hi && hi <= 1.0),
+            "{g}"
+        );
+    }
 
     // `regimewatch replay` of the same table: the same segmentation and the same confirmed
     // alarms (without the weight intervals, which only replay computes)

@@ -150,3 +150,35 @@ fn the_interval_cost_refuses_settings_it_cannot_honour() {
         "{err}"
     );
 }
+
+/// The monitor's weight intervals (resampling the episodes the Σ-GIRL interval cost keeps)
+/// equal those of the raw episodes through `fit` (replay's), draw for draw.
+#[test]
+fn weight_intervals_from_the_interval_cost_equal_those_from_the_episodes() {
+    use regimewatch::uncertainty::{bootstrap_cost_regimes, bootstrap_regimes, BootstrapSettings};
+    let d = history();
+    let irl = IrlSettings::default();
+    let cost = SigmaGirlCost::with_episodes(
+        SigmaGirlCostSettings::with_irl(d.gamma, irl.clone(), 1),
+        d.episodes.clone(),
+    )
+    .unwrap();
+    let regimes = [(0, 24), (25, 59)];
+    let b = BootstrapSettings {
+        replicates: 30,
+        ..BootstrapSettings::default()
+    };
+    let from_cost = bootstrap_cost_regimes(&cost, &regimes, &b).unwrap();
+    let from_episodes = bootstrap_regimes(&d.episodes, d.gamma, &regimes, &irl, &b).unwrap();
+    assert_eq!(from_cost.len(), 2);
+    for (a, e) in from_cost.iter().zip(&from_episodes) {
+        assert_eq!(a.failed, e.failed);
+        for (x, y) in a.intervals.iter().zip(&e.intervals) {
+            assert!(
+                (x[0] - y[0]).abs() < 1e-6 && (x[1] - y[1]).abs() < 1e-6,
+                "{x:?} vs {y:?}"
+            );
+        }
+    }
+    assert!(bootstrap_cost_regimes(&cost, &[(50, 60)], &b).is_err());
+}
