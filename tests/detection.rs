@@ -130,3 +130,41 @@ fn the_calibrated_sigma_girl_penalty_rarely_alarms_and_its_power_is_measured() {
         "{alarms} of {histories} change-free histories alarmed"
     );
 }
+
+/// The online confirmation (the default of replay and the monitor) on fixed seeds: no alarm on
+/// a change-free history, one confirmed alarm at the right place, soon, on a strong change,
+/// with an interval around it. (Rates over many seeds: `regimewatch bench detection`.)
+#[test]
+fn confirmed_alarms_on_a_fixed_change_free_and_a_fixed_strong_change_history() {
+    use regimewatch::search::events::ChangeKind;
+    use regimewatch::search::{ConfirmSettings, Confirmer};
+    let run = |eps: Vec<Episode>| {
+        let mut c = Confirmer::new(BehaviourCost::new(), ConfirmSettings::default()).unwrap();
+        for (i, e) in eps.into_iter().enumerate() {
+            c.push(e, i.to_string()).unwrap();
+        }
+        c
+    };
+    let free = run(history(&[[0.8, 0.1, 0.1]], 70_001));
+    assert!(free.alarms().is_empty(), "{:#?}", free.alarms());
+    let last = free.last_test().unwrap();
+    assert!(!last.significant && last.p_value > 0.05, "{last:?}");
+
+    let strong = run(history(&[[0.8, 0.1, 0.1], [0.1, 0.1, 0.8]], 70_002));
+    let appeared: Vec<_> = strong
+        .alarms()
+        .iter()
+        .filter(|a| a.kind == ChangeKind::Appeared)
+        .collect();
+    assert_eq!(appeared.len(), 1, "{:#?}", strong.alarms());
+    let a = appeared[0];
+    assert!(a.change_point.abs_diff(20) <= 2, "{a:?}");
+    assert!(
+        a.episode <= 20 + 5,
+        "confirmed {} episodes after the change",
+        a.episode - 20
+    );
+    let [lo, hi] = a.interval.unwrap();
+    assert!(lo <= 20 && 20 <= hi && hi - lo <= 6, "[{lo}, {hi}]");
+    assert_eq!(strong.confirmed().len(), 1);
+}

@@ -552,6 +552,8 @@ fn the_default_replay_raises_few_confirmed_alarms_each_with_its_evidence() {
                     a.episode >= a.first_significant + 2,
                     "settled in < 3 years: {a:?}"
                 );
+                let [lo, hi] = a.interval.expect("a confirmed change has an interval");
+                assert!(lo <= hi && hi < r.years.len(), "{a:?}");
                 standing.push(a.change_point);
             }
             _ => {

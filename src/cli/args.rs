@@ -318,6 +318,10 @@ impl ConfirmArgs {
             settle: self.settle,
             tolerance: self.tolerance,
             block: self.block,
+            intervals: regimewatch::search::ChangeIntervalSettings {
+                seed,
+                ..Default::default()
+            },
         };
         s.validate()?;
         Ok(s)

@@ -281,8 +281,12 @@ pub fn alarm_lines(a: &crate::search::Alarm, unit: &str) -> String {
             a.episode - a.first_significant
         ),
     };
+    let interval = match &a.interval_labels {
+        Some([lo, hi]) => format!(" [{lo}–{hi}]"),
+        None => String::new(),
+    };
     format!(
-        "*** {what} {}: regime shift at {}{since} — {}; {standing}\n",
+        "*** {what} {}: regime shift at {}{interval}{since} — {}; {standing}\n",
         a.label, a.change_label, a.reason
     )
 }

@@ -37,6 +37,7 @@ use serde::{Deserialize, Serialize};
 
 use super::cache::CostCache;
 use super::calibrate::{max_gain_per_regime, CalibrationSettings};
+use super::change_interval::{change_intervals, ChangeIntervalSettings};
 use super::dynp::DpTable;
 use super::events::ChangeKind;
 use super::penalized::OpTable;
@@ -64,6 +65,11 @@ pub struct ConfirmSettings {
     /// year to the next) in the null.
     #[serde(default = "one")]
     pub block: usize,
+    /// The change-point interval of each confirmed alarm (within-regime bootstrap of the same
+    /// cost, neighbours = the calibrated segmentation's other changes; default 90%, 200
+    /// replicates).
+    #[serde(default)]
+    pub intervals: ChangeIntervalSettings,
 }
 
 fn one() -> usize {
@@ -84,6 +90,7 @@ impl Default for ConfirmSettings {
             settle: 3,
             tolerance: 2,
             block: 1,
+            intervals: ChangeIntervalSettings::default(),
         }
     }
 }
@@ -117,6 +124,7 @@ impl ConfirmSettings {
                 "at least 1 episode for a change to settle",
             ));
         }
+        self.intervals.validate()?;
         self.calibration.validate()
     }
 }
@@ -190,6 +198,10 @@ pub struct Alarm {
     pub change_label: String,
     /// Episode at which the change was first significant.
     pub first_significant: usize,
+    /// Plausible positions of the change at the settings' confidence (0-based, inclusive) and
+    /// their labels; `None` for a withdrawal.
+    pub interval: Option<[usize; 2]>,
+    pub interval_labels: Option<[String; 2]>,
     /// The test of this push (the evidence).
     pub evidence: ChangeTest,
     /// Why, in words.
@@ -343,7 +355,7 @@ impl<D: IncrementalCost + Resample + Sync> Confirmer<D> {
             None
         };
         let alarms = match &test {
-            Some(test) => self.track(test),
+            Some(test) => self.track(test)?,
             None => Vec::new(),
         };
         self.alarms.extend(alarms.iter().cloned());
@@ -420,7 +432,7 @@ impl<D: IncrementalCost + Resample + Sync> Confirmer<D> {
 
     /// The confirmation rule (module docs, steps 2 and 3): updates the standing and candidate
     /// changes with the calibrated change points of `test` and returns the alarms raised.
-    fn track(&mut self, test: &ChangeTest) -> Vec<Alarm> {
+    fn track(&mut self, test: &ChangeTest) -> Result<Vec<Alarm>> {
         let s = &self.settings;
         let episode = test.episodes - 1;
         let cps = &test.change_points;
@@ -521,22 +533,49 @@ impl<D: IncrementalCost + Resample + Sync> Confirmer<D> {
         }
         self.confirmed.sort_by_key(|c| c.position);
         let standing: Vec<usize> = self.confirmed.iter().map(|c| c.position).collect();
-        alarms
+        // Intervals of the changes confirmed now, among the calibrated segmentation's changes.
+        let intervals = if alarms.iter().any(|a| a.3 == ChangeKind::Appeared) {
+            let t = self.cost.episodes();
+            let positions: Vec<usize> = (0..t).collect();
+            let cost = &self.cost;
+            Some(change_intervals(
+                &positions,
+                |order: Vec<usize>| cost.resampled(&order),
+                cps,
+                self.settings.min_len,
+                &self.settings.intervals,
+            )?)
+        } else {
+            None
+        };
+        Ok(alarms
             .into_iter()
-            .map(|(position, label, first, kind, reason)| Alarm {
-                event: "regime_shift".into(),
-                confirmed: true,
-                kind,
-                episode,
-                label: self.labels[episode].clone(),
-                change_point: position,
-                change_label: label,
-                first_significant: first,
-                evidence: test.clone(),
-                reason,
-                change_points: standing.clone(),
+            .map(|(position, label, first, kind, reason)| {
+                let interval = match (&intervals, kind) {
+                    (Some(ci), ChangeKind::Appeared) => cps
+                        .iter()
+                        .position(|&c| c == position)
+                        .and_then(|j| ci.intervals.get(j).copied()),
+                    _ => None,
+                };
+                Alarm {
+                    event: "regime_shift".into(),
+                    confirmed: true,
+                    kind,
+                    episode,
+                    label: self.labels[episode].clone(),
+                    change_point: position,
+                    change_label: label,
+                    first_significant: first,
+                    interval_labels: interval
+                        .map(|[lo, hi]| [self.labels[lo].clone(), self.labels[hi].clone()]),
+                    interval,
+                    evidence: test.clone(),
+                    reason,
+                    change_points: standing.clone(),
+                }
             })
-            .collect()
+            .collect())
     }
 
     /// Every alarm so far, in order.
