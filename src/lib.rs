@@ -9,6 +9,7 @@
 //! | layer | module | what it is |
 //! |---|---|---|
 //! | data | [`data`] | episodes, datasets and their loaders |
+//! | reservoirs | [`resops`] | ResOpsUS daily files → one episode per water year, with repairs and quality warnings |
 //! | policy | [`policy`] | behavioural cloning and score functions ∇θ log π |
 //! | gradient | [`gradient`] | per-episode G(PO)MDP Jacobians ∇θψ |
 //! | solver | [`girl`] | Σ-GIRL / GIRL: the reward weights ω on the simplex |
@@ -54,6 +55,7 @@ pub mod policy;
 #[cfg(feature = "como")]
 pub mod replay;
 pub mod report;
+pub mod resops;
 pub mod rng;
 pub mod search;
 #[cfg(feature = "testkit")]

@@ -1,0 +1,199 @@
+//! Cutting a [`Record`] into water years, the episodes: WY y runs from 1 October of y − 1 to
+//! 30 September of y and is labelled `y` (the year it ends in).
+//!
+//! A day is *missing* when its storage, inflow or outflow is missing (days outside the record
+//! count as missing). For each water year:
+//!
+//! 1. more than `max_missing_share` of its days missing → the year is left out;
+//! 2. otherwise every run of missing values of a series must be at most `max_gap_days` long
+//!    and have a known value on both sides (the neighbours may lie in the adjacent water
+//!    years); such a run is filled by linear interpolation between those two values;
+//! 3. a longer run, or one at the edge of the record, leaves the year out.
+//!
+//! Every left-out year and every filled run is a [`Warning`] naming the file, the year, the
+//! dates and what was done.
+
+use super::record::{date_text, day_number, Record, Variable};
+use super::{ResopsSettings, Warning, WarningKind};
+
+/// One kept water year: complete daily series (gaps filled).
+#[derive(Clone, Debug, PartialEq)]
+pub struct WaterYear {
+    /// The label year y (the WY ends on 30 September of y).
+    pub year: i32,
+    /// The day number of 1 October of y − 1.
+    pub first_day: i64,
+    /// Storage (MCM), one per day.
+    pub storage: Vec<f64>,
+    /// Inflow (m³/s), one per day.
+    pub inflow: Vec<f64>,
+    /// Outflow (m³/s), one per day.
+    pub outflow: Vec<f64>,
+    /// Storage, inflow and outflow of the day before the year (30 September of y − 1) when the
+    /// record has all three; the first day's own values stand in otherwise.
+    pub day_before: Option<[f64; 3]>,
+}
+
+impl WaterYear {
+    /// Number of days (365 or 366).
+    pub fn len(&self) -> usize {
+        self.storage.len()
+    }
+
+    /// Always false.
+    pub fn is_empty(&self) -> bool {
+        self.storage.is_empty()
+    }
+
+    /// The series of `v`.
+    pub fn series(&self, v: Variable) -> &[f64] {
+        match v {
+            Variable::Storage => &self.storage,
+            Variable::Inflow => &self.inflow,
+            Variable::Outflow => &self.outflow,
+        }
+    }
+}
+
+/// The kept water years and the labels of those left out, with their warnings.
+pub fn water_years(
+    file: &str,
+    record: &Record,
+    settings: &ResopsSettings,
+    warnings: &mut Vec<Warning>,
+) -> (Vec<WaterYear>, Vec<i32>) {
+    let first_wy = super::record::water_year(record.first_day);
+    let last_wy = super::record::water_year(record.last_day());
+    let mut kept = Vec::new();
+    let mut left_out = Vec::new();
+    for y in first_wy..=last_wy {
+        let start = day_number(y - 1, 10, 1);
+        let end = day_number(y, 9, 30);
+        let n = (end - start + 1) as usize;
+        let missing = (start..=end)
+            .filter(|&d| Variable::ALL.iter().any(|&v| record.at(v, d).is_none()))
+            .count();
+        let dates = (start, end);
+        if missing as f64 > settings.max_missing_share * n as f64 {
+            let edge = if start < record.first_day {
+                format!(" (the record starts on {})", date_text(record.first_day))
+            } else if end > record.last_day() {
+                format!(" (the record ends on {})", date_text(record.last_day()))
+            } else {
+                String::new()
+            };
+            warnings.push(Warning::new(
+                file,
+                WarningKind::YearLeftOut,
+                Some(y),
+                dates,
+                format!(
+                    "{missing} of {n} days lack storage, inflow or outflow{edge}, more than {:.0}%; \
+                     left out",
+                    100.0 * settings.max_missing_share
+                ),
+            ));
+            left_out.push(y);
+            continue;
+        }
+        let mut filled: [Vec<f64>; 3] = Default::default();
+        let mut repairs: Vec<String> = Vec::new();
+        let mut refusal: Option<String> = None;
+        'vars: for (k, &v) in Variable::ALL.iter().enumerate() {
+            let mut d = start;
+            while d <= end {
+                if let Some(x) = record.at(v, d) {
+                    filled[k].push(x);
+                    d += 1;
+                    continue;
+                }
+                // A run of missing values of `v` from `d`: find its ends, inside or beyond the year.
+                let mut a = d;
+                while a > record.first_day && record.at(v, a - 1).is_none() {
+                    a -= 1;
+                }
+                let mut b = d;
+                while b < record.last_day() && record.at(v, b + 1).is_none() {
+                    b += 1;
+                }
+                let len = b - a + 1;
+                let (before, after) = (record.at(v, a - 1), record.at(v, b + 1));
+                let (Some(x0), Some(x1)) = (before, after) else {
+                    refusal = Some(format!(
+                        "{} is missing {}..{} at the edge of the record (nothing to interpolate \
+                         from); left out",
+                        v.name(),
+                        date_text(a),
+                        date_text(b)
+                    ));
+                    break 'vars;
+                };
+                if len > settings.max_gap_days as i64 {
+                    refusal = Some(format!(
+                        "{} is missing for {len} days ({}..{}), longer than the {} days filled \
+                         by interpolation; left out",
+                        v.name(),
+                        date_text(a),
+                        date_text(b),
+                        settings.max_gap_days
+                    ));
+                    break 'vars;
+                }
+                let stop = b.min(end);
+                for day in d..=stop {
+                    let w = (day - a + 1) as f64 / (len + 1) as f64;
+                    filled[k].push(x0 + w * (x1 - x0));
+                }
+                repairs.push(format!(
+                    "{} {}..{} ({len} d)",
+                    v.name(),
+                    date_text(a),
+                    date_text(b)
+                ));
+                d = stop + 1;
+            }
+        }
+        if let Some(why) = refusal {
+            warnings.push(Warning::new(
+                file,
+                WarningKind::YearLeftOut,
+                Some(y),
+                dates,
+                why,
+            ));
+            left_out.push(y);
+            continue;
+        }
+        if !repairs.is_empty() {
+            warnings.push(Warning::new(
+                file,
+                WarningKind::GapFilled,
+                Some(y),
+                dates,
+                format!(
+                    "filled by linear interpolation between the known neighbours: {}",
+                    repairs.join(", ")
+                ),
+            ));
+        }
+        let before = start - 1;
+        let day_before = match (
+            record.at(Variable::Storage, before),
+            record.at(Variable::Inflow, before),
+            record.at(Variable::Outflow, before),
+        ) {
+            (Some(s), Some(i), Some(o)) => Some([s, i, o]),
+            _ => None,
+        };
+        let [storage, inflow, outflow] = filled;
+        kept.push(WaterYear {
+            year: y,
+            first_day: start,
+            storage,
+            inflow,
+            outflow,
+            day_before,
+        });
+    }
+    (kept, left_out)
+}
