@@ -358,43 +358,45 @@ fn malformed_input_is_an_error_naming_line_and_column() {
 #[test]
 fn shipped_fixture_runs_end_to_end() {
     let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("fixtures/resopsus");
-    let mut files: Vec<PathBuf> = std::fs::read_dir(&dir)
-        .unwrap()
-        .map(|e| e.unwrap().path())
-        .filter(|p| {
-            p.extension().is_some_and(|x| x == "csv") && resops::id_from_file_name(p).is_some()
-        })
-        .collect();
-    files.sort();
-    assert!(files.len() >= 2, "fixtures/resopsus holds {files:?}");
-    for f in &files {
-        let r = resops::load(f, &ResopsSettings::default()).unwrap();
-        assert!(
-            r.dataset.len() >= 30,
-            "{}: {} years",
-            f.display(),
-            r.dataset.len()
-        );
+    // (id, kept water years, first, last, left out)
+    for (id, kept, first, last, left_out) in [
+        (872, 66, "1953", "2018", 3),
+        (1092, 75, "1945", "2019", 2),
+        (1753, 75, "1945", "2019", 2),
+    ] {
+        let f = dir.join(format!("ResOpsUS_{id}.csv"));
+        let r = resops::load(&f, &ResopsSettings::default()).unwrap();
+        assert_eq!(r.summary.id, Some(id));
+        assert!(r.summary.capacity.is_none(), "no GRanD table is shipped");
+        assert_eq!(r.dataset.len(), kept, "{}", f.display());
+        assert_eq!(r.dataset.labels.first().unwrap(), first);
+        assert_eq!(r.dataset.labels.last().unwrap(), last);
+        assert_eq!(r.summary.left_out.len(), left_out);
+        assert_eq!(kinds(&r, WarningKind::YearLeftOut).len(), left_out);
+        let r2 = r.summary.bc.r2[0];
+        assert!(r2 > 0.85, "{id}: BC R² {r2}");
         let cost = BehaviourCost::with_episodes(r.dataset.episodes.clone()).unwrap();
         let settings = SegmentSettings {
             max_regimes: 4,
-            min_len: 3,
+            min_len: 2,
             penalty: PenaltyMode::Auto,
         };
         let seg = run_segment(&cost, &settings).unwrap();
         let sel = seg.selected().expect("a selected segmentation");
+        let changes: Vec<&str> = sel
+            .change_points
+            .iter()
+            .map(|&c| r.dataset.labels[c].as_str())
+            .collect();
         println!(
-            "{}: {} years kept, {} left out, {} warnings, BC R² {:.3}, knee change points {:?}",
-            f.display(),
-            r.dataset.len(),
-            r.summary.left_out.len(),
-            r.warnings.len(),
-            r.summary.bc.r2[0],
-            sel.change_points
-                .iter()
-                .map(|&c| r.dataset.labels[c].as_str())
-                .collect::<Vec<_>>()
+            "{id}: {kept} water years kept, {left_out} left out, {} warnings, BC R² {r2:.3}, \
+             behaviour-cost knee changes {changes:?}",
+            r.warnings.len()
         );
+        if id == 1092 {
+            // Nimrod's operation changes in WY 1954 (the calibrated test agrees: docs/reservoirs.md).
+            assert!(changes.contains(&"1954"), "{changes:?}");
+        }
     }
 }
 

@@ -14,6 +14,7 @@ use regimewatch::fit::{IrlSettings, PolicyKind};
 use regimewatch::girl::{self, CovarianceKind, Method};
 use regimewatch::gradient::Baseline;
 use regimewatch::policy::{ClassWeights, GaussianBcOptions, SigmaRule, SoftmaxBcOptions};
+use regimewatch::resops;
 
 /// The value parser of a library [`Choice`]: exactly its names are accepted, and `--help`
 /// lists them with their descriptions.
@@ -32,6 +33,18 @@ pub struct DataArgs {
     /// reward_features.npy or rewards.npy, optional episodes.npy) or a CSV file.
     #[arg(long, value_name = "PATH")]
     pub data: Option<PathBuf>,
+    /// A ResOpsUS daily reservoir file (`ResOpsUS_<id>.csv`): one episode per water year,
+    /// labelled by the year it ends in; repairs and quality findings are warnings
+    /// (docs/reservoirs.md).
+    #[arg(long, value_name = "FILE", conflicts_with = "data")]
+    pub resops: Option<PathBuf>,
+    /// ResOpsUS: the GRanD table (columns `id`, `cap_mcm`) for the capacity checks [default:
+    /// `reservoirs.csv` beside the file, if there is one].
+    #[arg(long, value_name = "FILE", requires = "resops")]
+    pub grand: Option<PathBuf>,
+    /// ResOpsUS: every warning (repair or quality finding) is an error.
+    #[arg(long, requires = "resops")]
+    pub strict: bool,
     /// Episodes of this fixed number of steps (when there is no episode column/file).
     #[arg(long, value_name = "L")]
     pub episode_len: Option<usize>,
@@ -105,13 +118,73 @@ impl DataArgs {
         o
     }
 
-    /// Loads the dataset named by `--data`.
+    /// Loads the dataset named by `--data` or `--resops` (whose warnings go to stderr).
     pub fn load(&self) -> anyhow::Result<Dataset> {
+        if let Some(path) = &self.resops {
+            return Ok(self.load_resops(path)?.dataset);
+        }
         let path = self
             .data
             .as_ref()
-            .context("no demonstrations given: pass --data PATH")?;
+            .context("no demonstrations given: pass --data PATH or --resops FILE")?;
         data::load(path, &self.options()).with_context(|| format!("loading {}", path.display()))
+    }
+
+    /// The demonstrations' path: `--data` or `--resops`.
+    pub fn source(&self) -> Option<&std::path::Path> {
+        self.data.as_deref().or(self.resops.as_deref())
+    }
+
+    /// Loads a ResOpsUS file (γ defaults to 0.9999), refusing the loader flags that do not
+    /// apply to its fixed layout. Each warning is printed to stderr as it is also returned.
+    pub fn load_resops(&self, path: &std::path::Path) -> anyhow::Result<resops::Reservoir> {
+        self.refuse_layout_flags(path, "a ResOpsUS file: its episodes are the water years")?;
+        let settings = resops::ResopsSettings {
+            grand: self.grand.clone(),
+            strict: self.strict,
+            gamma: self.gamma.unwrap_or(resops::DEFAULT_GAMMA),
+            ..Default::default()
+        };
+        let r = resops::load(path, &settings)
+            .with_context(|| format!("loading the ResOpsUS file {}", path.display()))?;
+        for w in &r.warnings {
+            eprintln!("warning: {w}");
+        }
+        let s = &r.summary;
+        eprintln!(
+            "note: {}: {} water years kept ({}–{}), {} left out, {} warnings; BC R² {:.3}",
+            path.display(),
+            s.kept.len(),
+            s.kept.first().copied().unwrap_or_default(),
+            s.kept.last().copied().unwrap_or_default(),
+            s.left_out.len(),
+            r.warnings.len(),
+            s.bc.r2.first().copied().unwrap_or(f64::NAN)
+        );
+        Ok(r)
+    }
+
+    /// Fails when a flag of the generic loaders is given for a fixed layout (`what` says
+    /// which, and why).
+    fn refuse_layout_flags(&self, path: &std::path::Path, what: &str) -> anyhow::Result<()> {
+        let foreign = [
+            ("--episode-len", self.episode_len.is_some()),
+            ("--truncate", self.truncate),
+            ("--discrete", self.discrete),
+            ("--continuous", self.continuous),
+            ("--episode-col", self.episode_col.is_some()),
+            ("--state-cols", self.state_cols.is_some()),
+            ("--action-cols", self.action_cols.is_some()),
+            ("--feature-cols", self.feature_cols.is_some()),
+            ("--feature-names", self.feature_names.is_some()),
+        ];
+        if let Some((flag, _)) = foreign.iter().find(|(_, given)| *given) {
+            anyhow::bail!(
+                "{flag} does not apply to {what} and its columns are fixed ({})",
+                path.display()
+            );
+        }
+        Ok(())
     }
 }
 
@@ -137,24 +210,10 @@ impl DataArgs {
         path: &std::path::Path,
         feature_scaling: FeatureScaling,
     ) -> anyhow::Result<Dataset> {
-        let foreign = [
-            ("--episode-len", self.episode_len.is_some()),
-            ("--truncate", self.truncate),
-            ("--discrete", self.discrete),
-            ("--continuous", self.continuous),
-            ("--episode-col", self.episode_col.is_some()),
-            ("--state-cols", self.state_cols.is_some()),
-            ("--action-cols", self.action_cols.is_some()),
-            ("--feature-cols", self.feature_cols.is_some()),
-            ("--feature-names", self.feature_names.is_some()),
-        ];
-        if let Some((flag, _)) = foreign.iter().find(|(_, given)| *given) {
-            anyhow::bail!(
-                "{flag} does not apply to a Lake Como daily table ({}): its episodes are the \
-                 calendar years and its columns are fixed",
-                path.display()
-            );
-        }
+        self.refuse_layout_flags(
+            path,
+            "a Lake Como daily table: its episodes are the calendar years",
+        )?;
         let table = DailyTable::read_csv(path)?;
         let settings = PipelineSettings {
             gamma: self.gamma.unwrap_or(COMO_GAMMA),

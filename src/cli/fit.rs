@@ -17,7 +17,7 @@ pub struct FitArgs {
     #[command(flatten)]
     irl: IrlArgs,
     /// Precomputed per-episode Jacobians, `.npy` of shape (n_episodes, d, q): skips BC.
-    #[arg(long, value_name = "FILE.npy", conflicts_with = "data")]
+    #[arg(long, value_name = "FILE.npy", conflicts_with_all = ["data", "resops"])]
     jacobians: Option<PathBuf>,
     #[command(flatten)]
     bootstrap: BootstrapArgs,
@@ -30,6 +30,8 @@ pub struct FitArgs {
 pub fn run(args: FitArgs) -> anyhow::Result<()> {
     let settings = args.irl.settings()?;
     let bootstrap = args.bootstrap.settings()?;
+    // The episodes' labels and the loader's warnings (ResOpsUS), for the JSON output.
+    let mut provenance: Option<(Vec<String>, Vec<regimewatch::resops::Warning>)> = None;
     let result = match &args.jacobians {
         Some(path) => {
             let jac =
@@ -51,11 +53,18 @@ pub fn run(args: FitArgs) -> anyhow::Result<()> {
             r
         }
         None => {
-            anyhow::ensure!(
-                args.data.data.is_some(),
-                "nothing to fit: pass --data PATH (demonstrations) or --jacobians FILE.npy"
-            );
-            let data = args.data.load()?;
+            let (data, warnings) = match (&args.data.data, &args.data.resops) {
+                (_, Some(path)) => {
+                    let r = args.data.load_resops(path)?;
+                    (r.dataset, r.warnings)
+                }
+                (Some(_), None) => (args.data.load()?, Vec::new()),
+                (None, None) => anyhow::bail!(
+                    "nothing to fit: pass --data PATH (demonstrations), --resops FILE or \
+                     --jacobians FILE.npy"
+                ),
+            };
+            provenance = Some((data.labels.clone(), warnings));
             let mut r = fit::fit_dataset(&data, &settings)?;
             if let Some(b) = &bootstrap {
                 r.uncertainty = Some(
@@ -67,10 +76,12 @@ pub fn run(args: FitArgs) -> anyhow::Result<()> {
         }
     };
     if args.json {
-        println!(
-            "{}",
-            serde_json::to_string_pretty(&report::fit::to_json(&result))?
-        );
+        let mut v = report::fit::to_json(&result);
+        if let Some((labels, warnings)) = provenance {
+            v["labels"] = serde_json::json!(labels);
+            v["warnings"] = serde_json::to_value(warnings)?;
+        }
+        println!("{}", serde_json::to_string_pretty(&v)?);
     } else {
         print!("{}", report::fit::to_table(&result));
     }

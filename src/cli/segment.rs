@@ -3,8 +3,10 @@
 //! Two cost sources: a precomputed matrix (`--costs FILE.npy`), or an interval cost on
 //! demonstrations (`--data PATH`, any loader; a Lake Como daily table — recognised by its header
 //! `year,month,day,level,release,inflow,demand`, or forced with `--como` — goes through the
-//! paper's pipeline, one episode per year): the Σ-GIRL cost (`--cost paper`, default) or the
-//! behaviour cost (`--cost behaviour`).
+//! paper's pipeline, one episode per year; `--resops FILE` a ResOpsUS reservoir, one episode per
+//! water year, docs/reservoirs.md): the behaviour cost (`--cost behaviour`, default), the
+//! Σ-GIRL cost (`--cost paper`) or both. With `--data`/`--resops` the JSON carries the episode
+//! `labels` and the loader's `warnings` (empty except for ResOpsUS).
 //!
 //! With `--data`, each change point gets an interval of plausible positions
 //! (`search::change_interval`, `--bootstrap B` replicates at `--confidence`, `--bootstrap 0`
@@ -26,6 +28,7 @@ use regimewatch::cost::{IntervalCost, RegimeSolution};
 use regimewatch::data::Episode;
 use regimewatch::report;
 use regimewatch::report::segment::ResultIntervals;
+use regimewatch::resops::Warning;
 use regimewatch::search::{
     calibrated_segment, change_intervals, run_segment, Calibration, CalibrationSettings,
     ChangeIntervalSettings, ChangeIntervals, PenaltyMode, SegmentResult, SegmentSettings,
@@ -49,7 +52,7 @@ pub enum CostArg {
 #[derive(Debug, clap::Args)]
 pub struct SegmentArgs {
     /// Precomputed interval costs: a (T, T) `.npy` matrix, entry [u][v] = C(u, v), u ≤ v.
-    #[arg(long, value_name = "FILE.npy", conflicts_with = "data")]
+    #[arg(long, value_name = "FILE.npy", conflicts_with_all = ["data", "resops"])]
     costs: Option<PathBuf>,
     #[command(flatten)]
     data: DataArgs,
@@ -59,7 +62,7 @@ pub struct SegmentArgs {
     #[arg(long, value_enum, default_value_t = CostArg::Behaviour)]
     cost: CostArg,
     /// `--data` is a Lake Como daily table (detected from its header when not given).
-    #[arg(long)]
+    #[arg(long, conflicts_with = "resops")]
     como: bool,
     /// Lake Como table: reward feature scaling.
     #[arg(long, value_enum, default_value_t = ScalingArg::Raw)]
@@ -152,7 +155,7 @@ pub fn run(args: SegmentArgs) -> anyhow::Result<()> {
         "--cost both compares two calibrated tests: add --penalty calibrated"
     );
     let calibration = calibrated.then_some(calibration);
-    match (&args.costs, &args.data.data) {
+    match (&args.costs, args.data.source()) {
         (Some(path), _) => {
             anyhow::ensure!(
                 calibration.is_none(),
@@ -163,15 +166,29 @@ pub fn run(args: SegmentArgs) -> anyhow::Result<()> {
             let none = ResultIntervals::none(
                 "a precomputed cost matrix (--costs) has no episodes to resample; pass --data",
             );
-            print_result(&run_segment(&cost, &settings)?, None, &none, &[], args.json)
-                .with_context(|| format!("segmenting {}", path.display()))
+            print_result(
+                &run_segment(&cost, &settings)?,
+                None,
+                &none,
+                &[],
+                None,
+                args.json,
+            )
+            .with_context(|| format!("segmenting {}", path.display()))
         }
         (None, Some(path)) => {
-            let data = if args.como || super::args::is_como_table(path) {
-                args.data.load_como(path, args.feature_scaling.into())?
+            let (data, warnings) = if args.data.resops.is_some() {
+                let r = args.data.load_resops(path)?;
+                (r.dataset, r.warnings)
+            } else if args.como || super::args::is_como_table(path) {
+                (
+                    args.data.load_como(path, args.feature_scaling.into())?,
+                    Vec::new(),
+                )
             } else {
-                args.data.load()?
+                (args.data.load()?, Vec::new())
             };
+            let warnings = warnings.as_slice();
             let what = || format!("segmenting {}", path.display());
             let labels = data.labels.clone();
             // The Σ-GIRL cost of the IRL flags. Under calibration the permutations already run
@@ -193,6 +210,7 @@ pub fn run(args: SegmentArgs) -> anyhow::Result<()> {
                         calibration.as_ref(),
                         |r| result_intervals(&data.episodes, make, r, (intervals, Scope::Selected)),
                         &labels,
+                        Some(warnings),
                         args.json,
                     )
                     .with_context(what)
@@ -212,7 +230,14 @@ pub fn run(args: SegmentArgs) -> anyhow::Result<()> {
                     let weights =
                         regime_weights(&data, &args.irl.settings()?, bootstrap.as_ref(), &result)
                             .with_context(what)?;
-                    print_behaviour(&result, cal.as_ref(), &ci, &weights, &data, args.json)
+                    print_behaviour(
+                        &result,
+                        cal.as_ref(),
+                        &ci,
+                        &weights,
+                        (&data, warnings),
+                        args.json,
+                    )
                 }
                 CostArg::Both => {
                     let c = calibration
@@ -249,6 +274,8 @@ pub fn run(args: SegmentArgs) -> anyhow::Result<()> {
                             "behaviour": with(report::segment::to_json_with_intervals(&rb, &ib), &cb),
                             "intention": with(report::segment::to_json_with_intervals(&ri, &ii), &ci),
                             "verdict": verdict,
+                            "labels": labels,
+                            "warnings": warnings,
                         });
                         println!("{}", serde_json::to_string_pretty(&v)?);
                     } else {
@@ -269,7 +296,8 @@ pub fn run(args: SegmentArgs) -> anyhow::Result<()> {
             }
         }
         (None, None) => anyhow::bail!(
-            "nothing to segment: pass --data PATH (demonstrations) or --costs FILE.npy"
+            "nothing to segment: pass --data PATH (demonstrations), --resops FILE or --costs \
+             FILE.npy"
         ),
     }
 }
@@ -362,6 +390,7 @@ fn segment_data<C>(
     calibration: Option<&CalibrationSettings>,
     intervals: impl FnOnce(&SegmentResult<C::Solution>) -> anyhow::Result<ResultIntervals>,
     labels: &[String],
+    warnings: Option<&[Warning]>,
     json: bool,
 ) -> anyhow::Result<()>
 where
@@ -381,7 +410,14 @@ where
         }
     };
     let intervals = intervals(&result)?;
-    print_result(&result, calibration.as_ref(), &intervals, labels, json)
+    print_result(
+        &result,
+        calibration.as_ref(),
+        &intervals,
+        labels,
+        warnings,
+        json,
+    )
 }
 
 /// The behaviour cost's segmentation, calibrated or not.
@@ -463,11 +499,12 @@ fn print_behaviour(
     calibration: Option<&Calibration>,
     intervals: &ResultIntervals,
     weights: &RegimeWeights,
-    data: &regimewatch::data::Dataset,
+    (data, warnings): (&regimewatch::data::Dataset, &[Warning]),
     json: bool,
 ) -> anyhow::Result<()> {
     if json {
         let mut v = report::segment::to_json_with_intervals(result, intervals);
+        with_provenance(&mut v, &data.labels, Some(warnings))?;
         if let Some(c) = calibration {
             v["calibration"] = serde_json::to_value(c)?;
         }
@@ -519,6 +556,20 @@ fn print_behaviour(
     Ok(())
 }
 
+/// Adds the episodes' labels and the loader's warnings (`None`: a cost matrix, which has
+/// neither) to a JSON result.
+fn with_provenance(
+    v: &mut serde_json::Value,
+    labels: &[String],
+    warnings: Option<&[Warning]>,
+) -> anyhow::Result<()> {
+    if let Some(w) = warnings {
+        v["labels"] = serde_json::json!(labels);
+        v["warnings"] = serde_json::to_value(w)?;
+    }
+    Ok(())
+}
+
 /// The shared tail of every cost source: print the result (with its change-point intervals
 /// and the calibration).
 fn print_result<S: RegimeSolution>(
@@ -526,10 +577,12 @@ fn print_result<S: RegimeSolution>(
     calibration: Option<&Calibration>,
     intervals: &ResultIntervals,
     labels: &[String],
+    warnings: Option<&[Warning]>,
     json: bool,
 ) -> anyhow::Result<()> {
     if json {
         let mut v = report::segment::to_json_with_intervals(result, intervals);
+        with_provenance(&mut v, labels, warnings)?;
         if let Some(c) = calibration {
             v["calibration"] = serde_json::to_value(c)?;
         }

@@ -1,0 +1,82 @@
+//! `--resops` end to end through the binary, on the shipped fixture (no reference data needed).
+
+use std::process::Command;
+
+fn run(args: &[&str]) -> (bool, String, String) {
+    let out = Command::new(env!("CARGO_BIN_EXE_regimewatch"))
+        .args(args)
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .output()
+        .expect("the binary runs");
+    (
+        out.status.success(),
+        String::from_utf8_lossy(&out.stdout).into_owned(),
+        String::from_utf8_lossy(&out.stderr).into_owned(),
+    )
+}
+
+const NIMROD: &str = "fixtures/resopsus/ResOpsUS_1092.csv";
+
+#[test]
+fn segment_resops_json_finds_nimrods_change_with_water_year_labels() {
+    // The defaults: behaviour cost, calibrated penalty, change-point intervals.
+    let (ok, out, err) = run(&["segment", "--resops", NIMROD, "--json"]);
+    assert!(ok, "{err}");
+    let v: serde_json::Value = serde_json::from_str(&out).expect("one JSON object");
+    let labels: Vec<&str> = v["labels"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|l| l.as_str().unwrap())
+        .collect();
+    assert_eq!(labels.len(), 75);
+    assert_eq!((labels[0], labels[74]), ("1945", "2019"));
+    let warnings = v["warnings"].as_array().unwrap();
+    assert!(!warnings.is_empty());
+    assert!(warnings
+        .iter()
+        .any(|w| w["kind"] == "year_left_out" && w["water_year"] == 2020));
+    // Every warning also went to stderr.
+    assert_eq!(err.matches("warning: ").count(), warnings.len(), "{err}");
+    let p = v["calibration"]["p_value"].as_f64().unwrap();
+    assert!(p <= 0.05, "p = {p}");
+    let cps: Vec<usize> = v["penalized"]["change_points"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|c| c.as_u64().unwrap() as usize)
+        .collect();
+    assert!(cps.iter().any(|&c| labels[c] == "1954"), "{cps:?}");
+    let regimes = v["penalized"]["regimes"].as_array().unwrap();
+    assert_eq!(regimes.len(), cps.len() + 1);
+    assert!(regimes.iter().all(|r| r["weights"].as_array().is_some()));
+}
+
+#[test]
+fn fit_resops_json_has_labels_and_warnings() {
+    let (ok, out, err) = run(&["fit", "--resops", NIMROD, "--json", "--bootstrap", "0"]);
+    assert!(ok, "{err}");
+    let v: serde_json::Value = serde_json::from_str(&out).unwrap();
+    assert_eq!(v["labels"].as_array().unwrap().len(), 75);
+    assert!(!v["warnings"].as_array().unwrap().is_empty());
+    assert!(err.contains("75 water years kept (1945–2019)"), "{err}");
+}
+
+#[test]
+fn resops_refusals_name_the_flag_or_the_warning() {
+    let (ok, _, err) = run(&["segment", "--resops", NIMROD, "--strict", "--json"]);
+    assert!(!ok);
+    assert!(
+        err.contains("ResOpsUS_1092.csv") && err.contains("strict"),
+        "{err}"
+    );
+    let (ok, _, err) = run(&["fit", "--resops", NIMROD, "--episode-len", "5"]);
+    assert!(!ok);
+    assert!(
+        err.contains("--episode-len does not apply to a ResOpsUS file"),
+        "{err}"
+    );
+    let (ok, _, err) = run(&["segment", "--resops", NIMROD, "--data", NIMROD]);
+    assert!(!ok);
+    assert!(err.contains("cannot be used with"), "{err}");
+}
