@@ -258,7 +258,7 @@ pub fn replay_dataset(
             };
             Some(change_intervals(
                 episodes,
-                |eps| BehaviourCost::with_episodes(eps),
+                BehaviourCost::with_episodes,
                 &c.change_points,
                 result.min_len,
                 &ci,

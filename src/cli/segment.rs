@@ -209,8 +209,7 @@ pub fn run(args: SegmentArgs) -> anyhow::Result<()> {
                         &settings,
                         calibration.as_ref(),
                         |r| result_intervals(&data.episodes, make, r, (intervals, Scope::Selected)),
-                        &labels,
-                        Some(warnings),
+                        (&labels, Some(warnings)),
                         args.json,
                     )
                     .with_context(what)
@@ -221,7 +220,7 @@ pub fn run(args: SegmentArgs) -> anyhow::Result<()> {
                             .with_context(what)?;
                     let ci = behaviour_intervals(&data.episodes, &result, intervals)
                         .with_context(what)?;
-                    let bootstrap = (args.bootstrap > 0).then(|| BootstrapSettings {
+                    let bootstrap = (args.bootstrap > 0).then_some(BootstrapSettings {
                         replicates: args.bootstrap,
                         confidence: args.confidence,
                         seed: args.seed,
@@ -389,8 +388,7 @@ fn segment_data<C>(
     settings: &SegmentSettings,
     calibration: Option<&CalibrationSettings>,
     intervals: impl FnOnce(&SegmentResult<C::Solution>) -> anyhow::Result<ResultIntervals>,
-    labels: &[String],
-    warnings: Option<&[Warning]>,
+    (labels, warnings): (&[String], Option<&[Warning]>),
     json: bool,
 ) -> anyhow::Result<()>
 where
@@ -442,12 +440,15 @@ fn behaviour_segment(
 /// (the `fit` pipeline of the IRL flags), with episode-bootstrap intervals.
 struct RegimeWeights {
     /// Per selected regime: (start, end), the fit's ω or why there is none, the intervals.
-    regimes: Vec<(
-        (usize, usize),
-        Result<Vec<f64>, String>,
-        Option<WeightIntervals>,
-    )>,
+    regimes: Vec<RegimeFit>,
 }
+
+/// One regime's (start, end), its weights or why there are none, and their intervals.
+type RegimeFit = (
+    (usize, usize),
+    Result<Vec<f64>, String>,
+    Option<WeightIntervals>,
+);
 
 fn regime_weights(
     data: &regimewatch::data::Dataset,
