@@ -270,6 +270,25 @@ fn quality_checks_name_the_years() {
     let mb = kinds(&r, WarningKind::MassBalance);
     assert!(mb.iter().any(|w| w.water_year == Some(2002)), "{mb:#?}");
 
+    // A storage sensor reading ×3 for 11 days of WY 2004, not explained by the flows.
+    let mut rows = synthetic();
+    let a = index_of(&rows, "2004-01-10");
+    for r in &mut rows[a..a + 11] {
+        let s: f64 = r[1].parse().unwrap();
+        r[1] = format!("{:.3}", s * 3.0);
+    }
+    let spike = write("spike.csv", HEADER, &standard(&rows));
+    let r = resops::load(&spike, &ResopsSettings::default()).unwrap();
+    let scale = kinds(&r, WarningKind::ScaleChange);
+    assert_eq!(scale.len(), 1, "{scale:#?}");
+    assert_eq!(scale[0].water_year, Some(2004));
+    assert!(
+        scale[0].detail.contains("factor ≥ 2 in one day on 2 days: 2004-01-10")
+            && scale[0].detail.contains("2004-01-21"),
+        "{}",
+        scale[0]
+    );
+
     // Capacity from a GRanD table, matched by the id in the file name.
     let named = scratch("ResOpsUS_4242.csv");
     std::fs::copy(&path, &named).unwrap();

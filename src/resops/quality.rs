@@ -6,7 +6,7 @@
 //! |---|---|
 //! | capacity | storage above the GRanD capacity on some days of a year; or the whole record's largest storage below `scale_share` of it (a storage in other units) |
 //! | mass balance | ε_y = (S_end − S_start) − 0.0864 Σ (I_t − O_t) MCM larger than `mass_balance_share` of the year's gross flow volume 0.0864 Σ max(I_t, O_t) |
-//! | scale change | storage changing by a factor ≥ 2 from one day to the next (both above 1% of the record's largest storage, and by more than 5% of it); or a year's median storage ≥ 10× (or ≤ 1/10) the previous kept year's, or its mean outflow ≥ 30× (≤ 1/30) |
+//! | scale change | storage changing by a factor ≥ 2 from one day to the next (both above 1% of the record's largest storage, by more than 5% of it, and less than half of the change explained by the day's inflow − outflow); or a year's median storage ≥ 10× (or ≤ 1/10) the previous kept year's, or its mean outflow ≥ 30× (≤ 1/30) |
 //! | flat sensor | the same storage, or the same non-zero inflow or outflow, on `flat_days` or more consecutive days |
 //! | negative flow | inflow or outflow below 0 on some days (kept unchanged) |
 
@@ -106,10 +106,12 @@ pub fn check(
         let mut jumps = Vec::new();
         for t in 1..y.len() {
             let (a, b) = (y.storage[t - 1], y.storage[t]);
+            let unexplained = (b - a - MCM_PER_CMS_DAY * (y.inflow[t] - y.outflow[t])).abs();
             if a > floor
                 && b > floor
                 && (b / a >= 2.0 || a / b >= 2.0)
                 && (b - a).abs() > 0.05 * s_max
+                && unexplained > 0.5 * (b - a).abs()
             {
                 jumps.push(format!(
                     "{} ({a:.3} → {b:.3} MCM)",
