@@ -33,6 +33,7 @@ use crate::cost::behaviour::BehaviourCost;
 use crate::cost::sigma_girl::IntervalSolution;
 use crate::cost::sigma_girl::SigmaGirlCost;
 use crate::cost::{IntervalCost, RegimeSolution};
+use crate::data::Dataset;
 use crate::error::{Error, Result};
 use crate::search::{
     change_intervals, Alarm, ChangeIntervalSettings, ChangeIntervals, ChangeTest, ConfirmSettings,
@@ -187,20 +188,33 @@ pub fn replay_dataset(
     data: &ComoDataset,
     what: &str,
     settings: &ReplaySettings,
+    on_year: impl FnMut(&watcher::Update, Option<&ConfirmStatus>),
+) -> Result<ReplayResult> {
+    replay_years(&data.dataset, &data.years, what, settings, on_year)
+}
+
+/// Replays any dataset of one episode per year (`years[i]` labels episode i: calendar years
+/// for Lake Como, water years for a ResOpsUS reservoir) through a [`watcher::Watcher`].
+/// `settings.pipeline` is only recorded (the dataset is already built).
+pub fn replay_years(
+    dataset: &Dataset,
+    years: &[i32],
+    what: &str,
+    settings: &ReplaySettings,
     mut on_year: impl FnMut(&watcher::Update, Option<&ConfirmStatus>),
 ) -> Result<ReplayResult> {
     settings.validate()?;
-    let episodes = &data.dataset.episodes;
-    if episodes.len() != data.years.len() {
+    let episodes = &dataset.episodes;
+    if episodes.len() != years.len() {
         return Err(Error::Invalid(format!(
             "{what}: {} episodes but {} years",
             episodes.len(),
-            data.years.len()
+            years.len()
         )));
     }
     let mut ws = settings.watcher.clone();
     ws.engine.watch = Watch::Penalized;
-    let mut w = watcher::sigma_girl(&ws, data.dataset.gamma)?;
+    let mut w = watcher::sigma_girl(&ws, dataset.gamma)?;
     w.reserve(episodes.len());
     let mut confirmer = match &settings.confirm {
         Some(c) => Some(Confirmer::new(
@@ -211,7 +225,7 @@ pub fn replay_dataset(
     };
     let mut statuses = Vec::with_capacity(episodes.len());
     let mut tests = Vec::new();
-    for (e, year) in episodes.iter().zip(&data.years) {
+    for (e, year) in episodes.iter().zip(years) {
         let label = year.to_string();
         let u = w.push(e.clone(), label.clone())?;
         let c = match &mut confirmer {
@@ -241,7 +255,7 @@ pub fn replay_dataset(
     };
     let regime_intervals = match (&settings.bootstrap, answer) {
         (Some(b), Some(regimes)) => {
-            bootstrap_regimes(episodes, data.dataset.gamma, &regimes, &ws.irl, b)?
+            bootstrap_regimes(episodes, dataset.gamma, &regimes, &ws.irl, b)?
         }
         _ => Vec::new(),
     };
@@ -267,7 +281,7 @@ pub fn replay_dataset(
         (Some(b), None, Some(s)) => {
             // The watcher's own interval cost (its threads are unused: the replicates call
             // `fit` directly, in parallel).
-            let cost_settings = ws.cost_settings(data.dataset.gamma);
+            let cost_settings = ws.cost_settings(dataset.gamma);
             let ci = ChangeIntervalSettings {
                 confidence: b.confidence,
                 replicates: b.replicates.min(CHANGE_INTERVAL_REPLICATES),
@@ -295,8 +309,8 @@ pub fn replay_dataset(
                 .as_ref()
                 .map(|c| settings.confirm_settings(c)),
         },
-        years: data.years.clone(),
-        feature_names: data.dataset.feature_names.clone(),
+        years: years.to_vec(),
+        feature_names: dataset.feature_names.clone(),
         statuses,
         events: w.events().to_vec(),
         result,

@@ -283,7 +283,9 @@ fn quality_checks_name_the_years() {
     assert_eq!(scale.len(), 1, "{scale:#?}");
     assert_eq!(scale[0].water_year, Some(2004));
     assert!(
-        scale[0].detail.contains("factor ≥ 2 in one day on 2 days: 2004-01-10")
+        scale[0]
+            .detail
+            .contains("factor ≥ 2 in one day on 2 days: 2004-01-10")
             && scale[0].detail.contains("2004-01-21"),
         "{}",
         scale[0]

@@ -80,3 +80,18 @@ fn resops_refusals_name_the_flag_or_the_warning() {
     assert!(!ok);
     assert!(err.contains("cannot be used with"), "{err}");
 }
+
+#[test]
+fn replay_resops_confirms_nimrods_change_water_year_by_water_year() {
+    let (ok, out, err) = run(&["replay", "--resops", NIMROD, "--json", "--no-figures"]);
+    assert!(ok, "{err}");
+    let v: serde_json::Value = serde_json::from_str(&out).unwrap();
+    assert_eq!(v["labels"].as_array().unwrap().len(), 75);
+    assert_eq!(v["start_year"], 1945);
+    assert!(!v["warnings"].as_array().unwrap().is_empty());
+    assert_eq!(v["confirmed"]["change_labels"], serde_json::json!(["1954"]));
+    let ci = &v["confirmed"]["change_points_ci"][0];
+    let (lo, hi) = (ci[0].as_u64().unwrap(), ci[1].as_u64().unwrap());
+    assert!(lo <= 9 && 9 <= hi, "interval {ci} around WY 1954 (episode 9)");
+    assert_eq!(v["feature_names"][0], "supply_shortfall");
+}

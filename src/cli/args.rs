@@ -139,29 +139,7 @@ impl DataArgs {
     /// apply to its fixed layout. Each warning is printed to stderr as it is also returned.
     pub fn load_resops(&self, path: &std::path::Path) -> anyhow::Result<resops::Reservoir> {
         self.refuse_layout_flags(path, "a ResOpsUS file: its episodes are the water years")?;
-        let settings = resops::ResopsSettings {
-            grand: self.grand.clone(),
-            strict: self.strict,
-            gamma: self.gamma.unwrap_or(resops::DEFAULT_GAMMA),
-            ..Default::default()
-        };
-        let r = resops::load(path, &settings)
-            .with_context(|| format!("loading the ResOpsUS file {}", path.display()))?;
-        for w in &r.warnings {
-            eprintln!("warning: {w}");
-        }
-        let s = &r.summary;
-        eprintln!(
-            "note: {}: {} water years kept ({}–{}), {} left out, {} warnings; BC R² {:.3}",
-            path.display(),
-            s.kept.len(),
-            s.kept.first().copied().unwrap_or_default(),
-            s.kept.last().copied().unwrap_or_default(),
-            s.left_out.len(),
-            r.warnings.len(),
-            s.bc.r2.first().copied().unwrap_or(f64::NAN)
-        );
-        Ok(r)
+        load_resops(path, self.grand.clone(), self.strict, self.gamma)
     }
 
     /// Fails when a flag of the generic loaders is given for a fixed layout (`what` says
@@ -186,6 +164,39 @@ impl DataArgs {
         }
         Ok(())
     }
+}
+
+/// Loads a ResOpsUS file (`grand`: the GRanD table; `gamma` defaults to
+/// [`resops::DEFAULT_GAMMA`]); every warning and a one-line summary go to stderr.
+pub fn load_resops(
+    path: &std::path::Path,
+    grand: Option<PathBuf>,
+    strict: bool,
+    gamma: Option<f64>,
+) -> anyhow::Result<resops::Reservoir> {
+    let settings = resops::ResopsSettings {
+        grand,
+        strict,
+        gamma: gamma.unwrap_or(resops::DEFAULT_GAMMA),
+        ..Default::default()
+    };
+    let r = resops::load(path, &settings)
+        .with_context(|| format!("loading the ResOpsUS file {}", path.display()))?;
+    for w in &r.warnings {
+        eprintln!("warning: {w}");
+    }
+    let s = &r.summary;
+    eprintln!(
+        "note: {}: {} water years kept ({}–{}), {} left out, {} warnings; BC R² {:.3}",
+        path.display(),
+        s.kept.len(),
+        s.kept.first().copied().unwrap_or_default(),
+        s.kept.last().copied().unwrap_or_default(),
+        s.left_out.len(),
+        r.warnings.len(),
+        s.bc.r2.first().copied().unwrap_or(f64::NAN)
+    );
+    Ok(r)
 }
 
 /// True when `path` is a file whose first line names every column of the Como daily table.

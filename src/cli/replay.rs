@@ -1,5 +1,6 @@
 //! `regimewatch replay`: a Lake Como history streamed year by year through the incremental
-//! NS-Σ-GIRL engine (the main job). Without `--data` it replays the fixture embedded in the
+//! NS-Σ-GIRL engine (the main job); or, with `--resops FILE`, a ResOpsUS reservoir water year
+//! by water year (docs/reservoirs.md). Without `--data` it replays the fixture embedded in the
 //! binary.
 
 use std::io::IsTerminal as _;
@@ -40,6 +41,17 @@ pub struct ReplayArgs {
     /// embedded 1946–2010 fixture.
     #[arg(long, value_name = "FILE.csv")]
     data: Option<PathBuf>,
+    /// A ResOpsUS reservoir file to replay instead, one water year at a time (labelled by the
+    /// year it ends in; warnings to stderr and into the JSON; docs/reservoirs.md).
+    #[arg(long, value_name = "FILE", conflicts_with = "data")]
+    resops: Option<PathBuf>,
+    /// With `--resops`: the GRanD table (columns `id`, `cap_mcm`) for the capacity checks
+    /// [default: `reservoirs.csv` beside the file, if there is one].
+    #[arg(long, value_name = "FILE", requires = "resops")]
+    grand: Option<PathBuf>,
+    /// With `--resops`: every warning is an error.
+    #[arg(long, requires = "resops")]
+    strict: bool,
     /// Largest number of regimes K: segmentations for k = 1..K.
     #[arg(long, default_value_t = 10)]
     max_regimes: usize,
@@ -112,14 +124,43 @@ pub fn run(args: ReplayArgs) -> anyhow::Result<()> {
         },
     };
     settings.validate()?;
-    let (table, what) = match &args.data {
-        Some(path) => (DailyTable::read_csv(path)?, path.display().to_string()),
-        None => (
-            regimewatch::como::fixture_table()?,
+    // A Lake Como daily table (the file or the embedded fixture), or a ResOpsUS reservoir.
+    enum Source {
+        Como(DailyTable),
+        Resops(Box<regimewatch::resops::Reservoir>),
+    }
+    let (source, what) = match (&args.resops, &args.data) {
+        (Some(path), _) => (
+            Source::Resops(Box::new(super::args::load_resops(
+                path,
+                args.grand.clone(),
+                args.strict,
+                Some(args.gamma),
+            )?)),
+            path.display().to_string(),
+        ),
+        (None, Some(path)) => (
+            Source::Como(DailyTable::read_csv(path)?),
+            path.display().to_string(),
+        ),
+        (None, None) => (
+            Source::Como(regimewatch::como::fixture_table()?),
             regimewatch::como::fixture::FIXTURE_NAME.to_string(),
         ),
     };
-    let years = table.years().len();
+    let (year_numbers, names, unit): (Vec<i32>, Vec<String>, &str) = match &source {
+        Source::Como(table) => (
+            table.years(),
+            FEATURE_NAMES.iter().map(|s| s.to_string()).collect(),
+            "years",
+        ),
+        Source::Resops(r) => (
+            r.summary.kept.clone(),
+            r.dataset.feature_names.clone(),
+            "water years",
+        ),
+    };
+    let years = year_numbers.len();
     let bar = if args.json || !std::io::stderr().is_terminal() {
         indicatif::ProgressBar::hidden()
     } else {
@@ -132,14 +173,16 @@ pub fn run(args: ReplayArgs) -> anyhow::Result<()> {
     bar.set_message("replaying");
     if !args.json {
         println!(
-            "Replaying {what}: {years} years, one at a time (regimes of ≥ {} years, K = {}, \
-             weights: deficit · flood · drought)",
-            args.min_len, args.max_regimes
+            "Replaying {what}: {years} {unit}, one at a time (regimes of ≥ {} years, K = {}, \
+             weights: {})",
+            args.min_len,
+            args.max_regimes,
+            names.join(" · ")
         );
     }
-    let names: Vec<String> = FEATURE_NAMES.iter().map(|s| s.to_string()).collect();
-    let year_labels: Vec<String> = table.years().iter().map(i32::to_string).collect();
-    let result = replay::replay_with(&table, &what, &settings, |update, confirm| {
+    let year_labels: Vec<String> = year_numbers.iter().map(i32::to_string).collect();
+    let on_year = |update: &regimewatch::watcher::Update,
+                   confirm: Option<&regimewatch::search::ConfirmStatus>| {
         if !args.json {
             bar.suspend(|| match confirm {
                 Some(c) => {
@@ -176,7 +219,13 @@ pub fn run(args: ReplayArgs) -> anyhow::Result<()> {
             });
         }
         bar.inc(1);
-    })
+    };
+    let result = match &source {
+        Source::Como(table) => replay::replay_with(table, &what, &settings, on_year),
+        Source::Resops(r) => {
+            replay::replay_years(&r.dataset, &r.summary.kept, &what, &settings, on_year)
+        }
+    }
     .with_context(|| format!("replaying {what}"))?;
     bar.finish_and_clear();
     let figures = if args.no_figures {
@@ -186,10 +235,12 @@ pub fn run(args: ReplayArgs) -> anyhow::Result<()> {
             .with_context(|| format!("writing figures to {}", args.out.display()))?
     };
     if args.json {
-        println!(
-            "{}",
-            serde_json::to_string_pretty(&report::replay::to_json(&result))?
-        );
+        let mut v = report::replay::to_json(&result);
+        if let Source::Resops(r) = &source {
+            v["labels"] = serde_json::json!(r.dataset.labels);
+            v["warnings"] = serde_json::to_value(&r.warnings)?;
+        }
+        println!("{}", serde_json::to_string_pretty(&v)?);
     } else {
         print!("{}", report::replay::summary(&result));
         for f in &figures {
