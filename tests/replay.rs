@@ -403,8 +403,13 @@ fn segment_data_on_the_como_table_equals_the_replay() {
         "{}",
         String::from_utf8_lossy(&out.stderr)
     );
-    let v: Value = serde_json::from_slice(&out.stdout).unwrap();
+    let mut v: Value = serde_json::from_slice(&out.stdout).unwrap();
     let r = knee_replay();
+    // `segment --data` adds the episode labels and the loader's warnings (none for Como).
+    let fields = v.as_object_mut().unwrap();
+    let years: Vec<String> = r.years.iter().map(i32::to_string).collect();
+    assert_eq!(fields.remove("labels"), Some(json!(years)));
+    assert_eq!(fields.remove("warnings"), Some(json!([])));
     assert_eq!(
         v,
         report::segment::to_json_with_intervals(&r.result, &report::replay::result_intervals(r))
