@@ -92,6 +92,9 @@ fn replay_resops_confirms_nimrods_change_water_year_by_water_year() {
     assert_eq!(v["confirmed"]["change_labels"], serde_json::json!(["1954"]));
     let ci = &v["confirmed"]["change_points_ci"][0];
     let (lo, hi) = (ci[0].as_u64().unwrap(), ci[1].as_u64().unwrap());
-    assert!(lo <= 9 && 9 <= hi, "interval {ci} around WY 1954 (episode 9)");
+    assert!(
+        lo <= 9 && 9 <= hi,
+        "interval {ci} around WY 1954 (episode 9)"
+    );
     assert_eq!(v["feature_names"][0], "supply_shortfall");
 }
