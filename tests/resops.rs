@@ -308,6 +308,19 @@ fn quality_checks_name_the_years() {
         above.iter().any(|w| w.water_year == Some(2002)),
         "{above:#?}"
     );
+    // An explicit table must hold the reservoir, and the file name must give its id.
+    let other = scratch("ResOpsUS_4243.csv");
+    std::fs::copy(&path, &other).unwrap();
+    let err = resops::load(&other, &settings).unwrap_err().to_string();
+    assert!(
+        err.contains("grand.csv") && err.contains("no row with id 4243"),
+        "{err}"
+    );
+    let err = resops::load(&path, &settings).unwrap_err().to_string();
+    assert!(
+        err.contains("quality.csv") && err.contains("has no GRanD id"),
+        "{err}"
+    );
 }
 
 #[test]

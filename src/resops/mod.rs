@@ -150,8 +150,9 @@ pub struct ResopsSettings {
     /// The whole record's largest storage below this share of the GRanD capacity is a scale
     /// problem (default 0.05).
     pub scale_share: f64,
-    /// The GRanD table (`reservoirs.csv`: columns `id` and `cap_mcm`); `None`: the file
-    /// `reservoirs.csv` beside the data file, if there is one.
+    /// The GRanD table (`reservoirs.csv`: columns `id` and `cap_mcm`), which must hold the
+    /// reservoir (an error otherwise); `None`: the file `reservoirs.csv` beside the data file,
+    /// if there is one and it has the reservoir (no capacity checks otherwise).
     pub grand: Option<PathBuf>,
     /// Every warning becomes an error.
     pub strict: bool,
@@ -367,17 +368,44 @@ pub fn from_record(
         ));
     }
     let id = id_from_file_name(path);
+    // An explicit GRanD table must give this reservoir's capacity; the table found beside the
+    // file is used when it does.
+    let capacity = match (&settings.grand, id) {
+        (Some(table), Some(id)) => Some(grand_capacity(table, id)?.ok_or_else(|| {
+            Error::input(
+                table,
+                "column `id`",
+                format!(
+                    "no row with id {id} and a capacity (expected the GRanD row of {})",
+                    path.display()
+                ),
+            )
+        })?),
+        (Some(table), None) => {
+            return Err(Error::input(
+                path,
+                "",
+                format!(
+                    "the file name has no GRanD id to look up in {} (expected \
+                     ResOpsUS_<id>.csv)",
+                    table.display()
+                ),
+            ))
+        }
+        (None, Some(id)) => match path.parent().map(|p| p.join("reservoirs.csv")) {
+            Some(beside) if beside.is_file() => grand_capacity(&beside, id)?,
+            _ => None,
+        },
+        (None, None) => None,
+    };
     let grand = settings.grand.clone().or_else(|| {
         let beside = path.parent()?.join("reservoirs.csv");
         beside.is_file().then_some(beside)
     });
-    let capacity = match (grand, id) {
-        (Some(table), Some(id)) => grand_capacity(&table, id)?.map(|mcm| Capacity {
-            mcm,
-            source: table.display().to_string(),
-        }),
-        _ => None,
-    };
+    let capacity = capacity.map(|mcm| Capacity {
+        mcm,
+        source: grand.map_or_else(String::new, |t| t.display().to_string()),
+    });
     quality::check(
         &file,
         &kept,

@@ -70,6 +70,9 @@ fn calendar_index(day: i64) -> usize {
 
 /// The scales of the kept years; an error when the storage or the release is never positive.
 pub fn scales(file: &str, years: &[WaterYear]) -> Result<Scales> {
+    if years.iter().all(WaterYear::is_empty) {
+        return Err(Error::input(file, "", "no kept water year to scale by"));
+    }
     let storage: Vec<f64> = years
         .iter()
         .flat_map(|y| y.storage.iter().copied())

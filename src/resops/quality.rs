@@ -20,6 +20,9 @@ pub const MCM_PER_CMS_DAY: f64 = 86_400.0 / 1e6;
 /// Mass-balance residual of a water year: (ε_y in MCM, gross volume in MCM).
 pub fn mass_balance(y: &WaterYear) -> (f64, f64) {
     let n = y.len();
+    if n == 0 {
+        return (0.0, 0.0);
+    }
     // Storage is the day's value after that day's flows: S_t = S_{t−1} + 0.0864 (I_t − O_t).
     let (s0, from) = match y.day_before {
         Some([s, _, _]) => (s, 0),
@@ -43,6 +46,9 @@ pub fn check(
     settings: &ResopsSettings,
     warnings: &mut Vec<Warning>,
 ) {
+    if years.is_empty() || years.iter().any(WaterYear::is_empty) {
+        return;
+    }
     let s_max = years
         .iter()
         .flat_map(|y| y.storage.iter().copied())
