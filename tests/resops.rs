@@ -143,7 +143,7 @@ fn repairs_and_left_out_years_are_reported() {
     assert!(
         filled[0]
             .detail
-            .contains("storage 2002-01-10..2002-01-12 (3 d)"),
+            .contains("storage 2002-01-10..2002-01-12 (3 d, linear)"),
         "{}",
         filled[0]
     );
@@ -226,6 +226,25 @@ fn too_many_missing_days_and_record_edges_leave_years_out() {
         left[0]
     );
     assert!(left[1].detail.contains("40 of 365 days"), "{}", left[1]);
+
+    // A record starting two days into WY 2001: those days take the first known value.
+    let rows = synthetic();
+    let path = write("late_start.csv", HEADER, &standard(&rows[2..]));
+    let r = resops::load(&path, &ResopsSettings::default()).unwrap();
+    assert_eq!(r.dataset.labels, ["2001", "2002", "2003", "2004"]);
+    let filled = kinds(&r, WarningKind::GapFilled);
+    assert_eq!(filled.len(), 1, "{filled:#?}");
+    assert!(
+        filled[0]
+            .detail
+            .contains("storage 2000-10-01..2000-10-02 (2 d, the value of 2000-10-03"),
+        "{}",
+        filled[0]
+    );
+    let first: f64 = rows[2][1].parse().unwrap();
+    let e = &r.dataset.episodes[0];
+    let smax = r.summary.scales.storage_max;
+    assert!((e.state(1)[0] * smax - first).abs() < 1e-9);
 }
 
 #[test]
@@ -469,9 +488,15 @@ fn all_reference_reservoirs_load() {
             counts.join(", "),
             s.bc.r2[0]
         );
-        // reservoirs.csv counts the WYs with ≥ 98% of days complete; at most 10% missing
-        // (short gaps filled) keeps at least those, bar years with a long gap.
-        assert!(s.kept.len() >= 60, "{}: {} kept", f.display(), s.kept.len());
+        // reservoirs.csv counts the WYs with ≥ 98% of days complete (at most 7 missing days):
+        // at most 10% missing, gaps of ≤ 7 days in the year filled, keeps every one of them.
+        let complete = complete_years(&dir, s.id.unwrap());
+        assert!(
+            s.kept.len() >= complete,
+            "{}: {} kept, {complete} complete in reservoirs.csv",
+            f.display(),
+            s.kept.len()
+        );
         assert!(s.capacity.is_some(), "{}: no GRanD capacity", f.display());
         assert_eq!(
             s.kept.len() + s.left_out.len(),
@@ -497,4 +522,18 @@ fn all_reference_reservoirs_load() {
         .warnings
         .iter()
         .any(|w| w.kind == WarningKind::AboveCapacity));
+}
+
+/// `n_complete_wy` of reservoir `id` in the reference `reservoirs.csv`.
+fn complete_years(dir: &Path, id: u32) -> usize {
+    let text = std::fs::read_to_string(dir.join("reservoirs.csv")).unwrap();
+    let mut lines = text.lines();
+    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+    let col = |name: &str| header.iter().position(|h| *h == name).unwrap();
+    let (id_col, n_col) = (col("id"), col("n_complete_wy"));
+    lines
+        .map(|l| l.split(',').collect::<Vec<_>>())
+        .find(|f| f[id_col] == id.to_string())
+        .map(|f| f[n_col].parse().unwrap())
+        .unwrap()
 }

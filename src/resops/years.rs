@@ -5,10 +5,14 @@
 //! count as missing). For each water year:
 //!
 //! 1. more than `max_missing_share` of its days missing → the year is left out;
-//! 2. otherwise every run of missing values of a series must be at most `max_gap_days` long
-//!    and have a known value on both sides (the neighbours may lie in the adjacent water
-//!    years); such a run is filled by linear interpolation between those two values;
-//! 3. a longer run, or one at the edge of the record, leaves the year out.
+//! 2. otherwise no run of missing values of a series may have more than `max_gap_days` days
+//!    inside the year (or the year is left out);
+//! 3. a run of at most `max_gap_days` days in all, with a known value on both sides (the
+//!    neighbours may lie in the adjacent water years), is filled by linear interpolation
+//!    between those two values;
+//! 4. a run that goes on beyond the year for longer than that, or to the record's edge, has
+//!    its (at most `max_gap_days`) days in the year filled with the nearest known value inside
+//!    the year (the year's first or last known value).
 //!
 //! Every left-out year and every filled run is a [`Warning`] naming the file, the year, the
 //! dates and what was done.
@@ -117,39 +121,60 @@ pub fn water_years(
                     b += 1;
                 }
                 let len = b - a + 1;
-                let (before, after) = (record.at(v, a - 1), record.at(v, b + 1));
-                let (Some(x0), Some(x1)) = (before, after) else {
+                // The part of the run inside this water year (d is its first day).
+                let stop = b.min(end);
+                let inside = stop - d + 1;
+                if inside > settings.max_gap_days as i64 {
                     refusal = Some(format!(
-                        "{} is missing {}..{} at the edge of the record (nothing to interpolate \
-                         from); left out",
+                        "{} is missing for {inside} days within the year ({}..{}), more than the \
+                         {} days that are filled; left out",
                         v.name(),
-                        date_text(a),
-                        date_text(b)
-                    ));
-                    break 'vars;
-                };
-                if len > settings.max_gap_days as i64 {
-                    refusal = Some(format!(
-                        "{} is missing for {len} days ({}..{}), longer than the {} days filled \
-                         by interpolation; left out",
-                        v.name(),
-                        date_text(a),
-                        date_text(b),
+                        date_text(d),
+                        date_text(stop),
                         settings.max_gap_days
                     ));
                     break 'vars;
                 }
-                let stop = b.min(end);
-                for day in d..=stop {
-                    let w = (day - a + 1) as f64 / (len + 1) as f64;
-                    filled[k].push(x0 + w * (x1 - x0));
+                match (record.at(v, a - 1), record.at(v, b + 1)) {
+                    (Some(x0), Some(x1)) if len <= settings.max_gap_days as i64 => {
+                        for day in d..=stop {
+                            let w = (day - a + 1) as f64 / (len + 1) as f64;
+                            filled[k].push(x0 + w * (x1 - x0));
+                        }
+                        repairs.push(format!(
+                            "{} {}..{} ({len} d, linear)",
+                            v.name(),
+                            date_text(a),
+                            date_text(b)
+                        ));
+                    }
+                    _ => {
+                        // The run goes on beyond the year (longer than the filled gaps, or to
+                        // the record's edge): its days in the year take the nearest known
+                        // value inside the year.
+                        let nearest = if d > start { d - 1 } else { stop + 1 };
+                        let Some(x) = record.at(v, nearest) else {
+                            refusal = Some(format!(
+                                "{} is missing {}..{} with no known value in the year; left out",
+                                v.name(),
+                                date_text(d),
+                                date_text(stop)
+                            ));
+                            break 'vars;
+                        };
+                        filled[k].extend(std::iter::repeat_n(x, inside as usize));
+                        repairs.push(format!(
+                            "{} {}..{} ({inside} d, the value of {}: the gap {}..{} goes on \
+                             beyond the year)",
+                            v.name(),
+                            date_text(d),
+                            date_text(stop),
+                            date_text(nearest),
+                            date_text(a),
+                            date_text(b)
+                        ));
+                    }
                 }
-                repairs.push(format!(
-                    "{} {}..{} ({len} d)",
-                    v.name(),
-                    date_text(a),
-                    date_text(b)
-                ));
                 d = stop + 1;
             }
         }
