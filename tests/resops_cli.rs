@@ -98,3 +98,43 @@ fn replay_resops_confirms_nimrods_change_water_year_by_water_year() {
     );
     assert_eq!(v["feature_names"][0], "supply_shortfall");
 }
+
+/// `replay --resops` without a file replays the reservoir embedded in the binary — the same
+/// answer as the shipped file, from any directory.
+#[test]
+fn replay_resops_without_a_file_replays_the_embedded_reservoir() {
+    let dir = std::env::temp_dir();
+    let out = Command::new(env!("CARGO_BIN_EXE_regimewatch"))
+        .args([
+            "replay",
+            "--resops",
+            "--json",
+            "--no-figures",
+            "--bootstrap",
+            "0",
+        ])
+        .current_dir(&dir)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let embedded: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert!(embedded["source"].as_str().unwrap().contains("embedded"));
+    let (ok, file, err) = run(&[
+        "replay",
+        "--resops",
+        NIMROD,
+        "--json",
+        "--no-figures",
+        "--bootstrap",
+        "0",
+    ]);
+    assert!(ok, "{err}");
+    let file: serde_json::Value = serde_json::from_str(&file).unwrap();
+    for key in ["labels", "confirmed", "alarms", "segmentations"] {
+        assert_eq!(embedded[key], file[key], "{key}");
+    }
+}

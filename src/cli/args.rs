@@ -166,6 +166,13 @@ impl DataArgs {
     }
 }
 
+/// The ResOpsUS reservoir embedded in the binary (`replay --resops` without a file): Nimrod
+/// Lake, Arkansas (GRanD 1092), a copy of `fixtures/resopsus/ResOpsUS_1092.csv` (CC BY 4.0,
+/// source and citation in its README).
+pub const RESOPS_FIXTURE_NAME: &str = "fixtures/resopsus/ResOpsUS_1092.csv";
+/// Its text.
+pub const RESOPS_FIXTURE_CSV: &str = include_str!("../../fixtures/resopsus/ResOpsUS_1092.csv");
+
 /// Loads a ResOpsUS file (`grand`: the GRanD table; `gamma` defaults to
 /// [`resops::DEFAULT_GAMMA`]); every warning and a one-line summary go to stderr.
 pub fn load_resops(
@@ -174,14 +181,42 @@ pub fn load_resops(
     strict: bool,
     gamma: Option<f64>,
 ) -> anyhow::Result<resops::Reservoir> {
-    let settings = resops::ResopsSettings {
+    let settings = resops_settings(grand, strict, gamma);
+    let r = resops::load(path, &settings)
+        .with_context(|| format!("loading the ResOpsUS file {}", path.display()))?;
+    report_resops(path, &r);
+    Ok(r)
+}
+
+/// [`load_resops`] of the embedded reservoir ([`RESOPS_FIXTURE_NAME`]).
+pub fn load_resops_fixture(
+    grand: Option<PathBuf>,
+    strict: bool,
+    gamma: Option<f64>,
+) -> anyhow::Result<resops::Reservoir> {
+    let path = std::path::Path::new(RESOPS_FIXTURE_NAME);
+    let settings = resops_settings(grand, strict, gamma);
+    let r = resops::load_text(path, RESOPS_FIXTURE_CSV, &settings)
+        .with_context(|| format!("loading the embedded ResOpsUS file {RESOPS_FIXTURE_NAME}"))?;
+    report_resops(path, &r);
+    Ok(r)
+}
+
+fn resops_settings(
+    grand: Option<PathBuf>,
+    strict: bool,
+    gamma: Option<f64>,
+) -> resops::ResopsSettings {
+    resops::ResopsSettings {
         grand,
         strict,
         gamma: gamma.unwrap_or(resops::DEFAULT_GAMMA),
         ..Default::default()
-    };
-    let r = resops::load(path, &settings)
-        .with_context(|| format!("loading the ResOpsUS file {}", path.display()))?;
+    }
+}
+
+/// Every warning and a one-line summary of a loaded reservoir, to stderr.
+fn report_resops(path: &std::path::Path, r: &resops::Reservoir) {
     for w in &r.warnings {
         eprintln!("warning: {w}");
     }
@@ -196,7 +231,6 @@ pub fn load_resops(
         r.warnings.len(),
         s.bc.r2.first().copied().unwrap_or(f64::NAN)
     );
-    Ok(r)
 }
 
 /// True when `path` is a file whose first line names every column of the Como daily table.

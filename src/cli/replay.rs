@@ -42,9 +42,10 @@ pub struct ReplayArgs {
     #[arg(long, value_name = "FILE.csv")]
     data: Option<PathBuf>,
     /// A ResOpsUS reservoir file to replay instead, one water year at a time (labelled by the
-    /// year it ends in; warnings to stderr and into the JSON; docs/reservoirs.md).
-    #[arg(long, value_name = "FILE", conflicts_with = "data")]
-    resops: Option<PathBuf>,
+    /// year it ends in; warnings to stderr and into the JSON; docs/reservoirs.md). Without a
+    /// file: the real reservoir embedded in the binary (Nimrod Lake, ResOpsUS 1092).
+    #[arg(long, value_name = "FILE", conflicts_with = "data", num_args = 0..=1)]
+    resops: Option<Option<PathBuf>>,
     /// With `--resops`: the GRanD table (columns `id`, `cap_mcm`) for the capacity checks
     /// [default: `reservoirs.csv` beside the file, if there is one].
     #[arg(long, value_name = "FILE", requires = "resops")]
@@ -130,7 +131,7 @@ pub fn run(args: ReplayArgs) -> anyhow::Result<()> {
         Resops(Box<regimewatch::resops::Reservoir>),
     }
     let (source, what) = match (&args.resops, &args.data) {
-        (Some(path), _) => (
+        (Some(Some(path)), _) => (
             Source::Resops(Box::new(super::args::load_resops(
                 path,
                 args.grand.clone(),
@@ -138,6 +139,14 @@ pub fn run(args: ReplayArgs) -> anyhow::Result<()> {
                 Some(args.gamma),
             )?)),
             path.display().to_string(),
+        ),
+        (Some(None), _) => (
+            Source::Resops(Box::new(super::args::load_resops_fixture(
+                args.grand.clone(),
+                args.strict,
+                Some(args.gamma),
+            )?)),
+            format!("embedded {}", super::args::RESOPS_FIXTURE_NAME),
         ),
         (None, Some(path)) => (
             Source::Como(DailyTable::read_csv(path)?),

@@ -317,8 +317,25 @@ pub fn grand_capacity(path: &Path, id: u32) -> Result<Option<f64>> {
 /// With `strict`, the first warning is an [`Error::Input`] (the count of the others in its text).
 pub fn load(path: &Path, settings: &ResopsSettings) -> Result<Reservoir> {
     settings.validate()?;
-    let (record, mut warnings) = read_record(path)?;
-    from_record(path, &record, settings, &mut warnings)
+    let (record, warnings) = read_record(path)?;
+    finish(path, &record, settings, warnings)
+}
+
+/// [`load`] of a file's text already in memory (e.g. a fixture embedded in a binary); `path`
+/// names it in errors and warnings (and its file name gives the GRanD id).
+pub fn load_text(path: &Path, text: &str, settings: &ResopsSettings) -> Result<Reservoir> {
+    settings.validate()?;
+    let (record, warnings) = parse_record(path, text)?;
+    finish(path, &record, settings, warnings)
+}
+
+fn finish(
+    path: &Path,
+    record: &Record,
+    settings: &ResopsSettings,
+    mut warnings: Vec<Warning>,
+) -> Result<Reservoir> {
+    from_record(path, record, settings, &mut warnings)
         .map(|(dataset, summary)| Reservoir {
             dataset,
             warnings,
