@@ -986,6 +986,49 @@ fn como_the_monitor_decides_a_65_year_history_exactly_as_the_batch_search() {
     cleanup();
 }
 
+/// A real reservoir streamed to the monitor (`feed --resops`, one episode per water year):
+/// every water year decided, and the same confirmed alarms and segmentation as `replay
+/// --resops` of the same file.
+#[test]
+fn a_resops_reservoir_fed_to_the_monitor_confirms_what_replay_confirms() {
+    let file = Path::new(env!("CARGO_MANIFEST_DIR")).join("fixtures/resopsus/ResOpsUS_1092.csv");
+    let s = unique("resops");
+    let mut m = Monitor::start_ns(&[&s], &["--until-end"]);
+    m.wait_for("waiting", |v| v["event"] == "waiting");
+    let mut feed = Command::new(BIN)
+        .args(["feed", "--resops"])
+        .arg(&file)
+        .args(["--service", &s, "--ack-timeout", "300"])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    assert!(wait_child_for(&mut feed, "feed --resops", LONG).success());
+    let (status, records, err) = m.finish();
+    assert!(status.success(), "monitor: {err}");
+    let episodes: Vec<&Value> = records.iter().filter(|v| v["event"] == "episode").collect();
+    assert_eq!(episodes.len(), 75, "every kept water year is decided");
+    assert_eq!(episodes[9]["label"], "1954");
+    let sink = &summary(&records, &s)["sink"];
+    let out = Command::new(BIN)
+        .args(["replay", "--resops"])
+        .arg(&file)
+        .args(["--json", "--no-figures", "--bootstrap", "0"])
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "replay: {}", text(&out.stderr));
+    let replay: Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(&replay["alarms"], &sink["confirmed_alarms"]);
+    assert_eq!(sink["confirmed_change_points"], serde_json::json!([9]));
+    for (key, value) in sink["segmentation"].as_object().unwrap() {
+        assert_eq!(
+            &replay[key], value,
+            "replay's {key} differs from the monitor's"
+        );
+    }
+    cleanup();
+}
+
 #[test]
 fn como_feed_names_the_file_and_the_option_that_does_not_apply() {
     let dir = Scratch::new("como-args");
