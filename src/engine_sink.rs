@@ -22,6 +22,16 @@
 //! provisional changes stay in the status (`provisional`), never as events. Replay and monitor
 //! fed the same episodes with the same settings raise the same confirmed alarms.
 //!
+//! The confirmer runs on its own thread, beside the ingest: `on_episode` pushes the episode
+//! into the watcher (the provisional decision) and hands it to the confirmer, then returns
+//! the alarms of every episode the confirmer has finished since (each `regime_shift` record
+//! names the episode that raised it, [`SinkEvent::about`]). So a slow test (B permutation
+//! tables per episode) never delays the decision; alarms may arrive an episode or two later,
+//! and the status says how far behind the confirmation is. At the end of the stream
+//! [`EpisodeSink::finish`] waits for the rest. The snapshot holds the confirmer's state after
+//! the episodes it finished and the episodes still queued, which a restore hands it again: no
+//! episode is confirmed twice or lost.
+//!
 //! The sink's state is the watcher's versioned snapshot (as its JSON text) plus the settings and
 //! γ; a restore refuses a snapshot made with other settings (a different K, minimum length,
 //! penalty, watch, IRL pipeline or γ would silently give another answer).
@@ -41,7 +51,8 @@ use crate::cost::sigma_girl::SigmaGirlCost;
 use crate::data::{ActionSpace, Episode};
 use crate::error::{Error, Result};
 use crate::report;
-use crate::search::{ConfirmSettings, Confirmer};
+use crate::search::confirm::ConfirmedChange;
+use crate::search::{Alarm, ConfirmSettings, ConfirmStatus, Confirmer};
 use crate::transport::sink::{
     EpisodeMeta, EpisodeSink, SinkEvent, SinkFactory, SinkStatus, StreamInfo,
 };
@@ -124,6 +135,117 @@ struct SinkState {
     confirm: Option<ConfirmSettings>,
     #[serde(default)]
     confirmer: Option<Value>,
+    /// Episodes handed to the confirmer and not finished yet, in order.
+    #[serde(default)]
+    pending: Vec<(Episode, EpisodeMeta)>,
+}
+
+/// The confirmer on its own thread (module docs).
+struct ConfirmWorker {
+    settings: ConfirmSettings,
+    jobs: Option<crossbeam_channel::Sender<(Episode, String)>>,
+    done: crossbeam_channel::Receiver<Result<(ConfirmStatus, Value)>>,
+    handle: Option<std::thread::JoinHandle<()>>,
+    /// Handed over and not finished, in order.
+    pending: std::collections::VecDeque<(Episode, EpisodeMeta)>,
+    /// The confirmer's state after the last finished episode.
+    state: Value,
+    /// What it has concluded so far.
+    status: Option<ConfirmStatus>,
+    alarms: Vec<Alarm>,
+    confirmed: Vec<ConfirmedChange>,
+}
+
+impl ConfirmWorker {
+    /// Starts the thread with `confirmer` (empty, or restored).
+    fn start(confirmer: Confirmer<BehaviourCost>) -> Result<Self> {
+        let state = confirmer.to_json()?;
+        let settings = confirmer.settings().clone();
+        let alarms = confirmer.alarms().to_vec();
+        let confirmed = confirmer.confirmed().to_vec();
+        let (jobs, inbox) = crossbeam_channel::unbounded::<(Episode, String)>();
+        let (outbox, done) = crossbeam_channel::unbounded();
+        let handle = std::thread::Builder::new()
+            .name("confirm".into())
+            .spawn(move || {
+                let mut c = confirmer;
+                for (episode, label) in inbox {
+                    let r = c
+                        .push(episode, label)
+                        .and_then(|status| Ok((status, c.to_json()?)));
+                    let failed = r.is_err();
+                    if outbox.send(r).is_err() || failed {
+                        break;
+                    }
+                }
+            })
+            .map_err(|e| Error::io("starting the confirmation thread", e))?;
+        Ok(ConfirmWorker {
+            settings,
+            jobs: Some(jobs),
+            done,
+            handle: Some(handle),
+            pending: Default::default(),
+            state,
+            status: None,
+            alarms,
+            confirmed,
+        })
+    }
+
+    /// Hands one episode over.
+    fn send(&mut self, episode: Episode, meta: &EpisodeMeta) -> Result<()> {
+        self.pending.push_back((episode.clone(), meta.clone()));
+        self.jobs
+            .as_ref()
+            .and_then(|j| j.send((episode, meta.label.clone())).ok())
+            .ok_or(Error::EngineStopped {
+                reason: "the confirmation thread has stopped".into(),
+            })
+    }
+
+    /// The alarms of the episodes finished since the last call; with `wait`, of every episode
+    /// handed over.
+    fn drain(&mut self, wait: bool) -> Result<Vec<SinkEvent>> {
+        let mut events = Vec::new();
+        while !self.pending.is_empty() {
+            let r = if wait {
+                self.done.recv().map_err(|_| Error::EngineStopped {
+                    reason: "the confirmation thread has stopped".into(),
+                })?
+            } else {
+                match self.done.try_recv() {
+                    Ok(r) => r,
+                    Err(_) => break,
+                }
+            };
+            let (status, state) = r?;
+            let (_, meta) = self.pending.pop_front().expect("a pending episode");
+            for a in &status.alarms {
+                events.push(SinkEvent {
+                    kind: "regime_shift".into(),
+                    message: report::watch::alarm_lines(a, UNIT).trim_end().to_string(),
+                    detail: serde_json::to_value(a)
+                        .unwrap_or_else(|err| json!({ "serialization_error": err.to_string() })),
+                    about: Some(meta.clone()),
+                });
+                self.alarms.push(a.clone());
+            }
+            self.confirmed = status.confirmed.clone();
+            self.state = state;
+            self.status = Some(status);
+        }
+        Ok(events)
+    }
+}
+
+impl Drop for ConfirmWorker {
+    fn drop(&mut self) {
+        self.jobs = None; // ends the thread's loop
+        if let Some(h) = self.handle.take() {
+            let _ = h.join();
+        }
+    }
 }
 
 /// The NS-Σ-GIRL watcher of one stream.
@@ -132,9 +254,7 @@ pub struct NsSink {
     settings: WatcherSettings,
     gamma: f64,
     watcher: Watcher<SigmaGirlCost>,
-    confirmer: Option<Confirmer<BehaviourCost>>,
-    /// The confirmer's status after the last episode.
-    confirm_status: Option<crate::search::ConfirmStatus>,
+    confirmer: Option<ConfirmWorker>,
 }
 
 impl NsSink {
@@ -148,10 +268,10 @@ impl NsSink {
     ) -> Result<Self> {
         let watcher = watcher::sigma_girl(&settings, gamma)?;
         let confirmer = match confirm {
-            Some(c) => Some(Confirmer::new(
+            Some(c) => Some(ConfirmWorker::start(Confirmer::new(
                 BehaviourCost::new(),
                 with_search_of(&settings, c),
-            )?),
+            )?)?),
             None => None,
         };
         Ok(NsSink {
@@ -160,14 +280,13 @@ impl NsSink {
             gamma,
             watcher,
             confirmer,
-            confirm_status: None,
         })
     }
 
     /// The regimes between the confirmed changes standing, each with the Σ-GIRL weights of its
     /// episodes and their 90% episode-bootstrap intervals (200 replicates, seed 1; resampled
     /// from the episodes the interval cost keeps), as JSON.
-    fn confirmed_regimes(&self, c: &Confirmer<BehaviourCost>) -> Value {
+    fn confirmed_regimes(&self, confirmed: &[ConfirmedChange]) -> Value {
         use crate::cost::{IntervalCost, RegimeSolution};
         let cost = self.watcher.engine().cost();
         let t = cost.episodes();
@@ -176,7 +295,7 @@ impl NsSink {
         }
         let labels = self.watcher.labels();
         let mut starts = vec![0];
-        starts.extend(c.confirmed().iter().map(|x| x.position));
+        starts.extend(confirmed.iter().map(|x| x.position));
         let spans: Vec<(usize, usize)> = starts
             .iter()
             .enumerate()
@@ -209,9 +328,10 @@ impl NsSink {
             .collect()
     }
 
-    /// The confirmer (its alarms), when confirmation is on.
-    pub fn confirmer(&self) -> Option<&Confirmer<BehaviourCost>> {
-        self.confirmer.as_ref()
+    /// The confirmed alarms so far (of the episodes the confirmer has finished), when
+    /// confirmation is on.
+    pub fn confirmed_alarms(&self) -> Option<&[Alarm]> {
+        self.confirmer.as_ref().map(|c| c.alarms.as_slice())
     }
 
     /// The watcher (its result, events, labels, engine).
@@ -228,19 +348,8 @@ impl EpisodeSink for NsSink {
     fn on_episode(&mut self, meta: &EpisodeMeta, episode: Episode) -> Result<Vec<SinkEvent>> {
         if let Some(c) = &mut self.confirmer {
             self.watcher.push(episode.clone(), meta.label.clone())?;
-            let status = c.push(episode, meta.label.clone())?;
-            let events = status
-                .alarms
-                .iter()
-                .map(|a| SinkEvent {
-                    kind: "regime_shift".into(),
-                    message: report::watch::alarm_lines(a, UNIT).trim_end().to_string(),
-                    detail: serde_json::to_value(a)
-                        .unwrap_or_else(|err| json!({ "serialization_error": err.to_string() })),
-                })
-                .collect();
-            self.confirm_status = Some(status);
-            return Ok(events);
+            c.send(episode, meta)?;
+            return c.drain(false);
         }
         let update = self.watcher.push(episode, meta.label.clone())?;
         let Some(e) = update.event else {
@@ -253,6 +362,7 @@ impl EpisodeSink for NsSink {
             kind: "regime_shift".into(),
             message,
             detail,
+            about: None,
         }])
     }
 
@@ -263,22 +373,31 @@ impl EpisodeSink for NsSink {
                 message: report::watch::no_episode_yet(self.min_len(), UNIT),
                 detail: json!({ "episodes": 0, "regimes": null }),
             },
-            Some(status) => match &self.confirm_status {
+            Some(status) => match self
+                .confirmer
+                .as_ref()
+                .and_then(|c| c.status.as_ref().map(|s| (c, s)))
+            {
                 None => SinkStatus {
                     message: report::watch::regime_status(status, &[], self.min_len(), UNIT),
                     detail: report::watch::status_json(status, labels),
                 },
-                Some(c) => {
+                Some((w, c)) => {
                     let mut detail = report::watch::status_json(status, labels);
                     detail["provisional"] = json!(true);
                     detail["confirmation"] = json!({
                         "test": c.test,
                         "confirmed": c.confirmed,
                         "candidates": c.candidates,
+                        "behind": w.pending.len(),
                     });
+                    let behind = match w.pending.len() {
+                        0 => String::new(),
+                        n => format!(" (confirmation {n} ep behind)"),
+                    };
                     SinkStatus {
                         message: format!(
-                            "{} · provisional: {}",
+                            "{}{behind} · provisional: {}",
                             report::watch::confirm_status(c),
                             report::watch::regime_status(status, &[], self.min_len(), UNIT)
                         ),
@@ -294,8 +413,12 @@ impl EpisodeSink for NsSink {
             settings: self.settings.clone(),
             gamma: self.gamma,
             engine: self.watcher.snapshot()?,
-            confirm: self.confirmer.as_ref().map(|c| c.settings().clone()),
-            confirmer: self.confirmer.as_ref().map(|c| c.to_json()).transpose()?,
+            confirm: self.confirmer.as_ref().map(|c| c.settings.clone()),
+            confirmer: self.confirmer.as_ref().map(|c| c.state.clone()),
+            pending: self
+                .confirmer
+                .as_ref()
+                .map_or_else(Vec::new, |c| c.pending.iter().cloned().collect()),
         })
         .map_err(|e| Error::Serialize {
             what: "NS-Σ-GIRL sink state".into(),
@@ -309,7 +432,7 @@ impl EpisodeSink for NsSink {
             what: name.clone(),
             detail: format!("does not parse: {e}"),
         })?;
-        let confirm_here = self.confirmer.as_ref().map(|c| c.settings());
+        let confirm_here = self.confirmer.as_ref().map(|c| &c.settings);
         let same_confirm = match (state.confirm.as_ref(), confirm_here) {
             (None, None) => true,
             (Some(a), Some(b)) => a.same_results_as(b),
@@ -333,22 +456,33 @@ impl EpisodeSink for NsSink {
         }
         let watcher = Watcher::restore(Path::new(&name), &state.engine)?;
         if let Some(value) = state.confirmer {
-            let c = Confirmer::from_json(Path::new(&name), value)?;
-            if c.episodes() != watcher.episodes() {
+            let c = Confirmer::<BehaviourCost>::from_json(Path::new(&name), value)?;
+            if c.episodes() + state.pending.len() != watcher.episodes() {
                 return Err(Error::Snapshot {
                     what: name,
                     detail: format!(
-                        "the confirmer covers {} episodes, the watcher {}",
+                        "the confirmer covers {} episodes and {} are queued for it, the watcher {}",
                         c.episodes(),
+                        state.pending.len(),
                         watcher.episodes()
                     ),
                 });
             }
-            self.confirm_status = None;
-            self.confirmer = Some(c);
+            let mut w = ConfirmWorker::start(c)?;
+            for (episode, meta) in state.pending {
+                w.send(episode, &meta)?;
+            }
+            self.confirmer = Some(w);
         }
         self.watcher = watcher;
         Ok(())
+    }
+
+    fn finish(&mut self) -> Result<Vec<SinkEvent>> {
+        match &mut self.confirmer {
+            Some(c) => c.drain(true),
+            None => Ok(Vec::new()),
+        }
     }
 
     fn summary(&self) -> Value {
@@ -357,11 +491,11 @@ impl EpisodeSink for NsSink {
             "episodes": self.watcher.episodes(),
             "labels": self.watcher.labels(),
             "regime_shifts": self.watcher.events().len(),
-            "confirmed_alarms": self.confirmer.as_ref().map(|c| c.alarms()),
+            "confirmed_alarms": self.confirmer.as_ref().map(|c| &c.alarms),
             "confirmed_change_points": self.confirmer.as_ref().map(|c| {
-                c.confirmed().iter().map(|x| x.position).collect::<Vec<_>>()
+                c.confirmed.iter().map(|x| x.position).collect::<Vec<_>>()
             }),
-            "confirmed_regimes": self.confirmer.as_ref().map(|c| self.confirmed_regimes(c)),
+            "confirmed_regimes": self.confirmer.as_ref().map(|c| self.confirmed_regimes(&c.confirmed)),
             "segmentation": self.watcher.result().map(crate::report::segment::to_json),
         })
     }

@@ -626,6 +626,11 @@ fn the_monitor_sink_confirms_the_same_alarms_as_the_replay_across_a_restore() {
             alarms.push(ev.detail);
         }
     }
+    // the confirmer runs beside the ingest: what it still has comes at the end
+    for ev in sink.finish().unwrap() {
+        assert_eq!(ev.detail["confirmed"], Value::Bool(true), "{}", ev.detail);
+        alarms.push(ev.detail);
+    }
     assert_eq!(
         alarms,
         serde_json::to_value(&r.alarms)

@@ -207,6 +207,7 @@ impl Record {
 
     /// What a sink concluded about an episode.
     pub fn sink_event(stream: &str, ep: &EpisodeMeta, e: &SinkEvent) -> Self {
+        let ep = e.about.as_ref().unwrap_or(ep);
         let mut detail = object(&e.detail);
         detail.insert("episode".into(), json!(ep.index));
         detail.insert("label".into(), json!(ep.label));

@@ -45,6 +45,10 @@ pub struct SinkEvent {
     pub message: String,
     /// The facts, a JSON object merged into the JSON line.
     pub detail: serde_json::Value,
+    /// The episode the event is about when it is not the one just handed to the sink (a sink
+    /// that concludes in the background reports it later); `None`: the current episode.
+    #[serde(default)]
+    pub about: Option<EpisodeMeta>,
 }
 
 /// Where a sink stands after an episode, shown in the episode's status line.
@@ -68,6 +72,11 @@ pub trait EpisodeSink: Send {
     fn snapshot(&self) -> Result<serde_json::Value>;
     /// Restores a state made by [`EpisodeSink::snapshot`].
     fn restore(&mut self, state: serde_json::Value) -> Result<()>;
+    /// Called once when the stream ends, before [`EpisodeSink::summary`]: a sink that works in
+    /// the background finishes and returns what it still has to report (default: nothing).
+    fn finish(&mut self) -> Result<Vec<SinkEvent>> {
+        Ok(Vec::new())
+    }
     /// The final result, printed in the monitor's summary (e.g. the segmentation).
     fn summary(&self) -> serde_json::Value;
     /// The final result as one human phrase (default: the summary's JSON).
@@ -135,6 +144,7 @@ impl EpisodeSink for CountingSink {
                     kind: "order_violation".into(),
                     message: format!("episode {} follows episode {}", meta.index, last.index),
                     detail: serde_json::json!({ "previous": last.index, "index": meta.index }),
+                    about: None,
                 });
             }
         }

@@ -196,6 +196,32 @@ pub(super) fn solve(
                 failure,
             } => {
                 let name = &settings.services[idx];
+                // What the sink still concludes in the background, before its summary.
+                if let Some(s) = streams[idx].as_mut() {
+                    if s.failure.is_none() {
+                        let last = EpisodeMeta {
+                            index: s.last_episode.unwrap_or(0),
+                            label: String::new(),
+                            first_seq: 0,
+                        };
+                        match s.sink.finish() {
+                            Ok(events) => {
+                                for e in &events {
+                                    emit(
+                                        &mut output,
+                                        &s.events,
+                                        &Record::sink_event(&s.info.service, &last, e),
+                                    );
+                                }
+                            }
+                            Err(e) => {
+                                let r = Record::sink_failed(&s.info.service, &last, &e.to_string());
+                                emit(&mut output, &s.events, &r);
+                                s.failure = Some(format!("sink error at the end: {e}"));
+                            }
+                        }
+                    }
+                }
                 let (resume_seq, summary, line, failure, events) = match &streams[idx] {
                     Some(s) => (
                         s.next_seq,
