@@ -294,13 +294,8 @@ impl NsSink {
             return json!([]);
         }
         let labels = self.watcher.labels();
-        let mut starts = vec![0];
-        starts.extend(confirmed.iter().map(|x| x.position));
-        let spans: Vec<(usize, usize)> = starts
-            .iter()
-            .enumerate()
-            .map(|(j, &a)| (a, starts.get(j + 1).map_or(t, |&b| b) - 1))
-            .collect();
+        let positions: Vec<usize> = confirmed.iter().map(|x| x.position).collect();
+        let spans = crate::search::regime_spans(&positions, t);
         let intervals = crate::uncertainty::bootstrap_cost_regimes(
             cost,
             &spans,

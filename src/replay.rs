@@ -332,14 +332,7 @@ fn confirmed_regimes(
     cost: &crate::cost::sigma_girl::SigmaGirlCost,
     change_points: Vec<usize>,
 ) -> Result<ConfirmedRegimes> {
-    let t = cost.episodes();
-    let mut starts = vec![0];
-    starts.extend(&change_points);
-    let regimes: Vec<(usize, usize)> = starts
-        .iter()
-        .enumerate()
-        .map(|(j, &a)| (a, starts.get(j + 1).map_or(t, |&b| b) - 1))
-        .collect();
+    let regimes = crate::search::regime_spans(&change_points, cost.episodes());
     let fits = regimes
         .iter()
         .map(|&(a, b)| cost.fit(a, b))

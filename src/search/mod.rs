@@ -79,6 +79,22 @@ pub struct KSegmentation<S> {
     pub segmentation: Option<Segmentation<S>>,
 }
 
+/// The regimes `(start, end)` (inclusive) of `episodes` episodes split at `change_points`
+/// (increasing first episodes of regimes 2..k); empty for no episodes.
+pub fn regime_spans(change_points: &[usize], episodes: usize) -> Vec<(usize, usize)> {
+    if episodes == 0 {
+        return Vec::new();
+    }
+    let starts: Vec<usize> = std::iter::once(0)
+        .chain(change_points.iter().copied())
+        .collect();
+    starts
+        .iter()
+        .enumerate()
+        .map(|(j, &a)| (a, starts.get(j + 1).map_or(episodes, |&b| b) - 1))
+        .collect()
+}
+
 /// Builds a segmentation from regime starts (first episode of each regime, starting with 0) by
 /// looking the regimes up in the cache.
 pub(crate) fn segmentation_from_starts<S: Clone>(
@@ -110,4 +126,17 @@ pub(crate) fn segmentation_from_starts<S: Clone>(
         regimes,
         total_cost: total,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn regime_spans_cover_every_episode_once() {
+        assert_eq!(super::regime_spans(&[], 5), vec![(0, 4)]);
+        assert_eq!(
+            super::regime_spans(&[2, 4], 6),
+            vec![(0, 1), (2, 3), (4, 5)]
+        );
+        assert!(super::regime_spans(&[], 0).is_empty());
+    }
 }
