@@ -368,32 +368,33 @@ impl EpisodeSink for NsSink {
                 message: report::watch::no_episode_yet(self.min_len(), UNIT),
                 detail: json!({ "episodes": 0, "regimes": null }),
             },
-            Some(status) => match self
-                .confirmer
-                .as_ref()
-                .and_then(|c| c.status.as_ref().map(|s| (c, s)))
-            {
+            Some(status) => match &self.confirmer {
                 None => SinkStatus {
                     message: report::watch::regime_status(status, &[], self.min_len(), UNIT),
                     detail: report::watch::status_json(status, labels),
                 },
-                Some((w, c)) => {
+                // With confirmation the watcher's answer is provisional, whether or not the
+                // confirmer has finished an episode yet.
+                Some(w) => {
                     let mut detail = report::watch::status_json(status, labels);
                     detail["provisional"] = json!(true);
                     detail["confirmation"] = json!({
-                        "test": c.test,
-                        "confirmed": c.confirmed,
-                        "candidates": c.candidates,
+                        "test": w.status.as_ref().map(|c| &c.test),
+                        "confirmed": w.confirmed,
+                        "candidates": w.status.as_ref().map(|c| &c.candidates),
                         "behind": w.pending.len(),
                     });
                     let behind = match w.pending.len() {
                         0 => String::new(),
                         n => format!(" (confirmation {n} ep behind)"),
                     };
+                    let confirmation = match &w.status {
+                        Some(c) => report::watch::confirm_status(c),
+                        None => "test: not run yet".to_string(),
+                    };
                     SinkStatus {
                         message: format!(
-                            "{}{behind} · provisional: {}",
-                            report::watch::confirm_status(c),
+                            "{confirmation}{behind} · provisional: {}",
                             report::watch::regime_status(status, &[], self.min_len(), UNIT)
                         ),
                         detail,
