@@ -34,7 +34,6 @@ use super::dynp::DpTable;
 use super::penalized::OpTable;
 use super::penalty::PenaltyMode;
 use super::run::{summarize, SegmentResult, SegmentSettings};
-use super::KSegmentation;
 use crate::cost::IntervalCost;
 use crate::error::{Error, Result};
 use crate::rng;
@@ -112,25 +111,22 @@ pub struct Calibration {
     pub null_quantiles: [f64; 4],
 }
 
-/// S = max_{k ≥ 2} (F(1) − F(k))/(k − 1) over the feasible k, and the k attaining it (ties:
-/// the smallest k); `(0, None)` when only k = 1 (or nothing) is feasible.
-pub fn max_gain_per_regime<S>(segmentations: &[KSegmentation<S>]) -> (f64, Option<usize>) {
-    let total = |k: usize| {
-        segmentations
-            .iter()
-            .find(|s| s.k == k)
-            .and_then(|s| s.segmentation.as_ref())
-            .map(|s| s.total_cost)
-    };
-    let Some(f1) = total(1) else {
+/// S_t = max_{k ≥ 2} (F(1, t) − F(k, t))/(k − 1) over the feasible k, read from the k-DP of
+/// the first `t` episodes (F(k, t) = [`DpTable::optimum_at`]), and the k attaining it (ties:
+/// the smallest k); `(0, None)` when only k = 1 (or nothing) is feasible. The batch test uses
+/// t = T; the online test ([`super::confirm`]) every prefix.
+pub fn max_gain_per_regime(dp: &DpTable, t: usize) -> (f64, Option<usize>) {
+    let f1 = dp.optimum_at(1, t);
+    if !f1.is_finite() {
         return (0.0, None);
-    };
+    }
     let mut best = (f64::NEG_INFINITY, None);
-    for s in segmentations.iter().filter(|s| s.k >= 2) {
-        if let Some(seg) = &s.segmentation {
-            let g = (f1 - seg.total_cost) / (s.k - 1) as f64;
+    for k in 2..=dp.max_regimes() {
+        let fk = dp.optimum_at(k, t);
+        if fk.is_finite() {
+            let g = (f1 - fk) / (k - 1) as f64;
             if g > best.0 {
-                best = (g, Some(s.k));
+                best = (g, Some(k));
             }
         }
     }
@@ -165,7 +161,7 @@ where
     };
     // The observed order: its tables serve both the statistic and the final search.
     let (cache, dp) = tables(&make_cost(episodes.to_vec())?)?;
-    let (statistic, statistic_k) = max_gain_per_regime(&dp.segmentations(&cache)?);
+    let (statistic, statistic_k) = max_gain_per_regime(&dp, n);
     let nulls: Vec<Result<f64>> =
         crate::parallel::map(calibration.permutations, calibration.threads, |b| {
             let mut order: Vec<usize> = (0..n).collect();
@@ -173,10 +169,10 @@ where
             for i in (1..n).rev() {
                 order.swap(i, rng::index(&mut r, i + 1));
             }
-            let (cache, dp) = tables(&make_cost(
+            let (_, dp) = tables(&make_cost(
                 order.iter().map(|&i| episodes[i].clone()).collect(),
             )?)?;
-            Ok(max_gain_per_regime(&dp.segmentations(&cache)?).0)
+            Ok(max_gain_per_regime(&dp, n).0)
         });
     let mut nulls: Vec<f64> = nulls.into_iter().collect::<Result<_>>()?;
     nulls.sort_by(f64::total_cmp); // ascending
@@ -240,7 +236,10 @@ mod tests {
     fn the_statistic_is_the_largest_gain_per_extra_regime() {
         let cost = L2Cost::from_scalars(&[0.0, 0.1, 5.0, 5.1, 5.0, 0.0]).unwrap();
         let r = run_segment(&cost, &settings()).unwrap();
-        let (s, k) = max_gain_per_regime(&r.segmentations);
+        let cache = CostCache::from_cost(&cost, 2).unwrap();
+        let dp = DpTable::build(&cache, 5).unwrap();
+        // from the DP's optima, equal to the segmentations' totals summed regime by regime
+        let (s, k) = max_gain_per_regime(&dp, 6);
         let f1 = r.segmentations[0].segmentation.as_ref().unwrap().total_cost;
         let (by_hand, k_by_hand) = r
             .segmentations

@@ -243,23 +243,10 @@ impl<D: IntervalCost> IntervalCost for CostOnly<'_, D> {
     }
 }
 
-/// S_t = max_{k ≥ 2} (F(1, t) − F(k, t))/(k − 1) for every prefix t = first..=last of the DP's
-/// episodes (F(k, t): the optimum with k regimes over episodes 0..t; infeasible k skipped;
-/// 0 when none is feasible).
+/// S_t ([`max_gain_per_regime`]) for every prefix t = first..=last of the DP's episodes.
 fn gain_path(dp: &DpTable, first: usize, last: usize) -> Vec<f64> {
     (first..=last)
-        .map(|t| {
-            let f1 = dp.optimum_at(1, t);
-            (2..=dp.max_regimes())
-                .filter_map(|k| {
-                    let fk = dp.optimum_at(k, t);
-                    (fk.is_finite() && f1.is_finite()).then(|| (f1 - fk) / (k - 1) as f64)
-                })
-                .fold(None, |best: Option<f64>, g| {
-                    Some(best.map_or(g, |b| b.max(g)))
-                })
-                .unwrap_or(0.0)
-        })
+        .map(|t| max_gain_per_regime(dp, t).0)
         .collect()
 }
 
@@ -373,7 +360,7 @@ impl<D: IncrementalCost + Resample + Sync> Confirmer<D> {
         let cal = &self.settings.calibration;
         let t = self.cache.episodes();
         let first = 2 * self.settings.min_len;
-        let (statistic, statistic_k) = max_gain_per_regime(&self.dp.segmentations(&self.cache)?);
+        let (statistic, statistic_k) = max_gain_per_regime(&self.dp, t);
         let b_total = cal.permutations;
         // The path S_first..S_T of the observed order, then of each permutation.
         let observed = gain_path(&self.dp, first, t);
