@@ -19,8 +19,11 @@
 //! coverage and width of the 90% episode-bootstrap weight intervals of every *true* regime
 //! (intervals on the true regimes measure the intervals themselves, not the segmentation).
 //!
-//! Seeds: history h of a scenario uses seed `seed + h` (default 50 000); the unit and
-//! integration tests use other seeds, and no setting was tuned on these.
+//! Seeds: history h of a scenario uses seed `seed + h` (default 80 000). The seeds 50 000+
+//! served development (the max-T combination of looks and B = 99 were chosen after runs on
+//! them) and 60 000+ the block-length comparison; 80 000+ informed nothing and are the ones
+//! reported. The unit and integration tests use other seeds. Every share in the table carries
+//! its 95% Wilson score interval: with 10 or 40 histories a rate is known only roughly.
 
 use serde::{Deserialize, Serialize};
 
@@ -92,7 +95,7 @@ impl Default for DetectionSettings {
         DetectionSettings {
             scenarios: Scenario::ALL.to_vec(),
             histories: 10,
-            seed: 50_000,
+            seed: 80_000,
             confirm: ConfirmSettings::default(),
             bootstrap: Some(BootstrapSettings::default()),
             margin: 2,
@@ -100,7 +103,7 @@ impl Default for DetectionSettings {
     }
 }
 
-/// One scenario's figures.
+/// One scenario's figures (the shares' 95% Wilson intervals: [`wilson`]).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[non_exhaustive]
 pub struct ScenarioResult {
@@ -130,6 +133,10 @@ pub struct ScenarioResult {
     pub intervals_covering: usize,
     pub intervals: usize,
     pub mean_interval_width: f64,
+    /// 95% Wilson intervals of the share of histories with a false alarm and of the share of
+    /// true changes found.
+    pub false_alarm_share_ci: (f64, f64),
+    pub found_share_ci: (f64, f64),
     /// Per history: the change points of its confirmed (appeared) alarms, in order.
     pub alarm_positions: Vec<Vec<usize>>,
     /// Wall-clock seconds for the scenario.
@@ -270,6 +277,8 @@ pub fn run(
             intervals_covering: 0,
             intervals: 0,
             mean_interval_width: 0.0,
+            false_alarm_share_ci: (0.0, 1.0),
+            found_share_ci: (0.0, 1.0),
             alarm_positions: Vec::new(),
             seconds: 0.0,
         };
@@ -361,10 +370,29 @@ pub fn run(
         if r.intervals > 0 {
             r.mean_interval_width = width_sum / r.intervals as f64;
         }
+        r.false_alarm_share_ci = wilson(r.histories_with_false_alarm, r.histories);
+        r.found_share_ci = wilson(r.changes_found, r.changes);
         r.seconds = started.elapsed().as_secs_f64();
         out.push(r);
     }
     Ok(out)
+}
+
+/// The 95% Wilson score interval of a binomial share k/n (z = 1.96); `(0, 1)` for n = 0.
+pub fn wilson(k: usize, n: usize) -> (f64, f64) {
+    if n == 0 {
+        return (0.0, 1.0);
+    }
+    let (z, n, p) = (1.96f64, n as f64, k as f64 / n as f64);
+    let centre = (p + z * z / (2.0 * n)) / (1.0 + z * z / n);
+    let half = z / (1.0 + z * z / n) * (p * (1.0 - p) / n + z * z / (4.0 * n * n)).sqrt();
+    ((centre - half).max(0.0), (centre + half).min(1.0))
+}
+
+/// `k/n [lo–hi]` with the 95% Wilson interval of the share.
+fn share(k: usize, n: usize) -> String {
+    let (lo, hi) = wilson(k, n);
+    format!("{k}/{n} [{lo:.2}–{hi:.2}]")
 }
 
 /// The benchmark as a text table.
@@ -387,7 +415,7 @@ pub fn table(results: &[ScenarioResult], settings: &DetectionSettings) -> String
     );
     let _ = writeln!(
         s,
-        "{:<18} {:>5} {:>8} {:>11} {:>9} {:>9} {:>12} {:>6} {:>10} {:>7} {:>8}",
+        "{:<18} {:>5} {:>8} {:>8} {:>20} {:>7} {:>20} {:>6} {:>5} {:>7} {:>7}",
         "scenario",
         "T",
         "alarms/h",
@@ -412,17 +440,17 @@ pub fn table(results: &[ScenarioResult], settings: &DetectionSettings) -> String
         };
         let _ = writeln!(
             s,
-            "{:<18} {:>5} {:>8.2} {:>11.2} {:>9} {:>9} {:>12} {:>6} {:>10} {:>7} {:>8}",
+            "{:<18} {:>5} {:>8.2} {:>8.2} {:>20} {:>7} {:>20} {:>6} {:>5} {:>7} {:>7}",
             r.scenario.name(),
             r.episodes,
             r.alarms as f64 / h,
             r.false_alarms as f64 / h,
-            format!("{}/{}", r.histories_with_false_alarm, r.histories),
+            share(r.histories_with_false_alarm, r.histories),
             r.withdrawals,
             if r.changes == 0 {
                 "—".to_string()
             } else {
-                format!("{}/{}", r.changes_found, r.changes)
+                share(r.changes_found, r.changes)
             },
             delay,
             r.mean_f1.map_or("—".into(), |f| format!("{f:.2}")),
@@ -441,11 +469,31 @@ pub fn table(results: &[ScenarioResult], settings: &DetectionSettings) -> String
     let _ = writeln!(
         s,
         "(false/h: confirmed alarms not within the margin of a true change, per history; h w/ FA: \
-         histories with any; found: true changes with a confirmed alarm; delay: mean episodes from \
-         the change to that alarm; cover/width: 90% weight intervals of the true regimes)"
+         histories with any; found: true changes with a confirmed alarm; [lo–hi]: 95% Wilson \
+         intervals of those shares; delay: mean episodes from the change to that alarm; \
+         cover/width: 90% weight intervals of the true regimes)"
     );
     for r in results {
         let _ = writeln!(s, "{}: {:.1} s", r.scenario.name(), r.seconds);
     }
     s
+}
+
+#[cfg(test)]
+mod tests {
+    use super::wilson;
+
+    #[test]
+    fn wilson_intervals_match_the_textbook_values() {
+        let (lo, hi) = wilson(0, 10);
+        assert_eq!(lo, 0.0);
+        assert!((hi - 0.2775).abs() < 1e-3, "{hi}");
+        let (lo, hi) = wilson(2, 40);
+        assert!(
+            (lo - 0.0138).abs() < 1e-3 && (hi - 0.1650).abs() < 1e-3,
+            "{lo} {hi}"
+        );
+        let (lo, hi) = wilson(10, 10);
+        assert!((lo - 0.7225).abs() < 1e-3 && hi == 1.0, "{lo} {hi}");
+    }
 }

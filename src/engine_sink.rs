@@ -75,20 +75,11 @@ impl NsSinkFactory {
     /// turns confirmation on.
     pub fn new(settings: WatcherSettings, confirm: Option<ConfirmSettings>) -> Result<Self> {
         settings.validate()?;
-        let confirm = confirm.map(|c| with_search_of(&settings, c));
+        let confirm = confirm.map(|c| settings.confirm_settings(&c));
         if let Some(c) = &confirm {
             c.validate()?;
         }
         Ok(NsSinkFactory { settings, confirm })
-    }
-}
-
-/// `c` with the watcher's K and minimum regime length (as `replay` does).
-fn with_search_of(settings: &WatcherSettings, c: ConfirmSettings) -> ConfirmSettings {
-    ConfirmSettings {
-        max_regimes: settings.engine.segment.max_regimes,
-        min_len: settings.engine.segment.min_len,
-        ..c
     }
 }
 
@@ -270,7 +261,7 @@ impl NsSink {
         let confirmer = match confirm {
             Some(c) => Some(ConfirmWorker::start(Confirmer::new(
                 BehaviourCost::new(),
-                with_search_of(&settings, c),
+                settings.confirm_settings(&c),
             )?)?),
             None => None,
         };

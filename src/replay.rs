@@ -90,16 +90,7 @@ impl ReplaySettings {
             .map_or(Ok(()), BootstrapSettings::validate)?;
         self.confirm
             .as_ref()
-            .map_or(Ok(()), |c| self.confirm_settings(c).validate())
-    }
-
-    /// `confirm` with the watcher's K and minimum regime length.
-    fn confirm_settings(&self, c: &ConfirmSettings) -> ConfirmSettings {
-        ConfirmSettings {
-            max_regimes: self.watcher.engine.segment.max_regimes,
-            min_len: self.watcher.engine.segment.min_len,
-            ..c.clone()
-        }
+            .map_or(Ok(()), |c| self.watcher.confirm_settings(c).validate())
     }
 }
 
@@ -219,7 +210,7 @@ pub fn replay_years(
     let mut confirmer = match &settings.confirm {
         Some(c) => Some(Confirmer::new(
             BehaviourCost::new(),
-            settings.confirm_settings(c),
+            settings.watcher.confirm_settings(c),
         )?),
         None => None,
     };
@@ -307,7 +298,7 @@ pub fn replay_years(
             confirm: settings
                 .confirm
                 .as_ref()
-                .map(|c| settings.confirm_settings(c)),
+                .map(|c| settings.watcher.confirm_settings(c)),
         },
         years: years.to_vec(),
         feature_names: dataset.feature_names.clone(),

@@ -69,6 +69,19 @@ impl WatcherSettings {
         self.cost_settings(0.99).validate()
     }
 
+    /// The confirmation settings `c` with this watcher's K and minimum regime length, so the
+    /// confirmer beside the watcher (`replay`, the monitor's sink) searches the same k-range.
+    pub fn confirm_settings(
+        &self,
+        c: &crate::search::ConfirmSettings,
+    ) -> crate::search::ConfirmSettings {
+        crate::search::ConfirmSettings {
+            max_regimes: self.engine.segment.max_regimes,
+            min_len: self.engine.segment.min_len,
+            ..c.clone()
+        }
+    }
+
     /// Whether `other` gives the same results (every setting but `threads` equal).
     pub fn same_results_as(&self, other: &WatcherSettings) -> bool {
         self.engine == other.engine && self.irl == other.irl

@@ -431,3 +431,13 @@ impl ConfirmArgs {
         Ok(s)
     }
 }
+
+/// `--penalty` of `replay` and `monitor`: `calibrated` (confirmed alarms; the watcher keeps the
+/// knee as its provisional answer), `knee` (alias `auto`) or a fixed β. Returns the watcher's
+/// penalty and whether confirmation is on.
+pub fn watched_penalty(arg: &str) -> anyhow::Result<(regimewatch::search::PenaltyMode, bool)> {
+    Ok(match arg {
+        "calibrated" => (regimewatch::search::PenaltyMode::Auto, true),
+        other => (other.parse()?, false),
+    })
+}

@@ -91,7 +91,7 @@ struct DetectionArgs {
     #[arg(long, default_value_t = 10)]
     histories: usize,
     /// Seed of history 0 (history h uses seed + h).
-    #[arg(long, default_value_t = 50_000)]
+    #[arg(long, default_value_t = 80_000)]
     seed: u64,
     /// Scenarios to run (default: all four).
     #[arg(long = "scenario", value_enum)]

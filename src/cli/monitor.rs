@@ -5,7 +5,7 @@ use std::sync::Arc;
 
 use super::args::IrlArgs;
 use regimewatch::engine_sink::NsSinkFactory;
-use regimewatch::search::{EngineSettings, PenaltyMode, SegmentSettings, Watch};
+use regimewatch::search::{EngineSettings, SegmentSettings, Watch};
 use regimewatch::transport::monitor::{self, MonitorSettings};
 use regimewatch::transport::record::{Format, Output};
 use regimewatch::transport::{CountingSinkFactory, Shutdown, SinkFactory};
@@ -64,10 +64,7 @@ impl EngineArgs {
                 segment: SegmentSettings {
                     max_regimes: self.max_regimes,
                     min_len: self.min_len,
-                    penalty: match self.penalty.as_str() {
-                        "calibrated" | "knee" => PenaltyMode::Auto,
-                        other => other.parse::<PenaltyMode>()?,
-                    },
+                    penalty: super::args::watched_penalty(&self.penalty)?.0,
                 },
                 watch,
             },
@@ -93,7 +90,7 @@ impl EngineArgs {
 
     /// The sink these arguments describe.
     pub fn factory(&self) -> anyhow::Result<NsSinkFactory> {
-        let confirm = if self.penalty == "calibrated" {
+        let confirm = if super::args::watched_penalty(&self.penalty)?.1 {
             Some(
                 self.confirm
                     .settings(self.seed, self.max_regimes, self.min_len)?,

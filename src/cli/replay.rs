@@ -13,7 +13,7 @@ use regimewatch::como::features::FEATURE_NAMES;
 use regimewatch::como::{DailyTable, FeatureScaling, PipelineSettings};
 use regimewatch::replay::{self, ReplaySettings};
 use regimewatch::report;
-use regimewatch::search::{EngineSettings, PenaltyMode, SegmentSettings, Watch};
+use regimewatch::search::{EngineSettings, SegmentSettings, Watch};
 use regimewatch::watcher::WatcherSettings;
 
 /// Feature scaling, as the command line names it.
@@ -92,11 +92,7 @@ pub struct ReplayArgs {
 
 /// Runs `regimewatch replay`.
 pub fn run(args: ReplayArgs) -> anyhow::Result<()> {
-    let calibrated = args.penalty == "calibrated";
-    let penalty = match args.penalty.as_str() {
-        "calibrated" | "knee" => PenaltyMode::Auto,
-        other => other.parse::<PenaltyMode>()?,
-    };
+    let (penalty, calibrated) = super::args::watched_penalty(&args.penalty)?;
     let settings = ReplaySettings {
         pipeline: PipelineSettings {
             gamma: args.gamma,
