@@ -215,9 +215,13 @@ pub fn run(args: SegmentArgs) -> anyhow::Result<()> {
                     .with_context(what)
                 }
                 CostArg::Behaviour => {
-                    let (result, cal) =
-                        behaviour_segment(&data.episodes, &settings, calibration.as_ref())
-                            .with_context(what)?;
+                    let (result, cal) = search_data(
+                        &data.episodes,
+                        BehaviourCost::with_episodes,
+                        &settings,
+                        calibration.as_ref(),
+                    )
+                    .with_context(what)?;
                     let ci = behaviour_intervals(&data.episodes, &result, intervals)
                         .with_context(what)?;
                     let bootstrap = (args.bootstrap > 0).then_some(BootstrapSettings {
@@ -395,18 +399,7 @@ where
     C: IntervalCost,
     C::Solution: RegimeSolution,
 {
-    let (result, calibration) = match calibration {
-        None => {
-            let n = episodes.len();
-            let cost = make_cost(episodes.to_vec())
-                .with_context(|| format!("building the interval cost on {n} episodes"))?;
-            (run_segment(&cost, settings)?, None)
-        }
-        Some(c) => {
-            let (result, calibration) = calibrated_segment(episodes, &make_cost, settings, c)?;
-            (result, Some(calibration))
-        }
-    };
+    let (result, calibration) = search_data(episodes, &make_cost, settings, calibration)?;
     let intervals = intervals(&result)?;
     print_result(
         &result,
@@ -418,20 +411,27 @@ where
     )
 }
 
-/// The behaviour cost's segmentation, calibrated or not.
-fn behaviour_segment(
+/// The search of the cost `make_cost` builds from the episodes: calibrated when
+/// `calibration` is given, else with the penalty of `settings`.
+fn search_data<C>(
     episodes: &[Episode],
+    make_cost: impl Fn(Vec<Episode>) -> regimewatch::Result<C> + Sync,
     settings: &SegmentSettings,
     calibration: Option<&CalibrationSettings>,
-) -> anyhow::Result<(SegmentResult<BehaviourSolution>, Option<Calibration>)> {
+) -> anyhow::Result<(SegmentResult<C::Solution>, Option<Calibration>)>
+where
+    C: IntervalCost,
+{
     Ok(match calibration {
-        None => (
-            run_segment(&BehaviourCost::with_episodes(episodes.to_vec())?, settings)?,
-            None,
-        ),
+        None => {
+            let n = episodes.len();
+            let cost = make_cost(episodes.to_vec())
+                .with_context(|| format!("building the interval cost on {n} episodes"))?;
+            (run_segment(&cost, settings)?, None)
+        }
         Some(c) => {
-            let (r, cal) = calibrated_segment(episodes, BehaviourCost::with_episodes, settings, c)?;
-            (r, Some(cal))
+            let (result, calibration) = calibrated_segment(episodes, &make_cost, settings, c)?;
+            (result, Some(calibration))
         }
     })
 }
@@ -503,11 +503,7 @@ fn print_behaviour(
     json: bool,
 ) -> anyhow::Result<()> {
     if json {
-        let mut v = report::segment::to_json_with_intervals(result, intervals);
-        with_provenance(&mut v, &data.labels, Some(warnings))?;
-        if let Some(c) = calibration {
-            v["calibration"] = serde_json::to_value(c)?;
-        }
+        let mut v = result_json(result, calibration, intervals, &data.labels, Some(warnings))?;
         if let Some(regimes) = v["penalized"]["regimes"].as_array_mut() {
             for (g, (_, w, u)) in regimes.iter_mut().zip(&weights.regimes) {
                 match w {
@@ -572,6 +568,23 @@ fn with_provenance(
 
 /// The shared tail of every cost source: print the result (with its change-point intervals
 /// and the calibration).
+/// The `segment --json` object of a result: segmentations with their change-point intervals,
+/// labels and warnings, and the calibration when there is one.
+fn result_json<S: RegimeSolution>(
+    result: &SegmentResult<S>,
+    calibration: Option<&Calibration>,
+    intervals: &ResultIntervals,
+    labels: &[String],
+    warnings: Option<&[Warning]>,
+) -> anyhow::Result<serde_json::Value> {
+    let mut v = report::segment::to_json_with_intervals(result, intervals);
+    with_provenance(&mut v, labels, warnings)?;
+    if let Some(c) = calibration {
+        v["calibration"] = serde_json::to_value(c)?;
+    }
+    Ok(v)
+}
+
 fn print_result<S: RegimeSolution>(
     result: &SegmentResult<S>,
     calibration: Option<&Calibration>,
@@ -581,11 +594,7 @@ fn print_result<S: RegimeSolution>(
     json: bool,
 ) -> anyhow::Result<()> {
     if json {
-        let mut v = report::segment::to_json_with_intervals(result, intervals);
-        with_provenance(&mut v, labels, warnings)?;
-        if let Some(c) = calibration {
-            v["calibration"] = serde_json::to_value(c)?;
-        }
+        let v = result_json(result, calibration, intervals, labels, warnings)?;
         println!("{}", serde_json::to_string_pretty(&v)?);
     } else {
         print!(
