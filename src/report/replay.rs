@@ -59,15 +59,30 @@ fn regimes_lines(
     intervals: &[WeightIntervals],
 ) {
     use crate::cost::RegimeSolution;
+    let regimes = s
+        .regimes
+        .iter()
+        .map(|g| ((g.start, g.end), g.solution.weights(), g.cost));
+    regime_rows(out, regimes, r, intervals);
+}
+
+/// One line per regime `((start, end), weights, cost)` with its weight intervals, then the
+/// intervals' method.
+fn regime_rows<'a>(
+    out: &mut String,
+    regimes: impl Iterator<Item = ((usize, usize), Option<&'a [f64]>, f64)>,
+    r: &ReplayResult,
+    intervals: &[WeightIntervals],
+) {
     let labels: Vec<String> = r.years.iter().map(i32::to_string).collect();
-    for (j, g) in s.regimes.iter().enumerate() {
+    for (j, ((a, b), w, cost)) in regimes.enumerate() {
         let ci = intervals.get(j).map(|u| u.intervals.as_slice());
         let _ = writeln!(
             out,
             "  {:<20} {}   (cost {:.4})",
-            span_text(&labels, g.start, g.end, UNIT),
-            named_with_intervals(&r.feature_names, g.solution.weights(), ci),
-            g.cost
+            span_text(&labels, a, b, UNIT),
+            named_with_intervals(&r.feature_names, w, ci),
+            cost
         );
     }
     if let Some(u) = intervals.first() {
@@ -238,24 +253,13 @@ fn confirmed_lines(out: &mut String, c: &crate::replay::ConfirmedRegimes, r: &Re
             );
         }
     }
-    for (j, &(a, b)) in c.regimes.iter().enumerate() {
-        let ci = r.regime_intervals.get(j).map(|u| u.intervals.as_slice());
-        let _ = writeln!(
-            out,
-            "  {:<20} {}   (cost {:.4})",
-            span_text(&labels, a, b, UNIT),
-            named_with_intervals(&r.feature_names, c.weights[j].as_deref(), ci),
-            c.costs[j]
-        );
-    }
-    if let Some(u) = r.regime_intervals.first() {
-        let _ = writeln!(
-            out,
-            "  [intervals: {:.0}% episode-bootstrap percentile intervals, {} replicates per regime]",
-            100.0 * u.confidence,
-            u.replicates
-        );
-    }
+    let regimes = c
+        .regimes
+        .iter()
+        .zip(&c.weights)
+        .zip(&c.costs)
+        .map(|((&span, w), &cost)| (span, w.as_deref(), cost));
+    regime_rows(out, regimes, r, &r.regime_intervals);
 }
 
 /// The regimes of the optimal segmentation into exactly `k` regimes, as text (`None` if k is
