@@ -277,6 +277,16 @@ impl NsSink {
     /// The regimes between the confirmed changes standing, each with the Σ-GIRL weights of its
     /// episodes and their 90% episode-bootstrap intervals (200 replicates, seed 1; resampled
     /// from the episodes the interval cost keeps), as JSON.
+    /// The status facts: the watched regime ([`report::watch::status_json`]) and the loss
+    /// curve.
+    fn status_detail(&self, status: &crate::watcher::Status) -> Value {
+        let mut detail = report::watch::status_json(status, self.watcher.labels());
+        if let Some(r) = self.watcher.result() {
+            detail["loss"] = json!(crate::watcher::loss_curve(r));
+        }
+        detail
+    }
+
     fn confirmed_regimes(&self, confirmed: &[ConfirmedChange]) -> Value {
         use crate::cost::{IntervalCost, RegimeSolution};
         let cost = self.watcher.engine().cost();
@@ -353,7 +363,6 @@ impl EpisodeSink for NsSink {
     }
 
     fn status(&self) -> Option<SinkStatus> {
-        let labels = self.watcher.labels();
         Some(match self.watcher.status() {
             None => SinkStatus {
                 message: report::watch::no_episode_yet(self.min_len(), UNIT),
@@ -362,19 +371,18 @@ impl EpisodeSink for NsSink {
             Some(status) => match &self.confirmer {
                 None => SinkStatus {
                     message: report::watch::regime_status(status, &[], self.min_len(), UNIT),
-                    detail: report::watch::status_json(status, labels),
+                    detail: self.status_detail(status),
                 },
                 // With confirmation the watcher's answer is provisional, whether or not the
                 // confirmer has finished an episode yet.
                 Some(w) => {
-                    let mut detail = report::watch::status_json(status, labels);
+                    let mut detail = self.status_detail(status);
                     detail["provisional"] = json!(true);
-                    detail["confirmation"] = json!({
-                        "test": w.status.as_ref().map(|c| &c.test),
-                        "confirmed": w.confirmed,
-                        "candidates": w.status.as_ref().map(|c| &c.candidates),
-                        "behind": w.pending.len(),
-                    });
+                    detail["confirmation"] = report::watch::confirmation_json(
+                        w.status.as_ref(),
+                        &w.confirmed,
+                        w.pending.len(),
+                    );
                     let behind = match w.pending.len() {
                         0 => String::new(),
                         n => format!(" (confirmation {n} ep behind)"),

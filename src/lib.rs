@@ -41,6 +41,8 @@ pub mod cluster;
 pub mod como;
 pub mod cost;
 pub mod data;
+#[cfg(feature = "dashboard")]
+pub mod dashboard;
 #[cfg(all(feature = "como", feature = "testkit"))]
 pub mod detection;
 #[cfg(feature = "transport")]

@@ -128,6 +128,9 @@ pub struct Status {
 pub struct Update {
     pub status: Status,
     pub event: Option<RegimeShift>,
+    /// The loss curve after this push: the optimal total cost for k = 1..=K regimes (`None`
+    /// where no segmentation into k regimes exists yet).
+    pub loss: Vec<Option<f64>>,
 }
 
 /// An incremental NS-Σ-GIRL engine with its episode labels, current regime and events.
@@ -137,6 +140,16 @@ pub struct Watcher<C: IncrementalCost> {
     /// The result after the last push (`None` before the first).
     result: Option<SegmentResult<C::Solution>>,
     status: Option<Status>,
+}
+
+/// The loss curve of a result: the optimal total cost for k = 1..=K regimes (`None` where no
+/// segmentation into k regimes exists).
+pub fn loss_curve<S>(result: &SegmentResult<S>) -> Vec<Option<f64>> {
+    result
+        .segmentations
+        .iter()
+        .map(|k| k.segmentation.as_ref().map(|s| s.total_cost))
+        .collect()
 }
 
 /// The Σ-GIRL watcher of data with discount `gamma` (the cost and the engine check their
@@ -165,11 +178,13 @@ where
     pub fn push(&mut self, episode: C::Episode, label: impl Into<String>) -> Result<Update> {
         let outcome = self.engine.push(episode, label)?;
         let status = self.status_of(&outcome.result, outcome.event.is_some());
+        let loss = loss_curve(&outcome.result);
         self.result = Some(outcome.result);
         self.status = Some(status.clone());
         Ok(Update {
             status,
             event: outcome.event,
+            loss,
         })
     }
 

@@ -441,3 +441,82 @@ pub fn watched_penalty(arg: &str) -> anyhow::Result<(regimewatch::search::Penalt
         other => (other.parse()?, false),
     })
 }
+
+/// The dashboard (`--http ADDR`) of `monitor` and `replay` (docs/dashboard.md).
+#[derive(Debug, Clone, clap::Args)]
+pub struct HttpArgs {
+    /// Serve the dashboard (pages, JSON API, server-sent events) at ADDR, e.g.
+    /// `127.0.0.1:8080`. Any address that is not loopback needs `--token` or `--token-file`.
+    #[arg(long, value_name = "ADDR")]
+    pub http: Option<std::net::SocketAddr>,
+    /// Every request must carry `Authorization: Bearer TOKEN` (≥ 16 characters). Prefer
+    /// `--token-file`: a token on the command line is visible to other users of the machine.
+    #[arg(long, value_name = "TOKEN", requires = "http", conflicts_with = "token_file")]
+    pub token: Option<String>,
+    /// The token, read from the first line of FILE.
+    #[arg(long, value_name = "FILE", requires = "http")]
+    pub token_file: Option<PathBuf>,
+    /// Requests per second allowed per client address (burst: twice as many).
+    #[arg(long, value_name = "N", default_value_t = 50, requires = "http")]
+    pub http_rate: u32,
+    /// Event feeds (`/api/events`) open at once.
+    #[arg(long, value_name = "N", default_value_t = 32, requires = "http")]
+    pub http_subscribers: usize,
+}
+
+impl HttpArgs {
+    /// The server settings, `None` without `--http`.
+    pub fn settings(&self) -> anyhow::Result<Option<regimewatch::dashboard::ServerSettings>> {
+        let Some(addr) = self.http else {
+            return Ok(None);
+        };
+        let token = match (&self.token, &self.token_file) {
+            (Some(t), _) => Some(t.clone()),
+            (None, Some(path)) => {
+                let text = std::fs::read_to_string(path)
+                    .with_context(|| format!("--token-file {}: cannot read it", path.display()))?;
+                let line = text.lines().next().unwrap_or("").trim().to_string();
+                anyhow::ensure!(
+                    !line.is_empty(),
+                    "--token-file {}: the first line is empty, expected the token",
+                    path.display()
+                );
+                Some(line)
+            }
+            (None, None) => None,
+        };
+        let mut s = regimewatch::dashboard::ServerSettings::new(addr);
+        s.token = token;
+        s.requests_per_s = self.http_rate;
+        s.burst = self.http_rate.saturating_mul(2);
+        s.max_subscribers = self.http_subscribers;
+        s.validate()?;
+        Ok(Some(s))
+    }
+
+    /// Starts the hub and the server, and says where on stderr: `None` without `--http`.
+    pub fn start(
+        &self,
+    ) -> anyhow::Result<
+        Option<(
+            regimewatch::dashboard::Server,
+            regimewatch::dashboard::HubSender,
+        )>,
+    > {
+        let Some(settings) = self.settings()? else {
+            return Ok(None);
+        };
+        let (hub, sender) = regimewatch::dashboard::Hub::start();
+        let server = regimewatch::dashboard::serve(hub, &settings)?;
+        eprintln!(
+            "dashboard: http://{}/{}",
+            server.addr(),
+            if settings.token.is_some() {
+                " (every request needs `Authorization: Bearer TOKEN`)"
+            } else {
+                ""
+            }
+        );
+        Ok(Some((server, sender)))
+    }
+}

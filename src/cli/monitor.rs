@@ -125,6 +125,8 @@ pub struct MonitorArgs {
     /// Do not republish records on NAME/events.
     #[arg(long)]
     no_events: bool,
+    #[command(flatten)]
+    http: super::args::HttpArgs,
 }
 
 /// Runs `regimewatch monitor`.
@@ -146,8 +148,22 @@ pub fn run(args: MonitorArgs) -> anyhow::Result<()> {
     } else {
         Format::Human
     };
-    let output = Output::new(format, Box::new(std::io::stdout()));
-    let outcome = monitor::run(&settings, factory, output, shutdown)?;
+    let mut output = Output::new(format, Box::new(std::io::stdout()));
+    // The dashboard sees every record the monitor prints (and never makes it wait).
+    let dashboard = args.http.start()?;
+    if let Some((_, sender)) = &dashboard {
+        let sender = sender.clone();
+        output = output.with_tap(move |r| sender.send(r.to_json()));
+    }
+    let outcome = monitor::run(&settings, factory, output, shutdown.clone())?;
+    if let Some((server, _)) = dashboard {
+        // With --until-end the page stays up until Ctrl-C, showing the final state.
+        if settings.until_end && !shutdown.requested() {
+            eprintln!("dashboard: every stream ended; serving the final state until Ctrl-C");
+            shutdown.wait();
+        }
+        server.stop();
+    }
     let failed: Vec<String> = outcome
         .streams
         .iter()

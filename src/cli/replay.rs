@@ -88,6 +88,12 @@ pub struct ReplayArgs {
     /// instead of the running text.
     #[arg(long)]
     json: bool,
+    #[command(flatten)]
+    http: super::args::HttpArgs,
+    /// Years per second to play the history at (0: as fast as it computes). With `--http`
+    /// the dashboard then keeps serving the final state until Ctrl-C.
+    #[arg(long, value_name = "YEARS_PER_S", default_value_t = 0.0)]
+    speed: f64,
 }
 
 /// Runs `regimewatch replay`.
@@ -186,8 +192,49 @@ pub fn run(args: ReplayArgs) -> anyhow::Result<()> {
         );
     }
     let year_labels: Vec<String> = year_numbers.iter().map(i32::to_string).collect();
+    anyhow::ensure!(
+        args.speed >= 0.0 && args.speed.is_finite(),
+        "--speed {}: expected years per second ≥ 0 (0: as fast as it computes)",
+        args.speed
+    );
+    let pace = (args.speed > 0.0).then(|| std::time::Duration::from_secs_f64(1.0 / args.speed));
+    // The dashboard: the replay's records in the monitor's shape, then the final result.
+    let shutdown = if args.http.http.is_some() {
+        regimewatch::transport::Shutdown::on_signals()?
+    } else {
+        regimewatch::transport::Shutdown::new()
+    };
+    let dashboard = args.http.start()?;
+    let stream = stream_name(&source_path(&args), &what);
+    let hub = dashboard.as_ref().map(|(_, sender)| sender.clone());
+    if let Some(h) = &hub {
+        h.send(regimewatch::dashboard::records::opened(
+            &stream, "replay", unit, &names,
+        ));
+    }
     let on_year = |update: &regimewatch::watcher::Update,
                    confirm: Option<&regimewatch::search::ConfirmStatus>| {
+        if let Some(h) = &hub {
+            use regimewatch::dashboard::records;
+            h.send(records::episode(&stream, update, confirm, &year_labels));
+            match confirm {
+                Some(c) => {
+                    for a in &c.alarms {
+                        h.send(records::alarm(&stream, a, report::replay::UNIT));
+                    }
+                }
+                None => {
+                    if let Some(e) = &update.event {
+                        h.send(records::shift(&stream, e));
+                    }
+                }
+            }
+        }
+        if let Some(p) = pace {
+            if !shutdown.requested() {
+                std::thread::sleep(p);
+            }
+        }
         if !args.json {
             bar.suspend(|| match confirm {
                 Some(c) => {
@@ -233,6 +280,13 @@ pub fn run(args: ReplayArgs) -> anyhow::Result<()> {
     }
     .with_context(|| format!("replaying {what}"))?;
     bar.finish_and_clear();
+    if let Some(h) = &hub {
+        let mut v = report::replay::to_json(&result);
+        if let Source::Resops(r) = &source {
+            v["labels"] = serde_json::json!(r.dataset.labels);
+        }
+        h.send(regimewatch::dashboard::records::result(&stream, v));
+    }
     let figures = if args.no_figures {
         Vec::new()
     } else {
@@ -252,5 +306,37 @@ pub fn run(args: ReplayArgs) -> anyhow::Result<()> {
             println!("figure: {}", f.display());
         }
     }
+    if let Some((server, _)) = dashboard {
+        if !shutdown.requested() {
+            eprintln!(
+                "dashboard: the replay is done; serving it at http://{}/ until Ctrl-C",
+                server.addr()
+            );
+            shutdown.wait();
+        }
+        server.stop();
+    }
     Ok(())
+}
+
+/// The file replayed, if any.
+fn source_path(args: &ReplayArgs) -> Option<PathBuf> {
+    match (&args.resops, &args.data) {
+        (Some(Some(p)), _) => Some(p.clone()),
+        (None, Some(p)) => Some(p.clone()),
+        _ => None,
+    }
+}
+
+/// The dashboard's name of the replayed stream: the file's stem, or the embedded fixture's.
+fn stream_name(path: &Option<PathBuf>, what: &str) -> String {
+    let path = path
+        .clone()
+        .unwrap_or_else(|| PathBuf::from(what.rsplit(' ').next().unwrap_or(what)));
+    let stem = path.file_stem().map(|s| s.to_string_lossy().to_string());
+    match stem.as_deref() {
+        Some("daily") => "lake-como".to_string(),
+        Some(s) if !s.is_empty() => s.to_string(),
+        _ => "replay".to_string(),
+    }
 }

@@ -197,6 +197,21 @@ pub fn status_json(status: &Status, labels: &[String]) -> Value {
     }
 }
 
+/// The confirmation facts of a status line: the last test, the confirmed changes standing, the
+/// candidates, and how many episodes the confirmation is behind the watcher.
+pub fn confirmation_json(
+    last: Option<&crate::search::ConfirmStatus>,
+    confirmed: &[crate::search::confirm::ConfirmedChange],
+    behind: usize,
+) -> Value {
+    json!({
+        "test": last.map(|c| &c.test),
+        "confirmed": confirmed,
+        "candidates": last.map(|c| &c.candidates),
+        "behind": behind,
+    })
+}
+
 /// The closing line of a watcher: `NS-Σ-GIRL over 65 episodes: 5 regimes: … | …; 35 regime
 /// shift(s)`.
 pub fn summary_line<S: RegimeSolution>(

@@ -267,12 +267,25 @@ pub enum Format {
 pub struct Output {
     format: Format,
     writer: Box<dyn Write + Send>,
+    /// Also handed every record (e.g. the dashboard's hub); must not block.
+    taps: Vec<Box<dyn FnMut(&Record) + Send>>,
 }
 
 impl Output {
     /// Prints to `writer` in `format`.
     pub fn new(format: Format, writer: Box<dyn Write + Send>) -> Self {
-        Output { format, writer }
+        Output {
+            format,
+            writer,
+            taps: Vec::new(),
+        }
+    }
+
+    /// Also hands every record to `tap` (after printing it). The tap runs on the thread that
+    /// emits (the monitor's solver thread), so it must return at once: e.g. a `try_send`.
+    pub fn with_tap(mut self, tap: impl FnMut(&Record) + Send + 'static) -> Self {
+        self.taps.push(Box::new(tap));
+        self
     }
 
     /// Prints nothing (benchmarks).
@@ -288,5 +301,8 @@ impl Output {
         };
         let _ = writeln!(self.writer, "{line}");
         let _ = self.writer.flush();
+        for tap in &mut self.taps {
+            tap(r);
+        }
     }
 }

@@ -32,6 +32,13 @@ impl Shutdown {
         self.0.store(true, Ordering::Relaxed);
     }
 
+    /// Waits (polling every 50 ms) until a stop is requested.
+    pub fn wait(&self) {
+        while !self.requested() {
+            std::thread::sleep(std::time::Duration::from_millis(50));
+        }
+    }
+
     /// True once a stop was requested.
     pub fn requested(&self) -> bool {
         self.0.load(Ordering::Relaxed)

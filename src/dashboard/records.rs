@@ -1,0 +1,69 @@
+//! The records of a replay, in the shape the monitor emits them (`{"event", "stream", …}`), so
+//! that the hub reads one format whatever plays the history.
+
+use serde_json::{json, Value};
+
+use crate::report;
+use crate::search::{ConfirmStatus, RegimeShift};
+use crate::watcher::Update;
+
+fn with(stream: &str, event: &str, mut v: Value) -> Value {
+    if !v.is_object() {
+        v = json!({ "value": v });
+    }
+    v["event"] = json!(event);
+    v["stream"] = json!(stream);
+    v
+}
+
+/// The stream opens: what plays it, what an episode is, the reward feature names.
+pub fn opened(stream: &str, source: &str, unit: &str, feature_names: &[String]) -> Value {
+    with(
+        stream,
+        "stream_open",
+        json!({ "source": source, "unit": unit, "feature_names": feature_names }),
+    )
+}
+
+/// An episode decided: the monitor's `episode` record with the sink's status facts (the
+/// watched regime, the loss curve and, with confirmation, the test).
+pub fn episode(
+    stream: &str,
+    update: &Update,
+    confirm: Option<&ConfirmStatus>,
+    labels: &[String],
+) -> Value {
+    let mut status = report::watch::status_json(&update.status, labels);
+    status["loss"] = json!(update.loss);
+    if let Some(c) = confirm {
+        status["provisional"] = json!(true);
+        status["confirmation"] = report::watch::confirmation_json(Some(c), &c.confirmed, 0);
+    }
+    with(
+        stream,
+        "episode",
+        json!({
+            "episode": update.status.episode,
+            "label": update.status.label,
+            "status": status,
+        }),
+    )
+}
+
+/// A confirmed alarm (or withdrawal) with its evidence.
+pub fn alarm(stream: &str, alarm: &crate::search::Alarm, unit: &str) -> Value {
+    let mut v = serde_json::to_value(alarm).unwrap_or_else(|e| json!({ "error": e.to_string() }));
+    v["message"] = json!(report::watch::alarm_lines(alarm, unit).trim_end());
+    with(stream, "regime_shift", v)
+}
+
+/// A provisional shift of the watched segmentation (`--penalty knee`: not a test).
+pub fn shift(stream: &str, shift: &RegimeShift) -> Value {
+    let v = serde_json::to_value(shift).unwrap_or_else(|e| json!({ "error": e.to_string() }));
+    with(stream, "regime_shift", v)
+}
+
+/// The end of the history: the whole result (segmentations, answer, intervals).
+pub fn result(stream: &str, result: Value) -> Value {
+    with(stream, "summary", json!({ "result": result }))
+}
