@@ -17,6 +17,7 @@
 //! | uncertainty | [`uncertainty`] | bootstrap confidence intervals of ω |
 //! | costs | [`cost`] | interval costs `cost(u, v)` over episodes |
 //! | search | [`search`] | batch, penalized and incremental change-point search |
+//! | segmentation | [`segment`] | one history segmented: calibrated search, change-point intervals, each regime's weights |
 //! | watcher | [`watcher`] | the incremental engine, current regime and events of a stream |
 //! | clustering | [`cluster`] | MI-Σ-GIRL: experts grouped by intention |
 //! | simulator | `como` | the Lake Como pipeline and simulator (feature `como`) |
@@ -58,6 +59,7 @@ pub mod report;
 pub mod resops;
 pub mod rng;
 pub mod search;
+pub mod segment;
 #[cfg(feature = "testkit")]
 pub mod testkit;
 #[cfg(feature = "transport")]

@@ -21,7 +21,7 @@ use anyhow::Context;
 
 use super::args::{DataArgs, IrlArgs};
 use super::replay::ScalingArg;
-use regimewatch::cost::behaviour::{BehaviourCost, BehaviourSolution};
+use regimewatch::cost::behaviour::BehaviourCost;
 use regimewatch::cost::matrix::MatrixCost;
 use regimewatch::cost::sigma_girl::{SigmaGirlCost, SigmaGirlCostSettings};
 use regimewatch::cost::{IntervalCost, RegimeSolution};
@@ -30,10 +30,14 @@ use regimewatch::report;
 use regimewatch::report::segment::ResultIntervals;
 use regimewatch::resops::Warning;
 use regimewatch::search::{
-    calibrated_segment, change_intervals, run_segment, Calibration, CalibrationSettings,
-    ChangeIntervalSettings, ChangeIntervals, PenaltyMode, SegmentResult, SegmentSettings,
+    calibrated_segment, run_segment, Calibration, CalibrationSettings, ChangeIntervalSettings,
+    PenaltyMode, SegmentResult, SegmentSettings,
 };
-use regimewatch::uncertainty::{bootstrap_regimes, BootstrapSettings, WeightIntervals};
+use regimewatch::segment::{
+    behaviour_intervals, result_intervals, search_data, segment_behaviour,
+    BehaviourSegmentSettings, IntervalScope,
+};
+use regimewatch::uncertainty::BootstrapSettings;
 
 /// The interval cost of `--data`.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
@@ -208,39 +212,47 @@ pub fn run(args: SegmentArgs) -> anyhow::Result<()> {
                         make,
                         &settings,
                         calibration.as_ref(),
-                        |r| result_intervals(&data.episodes, make, r, (intervals, Scope::Selected)),
+                        |r| {
+                            Ok(result_intervals(
+                                &data.episodes,
+                                make,
+                                r,
+                                (intervals, IntervalScope::Selected),
+                            )?)
+                        },
                         (&labels, Some(warnings)),
                         args.json,
                     )
                     .with_context(what)
                 }
                 CostArg::Behaviour => {
-                    let (result, cal) = search_data(
-                        &data.episodes,
-                        BehaviourCost::with_episodes,
-                        &settings,
-                        calibration.as_ref(),
-                    )
-                    .with_context(what)?;
-                    let ci = behaviour_intervals(&data.episodes, &result, intervals)
-                        .with_context(what)?;
-                    let bootstrap = (args.bootstrap > 0).then_some(BootstrapSettings {
-                        replicates: args.bootstrap,
-                        confidence: args.confidence,
-                        seed: args.seed,
-                        threads: 0,
-                    });
-                    let weights =
-                        regime_weights(&data, &args.irl.settings()?, bootstrap.as_ref(), &result)
-                            .with_context(what)?;
-                    print_behaviour(
-                        &result,
-                        cal.as_ref(),
-                        &ci,
-                        &weights,
-                        (&data, warnings),
-                        args.json,
-                    )
+                    let seg_settings = BehaviourSegmentSettings {
+                        search: settings.clone(),
+                        calibration: calibration.clone(),
+                        intervals: intervals.cloned(),
+                        bootstrap: (args.bootstrap > 0).then_some(BootstrapSettings {
+                            replicates: args.bootstrap,
+                            confidence: args.confidence,
+                            seed: args.seed,
+                            threads: 0,
+                        }),
+                        irl: args.irl.settings()?,
+                    };
+                    let seg = segment_behaviour(&data, &seg_settings).with_context(what)?;
+                    if args.json {
+                        let v = report::segment::behaviour_json(&seg, &data.labels, warnings);
+                        println!("{}", serde_json::to_string_pretty(&v)?);
+                    } else {
+                        print!(
+                            "{}",
+                            report::segment::behaviour_text(
+                                &seg,
+                                &data.labels,
+                                &data.feature_names
+                            )
+                        );
+                    }
+                    Ok(())
                 }
                 CostArg::Both => {
                     let c = calibration
@@ -264,7 +276,7 @@ pub fn run(args: SegmentArgs) -> anyhow::Result<()> {
                         &data.episodes,
                         intention_cost,
                         &ri,
-                        (intervals, Scope::Selected),
+                        (intervals, IntervalScope::Selected),
                     )
                     .with_context(what)?;
                     let verdict = report::segment::behaviour_and_intention(&cb, &ci);
@@ -305,85 +317,6 @@ pub fn run(args: SegmentArgs) -> anyhow::Result<()> {
     }
 }
 
-/// Which segmentations get change-point intervals.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-enum Scope {
-    /// Every feasible k and the selected segmentation (cheap costs).
-    EveryK,
-    /// The selected segmentation only (and the k whose change points are the same): the
-    /// Σ-GIRL cost refits ~2·n intervals per replicate.
-    Selected,
-}
-
-/// The change-point intervals of `result` (settings `None`: `--bootstrap 0`). Segmentations
-/// with the same change points share one computation.
-fn result_intervals<E: Clone + Sync, C: IntervalCost>(
-    episodes: &[E],
-    make_cost: impl Fn(Vec<E>) -> regimewatch::Result<C> + Sync,
-    result: &SegmentResult<C::Solution>,
-    (settings, scope): (Option<&ChangeIntervalSettings>, Scope),
-) -> anyhow::Result<ResultIntervals> {
-    let Some(settings) = settings else {
-        return Ok(ResultIntervals::none("turned off (--bootstrap 0)"));
-    };
-    let mut done: Vec<(Vec<usize>, ChangeIntervals)> = Vec::new();
-    let mut of = |cps: &[usize]| -> anyhow::Result<ChangeIntervals> {
-        if let Some((_, ci)) = done.iter().find(|(c, _)| c == cps) {
-            return Ok(ci.clone());
-        }
-        let ci = change_intervals(episodes, &make_cost, cps, result.min_len, settings)
-            .with_context(|| format!("change-point intervals of {cps:?}"))?;
-        done.push((cps.to_vec(), ci.clone()));
-        Ok(ci)
-    };
-    let selected = result
-        .selected()
-        .map(|s| of(&s.change_points))
-        .transpose()?;
-    let selected_cps = result.selected().map(|s| s.change_points.as_slice());
-    let mut by_k = Vec::with_capacity(result.segmentations.len());
-    for k in &result.segmentations {
-        by_k.push(match &k.segmentation {
-            Some(s)
-                if scope == Scope::EveryK || Some(s.change_points.as_slice()) == selected_cps =>
-            {
-                Some(of(&s.change_points)?)
-            }
-            _ => None,
-        });
-    }
-    Ok(ResultIntervals {
-        by_k,
-        selected,
-        computed_for: match scope {
-            Scope::EveryK => "every segmentation".into(),
-            Scope::Selected => "the selected segmentation only (Σ-GIRL cost)".into(),
-        },
-        missing: None,
-    })
-}
-
-/// The change-point intervals of a behaviour-cost result, for every segmentation: the
-/// replicates resample the episodes' least-squares statistics (the same costs as resampling
-/// the episodes, without a pass over their steps per replicate).
-fn behaviour_intervals(
-    episodes: &[Episode],
-    result: &SegmentResult<BehaviourSolution>,
-    settings: Option<&ChangeIntervalSettings>,
-) -> anyhow::Result<ResultIntervals> {
-    let stats = episodes
-        .iter()
-        .enumerate()
-        .map(|(t, e)| BehaviourCost::episode_stats(e, t))
-        .collect::<regimewatch::Result<Vec<_>>>()?;
-    result_intervals(
-        &stats,
-        BehaviourCost::with_episode_stats,
-        result,
-        (settings, Scope::EveryK),
-    )
-}
-
 /// Search the cost `make_cost` builds from the episodes (calibrated or not), add the
 /// change-point intervals `intervals` computes, then print.
 fn segment_data<C>(
@@ -411,180 +344,8 @@ where
     )
 }
 
-/// The search of the cost `make_cost` builds from the episodes: calibrated when
-/// `calibration` is given, else with the penalty of `settings`.
-fn search_data<C>(
-    episodes: &[Episode],
-    make_cost: impl Fn(Vec<Episode>) -> regimewatch::Result<C> + Sync,
-    settings: &SegmentSettings,
-    calibration: Option<&CalibrationSettings>,
-) -> anyhow::Result<(SegmentResult<C::Solution>, Option<Calibration>)>
-where
-    C: IntervalCost,
-{
-    Ok(match calibration {
-        None => {
-            let n = episodes.len();
-            let cost = make_cost(episodes.to_vec())
-                .with_context(|| format!("building the interval cost on {n} episodes"))?;
-            (run_segment(&cost, settings)?, None)
-        }
-        Some(c) => {
-            let (result, calibration) = calibrated_segment(episodes, &make_cost, settings, c)?;
-            (result, Some(calibration))
-        }
-    })
-}
-
-/// What each regime of a behaviour segmentation balances: Σ-GIRL on the regime's episodes
-/// (the `fit` pipeline of the IRL flags), with episode-bootstrap intervals.
-struct RegimeWeights {
-    regimes: Vec<RegimeWeight>,
-}
-
-/// One selected regime: (start, end), the fit's ω or why there is none, the intervals.
-type RegimeWeight = (
-    (usize, usize),
-    Result<Vec<f64>, String>,
-    Option<WeightIntervals>,
-);
-
-fn regime_weights(
-    data: &regimewatch::data::Dataset,
-    irl: &regimewatch::fit::IrlSettings,
-    bootstrap: Option<&BootstrapSettings>,
-    result: &SegmentResult<BehaviourSolution>,
-) -> anyhow::Result<RegimeWeights> {
-    let Some(s) = result.selected() else {
-        return Ok(RegimeWeights {
-            regimes: Vec::new(),
-        });
-    };
-    let spans: Vec<(usize, usize)> = s.regimes.iter().map(|r| (r.start, r.end)).collect();
-    let fits: Vec<Result<Vec<f64>, String>> = spans
-        .iter()
-        .map(|&(a, b)| {
-            regimewatch::fit::fit_episodes(
-                &data.episodes[a..=b],
-                data.gamma,
-                &data.state_names,
-                data.feature_names.clone(),
-                irl,
-            )
-            .map(|f| f.solution.weights)
-            .map_err(|e| e.to_string())
-        })
-        .collect();
-    let intervals = match bootstrap {
-        Some(b) if fits.iter().all(Result::is_ok) => {
-            bootstrap_regimes(&data.episodes, data.gamma, &spans, irl, b)?
-                .into_iter()
-                .map(Some)
-                .collect()
-        }
-        _ => vec![None; spans.len()],
-    };
-    Ok(RegimeWeights {
-        regimes: spans
-            .into_iter()
-            .zip(fits)
-            .zip(intervals)
-            .map(|((s, f), u)| (s, f, u))
-            .collect(),
-    })
-}
-
-fn print_behaviour(
-    result: &SegmentResult<BehaviourSolution>,
-    calibration: Option<&Calibration>,
-    intervals: &ResultIntervals,
-    weights: &RegimeWeights,
-    (data, warnings): (&regimewatch::data::Dataset, &[Warning]),
-    json: bool,
-) -> anyhow::Result<()> {
-    if json {
-        let mut v = result_json(result, calibration, intervals, &data.labels, Some(warnings))?;
-        if let Some(regimes) = v["penalized"]["regimes"].as_array_mut() {
-            for (g, (_, w, u)) in regimes.iter_mut().zip(&weights.regimes) {
-                match w {
-                    Ok(w) => g["weights"] = serde_json::json!(w),
-                    Err(why) => g["weights_note"] = serde_json::json!(why),
-                }
-                g["weights_method"] = serde_json::json!("sigma-girl on the regime's episodes");
-                if let Some(u) = u {
-                    g["weights_ci"] = serde_json::json!(u.intervals);
-                    g["uncertainty"] = serde_json::json!(u);
-                }
-            }
-        }
-        println!("{}", serde_json::to_string_pretty(&v)?);
-        return Ok(());
-    }
-    print!(
-        "{}",
-        report::segment::to_table_with_intervals(result, &data.labels, calibration, intervals)
-    );
-    if !weights.regimes.is_empty() {
-        println!("\nWhat each selected regime balances (Σ-GIRL on its episodes):");
-        for ((a, b), w, u) in &weights.regimes {
-            let span = report::watch::span_text(&data.labels, *a, *b, "ep");
-            match w {
-                Ok(w) => println!(
-                    "  {span:<24} {}",
-                    report::weights::named_with_intervals(
-                        &data.feature_names,
-                        Some(w),
-                        u.as_ref().map(|u| u.intervals.as_slice())
-                    )
-                ),
-                Err(why) => println!("  {span:<24} no weights: {why}"),
-            }
-        }
-        if let Some(Some(u)) = weights.regimes.first().map(|r| &r.2) {
-            println!(
-                "  [intervals: {:.0}% episode-bootstrap percentile intervals, {} replicates per \
-                 regime]",
-                100.0 * u.confidence,
-                u.replicates
-            );
-        }
-    }
-    Ok(())
-}
-
-/// Adds the episodes' labels and the loader's warnings (`None`: a cost matrix, which has
-/// neither) to a JSON result.
-fn with_provenance(
-    v: &mut serde_json::Value,
-    labels: &[String],
-    warnings: Option<&[Warning]>,
-) -> anyhow::Result<()> {
-    if let Some(w) = warnings {
-        v["labels"] = serde_json::json!(labels);
-        v["warnings"] = serde_json::to_value(w)?;
-    }
-    Ok(())
-}
-
 /// The shared tail of every cost source: print the result (with its change-point intervals
 /// and the calibration).
-/// The `segment --json` object of a result: segmentations with their change-point intervals,
-/// labels and warnings, and the calibration when there is one.
-fn result_json<S: RegimeSolution>(
-    result: &SegmentResult<S>,
-    calibration: Option<&Calibration>,
-    intervals: &ResultIntervals,
-    labels: &[String],
-    warnings: Option<&[Warning]>,
-) -> anyhow::Result<serde_json::Value> {
-    let mut v = report::segment::to_json_with_intervals(result, intervals);
-    with_provenance(&mut v, labels, warnings)?;
-    if let Some(c) = calibration {
-        v["calibration"] = serde_json::to_value(c)?;
-    }
-    Ok(v)
-}
-
 fn print_result<S: RegimeSolution>(
     result: &SegmentResult<S>,
     calibration: Option<&Calibration>,
@@ -594,7 +355,7 @@ fn print_result<S: RegimeSolution>(
     json: bool,
 ) -> anyhow::Result<()> {
     if json {
-        let v = result_json(result, calibration, intervals, labels, warnings)?;
+        let v = report::segment::to_json_full(result, calibration, intervals, labels, warnings);
         println!("{}", serde_json::to_string_pretty(&v)?);
     } else {
         print!(

@@ -25,7 +25,9 @@ use std::fmt::Write as _;
 use serde_json::{json, Value};
 
 use crate::cost::RegimeSolution;
-use crate::search::{ChangeIntervals, KSegmentation, SegmentResult, Segmentation};
+use crate::resops::Warning;
+use crate::search::{Calibration, ChangeIntervals, KSegmentation, SegmentResult, Segmentation};
+use crate::segment::BehaviourSegment;
 
 /// The change-point intervals of a segmentation result, as reports show them.
 #[derive(Clone, Debug, Default, PartialEq)]
@@ -373,4 +375,100 @@ pub fn behaviour_and_intention(
             p(intention)
         ),
     }
+}
+
+/// The `segment --json` object of a result: [`to_json_with_intervals`], the episodes' `labels`
+/// and the loader's `warnings` when `warnings` is given (a cost matrix has neither), and the
+/// `calibration` when there is one.
+pub fn to_json_full<S: RegimeSolution>(
+    result: &SegmentResult<S>,
+    calibration: Option<&Calibration>,
+    intervals: &ResultIntervals,
+    labels: &[String],
+    warnings: Option<&[Warning]>,
+) -> Value {
+    let mut v = to_json_with_intervals(result, intervals);
+    if let Some(w) = warnings {
+        v["labels"] = json!(labels);
+        v["warnings"] = json!(w);
+    }
+    if let Some(c) = calibration {
+        v["calibration"] = json!(c);
+    }
+    v
+}
+
+/// The JSON object of a behaviour segmentation ([`crate::segment::segment_behaviour`]):
+/// [`to_json_full`], and in each regime of `penalized` its Σ-GIRL `weights` (or a
+/// `weights_note` saying why there are none), `weights_method`, and with the bootstrap
+/// `weights_ci` and `uncertainty`.
+pub fn behaviour_json(seg: &BehaviourSegment, labels: &[String], warnings: &[Warning]) -> Value {
+    let mut v = to_json_full(
+        &seg.result,
+        seg.calibration.as_ref(),
+        &seg.intervals,
+        labels,
+        Some(warnings),
+    );
+    if let Some(regimes) = v["penalized"]["regimes"].as_array_mut() {
+        for (g, r) in regimes.iter_mut().zip(&seg.weights) {
+            match &r.weights {
+                Ok(w) => g["weights"] = json!(w),
+                Err(why) => g["weights_note"] = json!(why),
+            }
+            g["weights_method"] = json!("sigma-girl on the regime's episodes");
+            if let Some(u) = &r.uncertainty {
+                g["weights_ci"] = json!(u.intervals);
+                g["uncertainty"] = json!(u);
+            }
+        }
+    }
+    v
+}
+
+/// The table of a behaviour segmentation: [`to_table_with_intervals`], then what each
+/// selected regime balances.
+pub fn behaviour_text(seg: &BehaviourSegment, labels: &[String], features: &[String]) -> String {
+    let mut s = to_table_with_intervals(
+        &seg.result,
+        labels,
+        seg.calibration.as_ref(),
+        &seg.intervals,
+    );
+    if seg.weights.is_empty() {
+        return s;
+    }
+    let _ = writeln!(
+        s,
+        "\nWhat each selected regime balances (Σ-GIRL on its episodes):"
+    );
+    for r in &seg.weights {
+        let span = super::watch::span_text(labels, r.span.0, r.span.1, "ep");
+        match &r.weights {
+            Ok(w) => {
+                let _ = writeln!(
+                    s,
+                    "  {span:<24} {}",
+                    super::weights::named_with_intervals(
+                        features,
+                        Some(w),
+                        r.uncertainty.as_ref().map(|u| u.intervals.as_slice())
+                    )
+                );
+            }
+            Err(why) => {
+                let _ = writeln!(s, "  {span:<24} no weights: {why}");
+            }
+        }
+    }
+    if let Some(Some(u)) = seg.weights.first().map(|r| &r.uncertainty) {
+        let _ = writeln!(
+            s,
+            "  [intervals: {:.0}% episode-bootstrap percentile intervals, {} replicates per \
+             regime]",
+            100.0 * u.confidence,
+            u.replicates
+        );
+    }
+    s
 }

@@ -1,0 +1,262 @@
+//! One segmentation of a history of demonstrations, from episodes to what each regime balances:
+//! the code path of `regimewatch segment --cost behaviour` (its default, and `--resops`'s) and
+//! of the fleet report ([`crate::resops::fleet`]), written once.
+//!
+//! 1. The behaviour cost C(u, v) = −log-likelihood of the actions of episodes u..=v under one
+//!    linear-Gaussian policy ([`BehaviourCost`]), searched for k = 1..=K regimes; the penalty
+//!    β per regime is calibrated by permutations of whole episodes
+//!    ([`calibrated_segment`]: change-free data report a change with probability ≤ α) or
+//!    given ([`SegmentSettings::penalty`]).
+//! 2. Each change point's interval of plausible positions ([`change_intervals`]): the
+//!    replicates resample the episodes' least-squares statistics within each regime, for every
+//!    segmentation (prefix sums make them cheap).
+//! 3. Each selected regime's Σ-GIRL weights ω ([`crate::fit::fit_episodes`] on its episodes)
+//!    with episode-bootstrap percentile intervals ([`bootstrap_regimes`]).
+//!
+//! Every step is seeded and its parallel loops ([`crate::parallel::map`]) give the same numbers
+//! for any thread count, so a fleet run with one thread per reservoir reproduces `segment`.
+
+use crate::cost::behaviour::{BehaviourCost, BehaviourSolution};
+use crate::cost::IntervalCost;
+use crate::data::{Dataset, Episode};
+use crate::error::Result;
+use crate::fit::IrlSettings;
+use crate::report::segment::ResultIntervals;
+use crate::search::{
+    calibrated_segment, change_intervals, run_segment, Calibration, CalibrationSettings,
+    ChangeIntervalSettings, ChangeIntervals, SegmentResult, SegmentSettings,
+};
+use crate::uncertainty::{bootstrap_regimes, BootstrapSettings, WeightIntervals};
+
+/// Which segmentations of a result get change-point intervals.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum IntervalScope {
+    /// Every feasible k and the selected segmentation (cheap costs).
+    EveryK,
+    /// The selected segmentation only (and the k whose change points are the same): the
+    /// Σ-GIRL cost refits ~2·n intervals per replicate.
+    Selected,
+}
+
+/// The search of the cost `make_cost` builds from the episodes: calibrated when
+/// `calibration` is given, else with the penalty of `settings`.
+pub fn search_data<E, C>(
+    episodes: &[E],
+    make_cost: impl Fn(Vec<E>) -> Result<C> + Sync,
+    settings: &SegmentSettings,
+    calibration: Option<&CalibrationSettings>,
+) -> Result<(SegmentResult<C::Solution>, Option<Calibration>)>
+where
+    E: Clone + Sync,
+    C: IntervalCost,
+{
+    Ok(match calibration {
+        None => (run_segment(&make_cost(episodes.to_vec())?, settings)?, None),
+        Some(c) => {
+            let (result, calibration) = calibrated_segment(episodes, &make_cost, settings, c)?;
+            (result, Some(calibration))
+        }
+    })
+}
+
+/// The change-point intervals of `result` (settings `None`: turned off). Segmentations with
+/// the same change points share one computation.
+pub fn result_intervals<E: Clone + Sync, C: IntervalCost>(
+    episodes: &[E],
+    make_cost: impl Fn(Vec<E>) -> Result<C> + Sync,
+    result: &SegmentResult<C::Solution>,
+    (settings, scope): (Option<&ChangeIntervalSettings>, IntervalScope),
+) -> Result<ResultIntervals> {
+    let Some(settings) = settings else {
+        return Ok(ResultIntervals::none("turned off (--bootstrap 0)"));
+    };
+    let mut done: Vec<(Vec<usize>, ChangeIntervals)> = Vec::new();
+    let mut of = |cps: &[usize]| -> Result<ChangeIntervals> {
+        if let Some((_, ci)) = done.iter().find(|(c, _)| c == cps) {
+            return Ok(ci.clone());
+        }
+        let ci = change_intervals(episodes, &make_cost, cps, result.min_len, settings)?;
+        done.push((cps.to_vec(), ci.clone()));
+        Ok(ci)
+    };
+    let selected = result
+        .selected()
+        .map(|s| of(&s.change_points))
+        .transpose()?;
+    let selected_cps = result.selected().map(|s| s.change_points.as_slice());
+    let mut by_k = Vec::with_capacity(result.segmentations.len());
+    for k in &result.segmentations {
+        by_k.push(match &k.segmentation {
+            Some(s)
+                if scope == IntervalScope::EveryK
+                    || Some(s.change_points.as_slice()) == selected_cps =>
+            {
+                Some(of(&s.change_points)?)
+            }
+            _ => None,
+        });
+    }
+    Ok(ResultIntervals {
+        by_k,
+        selected,
+        computed_for: match scope {
+            IntervalScope::EveryK => "every segmentation".into(),
+            IntervalScope::Selected => "the selected segmentation only (Σ-GIRL cost)".into(),
+        },
+        missing: None,
+    })
+}
+
+/// The change-point intervals of a behaviour-cost result, for every segmentation: the
+/// replicates resample the episodes' least-squares statistics (the same costs as resampling
+/// the episodes, without a pass over their steps per replicate).
+pub fn behaviour_intervals(
+    episodes: &[Episode],
+    result: &SegmentResult<BehaviourSolution>,
+    settings: Option<&ChangeIntervalSettings>,
+) -> Result<ResultIntervals> {
+    let stats = episodes
+        .iter()
+        .enumerate()
+        .map(|(t, e)| BehaviourCost::episode_stats(e, t))
+        .collect::<Result<Vec<_>>>()?;
+    result_intervals(
+        &stats,
+        BehaviourCost::with_episode_stats,
+        result,
+        (settings, IntervalScope::EveryK),
+    )
+}
+
+/// What one selected regime balances.
+#[derive(Clone, Debug, PartialEq)]
+pub struct RegimeWeight {
+    /// First and last episode (inclusive).
+    pub span: (usize, usize),
+    /// Σ-GIRL's ω on the regime's episodes, or why there is none.
+    pub weights: std::result::Result<Vec<f64>, String>,
+    /// Episode-bootstrap intervals of ω (`None`: turned off, or some regime had no fit).
+    pub uncertainty: Option<WeightIntervals>,
+}
+
+/// Σ-GIRL on the episodes of each selected regime of `result` (the `fit` pipeline of `irl`),
+/// with episode-bootstrap intervals when `bootstrap` is given and every regime has a fit.
+pub fn regime_weights(
+    data: &Dataset,
+    irl: &IrlSettings,
+    bootstrap: Option<&BootstrapSettings>,
+    result: &SegmentResult<BehaviourSolution>,
+) -> Result<Vec<RegimeWeight>> {
+    let Some(s) = result.selected() else {
+        return Ok(Vec::new());
+    };
+    let spans: Vec<(usize, usize)> = s.regimes.iter().map(|r| (r.start, r.end)).collect();
+    let fits: Vec<std::result::Result<Vec<f64>, String>> = spans
+        .iter()
+        .map(|&(a, b)| {
+            crate::fit::fit_episodes(
+                &data.episodes[a..=b],
+                data.gamma,
+                &data.state_names,
+                data.feature_names.clone(),
+                irl,
+            )
+            .map(|f| f.solution.weights)
+            .map_err(|e| e.to_string())
+        })
+        .collect();
+    let intervals = match bootstrap {
+        Some(b) if fits.iter().all(std::result::Result::is_ok) => {
+            bootstrap_regimes(&data.episodes, data.gamma, &spans, irl, b)?
+                .into_iter()
+                .map(Some)
+                .collect()
+        }
+        _ => vec![None; spans.len()],
+    };
+    Ok(spans
+        .into_iter()
+        .zip(fits)
+        .zip(intervals)
+        .map(|((span, weights), uncertainty)| RegimeWeight {
+            span,
+            weights,
+            uncertainty,
+        })
+        .collect())
+}
+
+/// How a history is segmented under the behaviour cost.
+#[derive(Clone, Debug, PartialEq)]
+pub struct BehaviourSegmentSettings {
+    /// K, the minimum length and (without `calibration`) the penalty.
+    pub search: SegmentSettings,
+    /// The calibrated penalty (`None`: the penalty of `search`).
+    pub calibration: Option<CalibrationSettings>,
+    /// The change-point intervals (`None`: none).
+    pub intervals: Option<ChangeIntervalSettings>,
+    /// The bootstrap of each regime's weights (`None`: no weight intervals).
+    pub bootstrap: Option<BootstrapSettings>,
+    /// Each regime's IRL pipeline.
+    pub irl: IrlSettings,
+}
+
+impl BehaviourSegmentSettings {
+    /// Checks every setting is in range: [`crate::Error::Setting`] names the first that is not.
+    pub fn validate(&self) -> Result<()> {
+        self.search.validate()?;
+        if let Some(c) = &self.calibration {
+            c.validate()?;
+        }
+        if let Some(i) = &self.intervals {
+            i.validate()?;
+        }
+        self.irl.validate()
+    }
+
+    /// The same settings with every parallel loop on `threads` workers (no value changes).
+    pub fn with_threads(mut self, threads: usize) -> Self {
+        if let Some(c) = &mut self.calibration {
+            c.threads = threads;
+        }
+        if let Some(i) = &mut self.intervals {
+            i.threads = threads;
+        }
+        if let Some(b) = &mut self.bootstrap {
+            b.threads = threads;
+        }
+        self
+    }
+}
+
+/// A behaviour segmentation and what each selected regime balances.
+#[derive(Clone, Debug)]
+pub struct BehaviourSegment {
+    pub result: SegmentResult<BehaviourSolution>,
+    /// The calibration, when the penalty was calibrated.
+    pub calibration: Option<Calibration>,
+    pub intervals: ResultIntervals,
+    /// One per regime of the selected segmentation.
+    pub weights: Vec<RegimeWeight>,
+}
+
+/// Segments `data` under the behaviour cost (module docs, steps 1–3).
+pub fn segment_behaviour(
+    data: &Dataset,
+    settings: &BehaviourSegmentSettings,
+) -> Result<BehaviourSegment> {
+    let (result, calibration) = search_data(
+        &data.episodes,
+        BehaviourCost::with_episodes,
+        &settings.search,
+        settings.calibration.as_ref(),
+    )?;
+    let intervals = behaviour_intervals(&data.episodes, &result, settings.intervals.as_ref())?;
+    let weights = regime_weights(data, &settings.irl, settings.bootstrap.as_ref(), &result)?;
+    Ok(BehaviourSegment {
+        result,
+        calibration,
+        intervals,
+        weights,
+    })
+}
