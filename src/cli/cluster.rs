@@ -11,13 +11,15 @@ use regimewatch::cluster::{
 };
 use regimewatch::data::{self, LoadOptions};
 use regimewatch::report::cluster::{self as report, ClusterReport, Source};
+use regimewatch::resops;
 
 /// Arguments of `regimewatch cluster`.
 #[derive(Debug, clap::Args)]
 pub struct ClusterArgs {
     /// An expert as NAME=PATH (repeat for each expert). PATH: demonstrations (a folder in the
-    /// .npy layout or a .csv), or with --jacobians a Jacobians .npy of shape (n, d, q) or a
-    /// folder holding jacobians.npy.
+    /// .npy layout or a .csv; a ResOpsUS daily file, recognised by its header naming date,
+    /// storage, inflow and outflow, is one episode per water year as with `--resops`), or with
+    /// --jacobians a Jacobians .npy of shape (n, d, q) or a folder holding jacobians.npy.
     #[arg(long = "expert", value_name = "NAME=PATH", required = true)]
     experts: Vec<String>,
     /// Number of intentions k.
@@ -68,9 +70,17 @@ pub struct ClusterArgs {
     /// Drop the rows after the last full episode (as the paper does for Twitter).
     #[arg(long)]
     truncate: bool,
-    /// Discount γ of the G(PO)MDP Jacobians and feature expectations.
-    #[arg(long, default_value_t = 0.99)]
-    gamma: f64,
+    /// Discount γ of the G(PO)MDP Jacobians and feature expectations [default: 0.99; 0.9999
+    /// for ResOpsUS experts].
+    #[arg(long)]
+    gamma: Option<f64>,
+    /// ResOpsUS experts: the GRanD table (columns `id`, `cap_mcm`) for the capacity checks
+    /// [default: `reservoirs.csv` beside each file, if there is one].
+    #[arg(long, value_name = "FILE")]
+    grand: Option<PathBuf>,
+    /// ResOpsUS experts: every loader warning is an error.
+    #[arg(long)]
+    strict: bool,
     /// Drop policy parameters whose Jacobian mean and std are within this of 0 for every
     /// feature.
     #[arg(long = "filter-tol", default_value_t = 1e-8)]
@@ -138,11 +148,19 @@ pub fn run(a: ClusterArgs) -> anyhow::Result<()> {
     irl.filter_tol = a.filter_tol;
     irl.girl.simplex = settings.simplex.clone();
     Expert::check_settings(&irl)?;
-    let mut load = LoadOptions::with_gamma(a.gamma).truncate(a.truncate);
+    let mut load =
+        LoadOptions::with_gamma(a.gamma.unwrap_or(super::args::DEFAULT_GAMMA)).truncate(a.truncate);
     load.episode_len = a.episode_len;
 
     let mut experts: Vec<Expert> = Vec::with_capacity(m);
     let mut feature_names: Option<Vec<String>> = None;
+    let mut warnings = Vec::with_capacity(m);
+    let resops_given = specs
+        .iter()
+        .any(|(_, p)| !a.jacobians && resops::is_resops_file(p));
+    if !resops_given && (a.grand.is_some() || a.strict) {
+        bail!("--grand and --strict apply to ResOpsUS experts, and no --expert file is one");
+    }
     for (name, path) in &specs {
         let expert = if a.jacobians {
             let file = if path.is_dir() {
@@ -163,12 +181,22 @@ pub fn run(a: ClusterArgs) -> anyhow::Result<()> {
                 e.feature_expectations = Some(d.feature_expectations());
             }
             e
+        } else if resops::is_resops_file(path) {
+            let r = super::args::load_resops(path, a.grand.clone(), a.strict, a.gamma)
+                .with_context(|| format!("expert `{name}`"))?;
+            feature_names.get_or_insert_with(|| r.dataset.feature_names.clone());
+            let e = Expert::from_demonstrations(name, &r.dataset, &irl)
+                .with_context(|| format!("expert `{name}` ({})", path.display()))?;
+            warnings.push((name.clone(), r.warnings));
+            experts.push(e);
+            continue;
         } else {
             let d = data::load(path, &load)?;
             feature_names.get_or_insert_with(|| d.feature_names.clone());
             Expert::from_demonstrations(name, &d, &irl)
                 .with_context(|| format!("expert `{name}` ({})", path.display()))?
         };
+        warnings.push((name.clone(), Vec::new()));
         experts.push(expert);
     }
     let q = experts[0].n_features();
@@ -202,6 +230,7 @@ pub fn run(a: ClusterArgs) -> anyhow::Result<()> {
         },
         curve,
         baseline,
+        warnings,
     };
     if a.json {
         println!("{}", serde_json::to_string_pretty(&report::json(&rep))?);

@@ -10,6 +10,7 @@ mod bench;
 mod cluster;
 mod feed;
 mod fit;
+mod fleet;
 mod monitor;
 mod replay;
 mod segment;
@@ -37,6 +38,8 @@ enum Command {
     Cluster(cluster::ClusterArgs),
     /// Publish a dataset over iceoryx2 shared memory, step by step or episode by episode.
     Feed(feed::FeedArgs),
+    /// ResOpsUS fleet report: every reservoir segmented, then clustered by intention.
+    Fleet(fleet::FleetArgs),
     /// Subscribe to one or more streams and watch for regime shifts.
     Monitor(monitor::MonitorArgs),
     /// Measured benchmarks printed as hdrhistogram percentiles.
@@ -53,6 +56,7 @@ pub fn main() -> ExitCode {
         Command::Simulate(a) => simulate::run(a),
         Command::Cluster(a) => cluster::run(a),
         Command::Feed(a) => feed::run(a),
+        Command::Fleet(a) => fleet::run(a),
         Command::Monitor(a) => monitor::run(a),
         Command::Bench(a) => bench::run(a),
     };

@@ -5,7 +5,8 @@
 //! "alpha"}], "total_loss", "restarts", "search": {"used", "requested", "partitions",
 //! "auto_max_partitions", "restarts", "seed"}, "covariance", "source", "features",
 //! "experts": […], "em": {…}, "exact": {…}|null, "loss_curve": […]|null,
-//! "kmeans_baseline": {…}|null, "group_solves"}`.
+//! "kmeans_baseline": {…}|null, "group_solves", "warnings": {NAME: [loader warnings]}}`
+//! (`warnings` has every expert; its list is empty except for ResOpsUS experts).
 
 use std::fmt::Write;
 
@@ -14,6 +15,7 @@ use serde_json::{json, Value};
 
 use crate::cluster::{Clustering, CurvePoint, ExpertSummary, KMeansBaseline, Search};
 use crate::girl::CovarianceKind;
+use crate::resops::Warning;
 
 /// Where the experts' Jacobians came from.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
@@ -32,6 +34,8 @@ pub struct ClusterReport<'a> {
     pub source: Source,
     pub curve: Option<Vec<CurvePoint>>,
     pub baseline: Option<KMeansBaseline>,
+    /// The loader's warnings per expert (ResOpsUS experts; empty for the others).
+    pub warnings: Vec<(String, Vec<Warning>)>,
 }
 
 /// A count as a JSON number: exact up to u64::MAX, beyond that (a saturated S(m, k)) a float.
@@ -74,6 +78,9 @@ pub fn json(r: &ClusterReport) -> Value {
         "group_solves": c.group_solves,
         "loss_curve": r.curve,
         "kmeans_baseline": r.baseline,
+        "warnings": r.warnings.iter()
+            .map(|(n, w)| (n.clone(), json!(w)))
+            .collect::<serde_json::Map<String, Value>>(),
     })
 }
 
@@ -177,6 +184,19 @@ pub fn text(r: &ClusterReport) -> String {
             super::weights::vector(Some(&e.individual_weights)),
             e.individual_loss,
             c.expert_losses[i]
+        );
+    }
+    let warned: Vec<String> = r
+        .warnings
+        .iter()
+        .filter(|(_, w)| !w.is_empty())
+        .map(|(n, w)| format!("{n} {}", w.len()))
+        .collect();
+    if !warned.is_empty() {
+        let _ = writeln!(
+            s,
+            "loader warnings (listed on stderr and in --json): {}",
+            warned.join(", ")
         );
     }
     if let Some(curve) = &r.curve {

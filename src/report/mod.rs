@@ -4,6 +4,7 @@ pub mod cluster;
 #[cfg(feature = "figures")]
 pub mod figures;
 pub mod fit;
+pub mod fleet;
 #[cfg(feature = "como")]
 pub mod replay;
 pub mod segment;

@@ -9,6 +9,7 @@
 //! | water years (1 Oct – 30 Sep, labelled by the year they end), left out or gaps filled | [`years`] |
 //! | quality checks: capacity, mass balance, scale changes, flat sensors, negative flows | [`quality`] |
 //! | state, action, reward features → [`Dataset`] | [`pipeline`] |
+//! | a folder of reservoirs: segmented, clustered by intention, compared with GRanD main use | [`fleet`] |
 //!
 //! [`load`] runs them all and fits the linear-Gaussian BC once to report its R².
 
@@ -20,6 +21,7 @@ use crate::data::Dataset;
 use crate::error::{Error, Result};
 use crate::policy::{BcReport, GaussianBcOptions, LinearGaussian};
 
+pub mod fleet;
 pub mod pipeline;
 pub mod quality;
 pub mod record;
@@ -252,6 +254,28 @@ pub struct Reservoir {
     pub dataset: Dataset,
     pub warnings: Vec<Warning>,
     pub summary: Summary,
+}
+
+/// True when `path` is a file whose first line names the columns `date`, `storage`, `inflow`
+/// and `outflow` (in any order, any case): a ResOpsUS daily file, as `cluster --expert`
+/// recognises one.
+pub fn is_resops_file(path: &Path) -> bool {
+    use std::io::BufRead as _;
+    let Ok(file) = std::fs::File::open(path) else {
+        return false;
+    };
+    let mut first = String::new();
+    if std::io::BufReader::new(file).read_line(&mut first).is_err() {
+        return false;
+    }
+    let names: Vec<String> = first
+        .trim()
+        .split(',')
+        .map(|s| s.trim().trim_matches('"').to_ascii_lowercase())
+        .collect();
+    ["date", "storage", "inflow", "outflow"]
+        .iter()
+        .all(|c| names.iter().any(|n| n == c))
 }
 
 /// The GRanD id in a file name `ResOpsUS_<id>.csv`.
