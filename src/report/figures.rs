@@ -880,10 +880,9 @@ pub fn fleet_timeline_svg(fleet: &crate::resops::fleet::Fleet) -> Result<String>
         .filter_map(|r| r.outcome.as_ref().ok())
         .flat_map(|r| r.summary.kept.iter().copied())
         .collect();
-    let (x0, x1) = if years.is_empty() {
-        (0.0, 1.0)
-    } else {
-        year_span(&years)
+    let (x0, x1) = match (years.iter().min(), years.iter().max()) {
+        (Some(&a), Some(&b)) => (a as f64, b as f64 + 1.0),
+        _ => (0.0, 1.0),
     };
     let names: Vec<String> = crate::resops::FEATURE_NAMES
         .iter()
@@ -930,6 +929,7 @@ pub fn fleet_timeline_svg(fleet: &crate::resops::fleet::Fleet) -> Result<String>
             .x_labels(14)
             .x_label_formatter(&|x| format!("{:.0}", x))
             .y_label_formatter(&ylabel)
+            .y_labels(rows as usize)
             .x_desc("water year (ends 30 September)")
             .label_style((FONT, 13))
             .axis_desc_style((FONT, 15))
