@@ -182,7 +182,7 @@ impl ReservoirReport {
 pub struct Agreement {
     /// The main uses, in the table's column order (sorted).
     pub uses: Vec<String>,
-    /// counts[j][u]: reservoirs of cluster j with main use `uses[u]` (reservoirs with a known
+    /// `counts[j][u]`: reservoirs of cluster j with main use `uses[u]` (reservoirs with a known
     /// main use only).
     pub counts: Vec<Vec<usize>>,
     /// Reservoirs compared (those with a known main use).
