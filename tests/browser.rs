@@ -86,7 +86,10 @@ fn dashboard_addr(stderr: ChildStderr, until: Option<&str>) -> SocketAddr {
     while addr.is_none() || waiting {
         assert!(t.elapsed() < LONG, "no dashboard address on stderr");
         let mut line = String::new();
-        assert!(r.read_line(&mut line).unwrap() > 0, "the process exited early");
+        assert!(
+            r.read_line(&mut line).unwrap() > 0,
+            "the process exited early"
+        );
         if let Some(rest) = line.strip_prefix("dashboard: http://") {
             addr = rest.split('/').next().and_then(|a| a.parse().ok());
         }
@@ -106,7 +109,11 @@ fn dashboard_addr(stderr: ChildStderr, until: Option<&str>) -> SocketAddr {
 fn http_get(addr: SocketAddr, path: &str) -> String {
     let mut s = TcpStream::connect(addr).unwrap();
     s.set_read_timeout(Some(Duration::from_secs(30))).unwrap();
-    write!(s, "GET {path} HTTP/1.1\r\nHost: {addr}\r\nConnection: close\r\n\r\n").unwrap();
+    write!(
+        s,
+        "GET {path} HTTP/1.1\r\nHost: {addr}\r\nConnection: close\r\n\r\n"
+    )
+    .unwrap();
     let mut r = BufReader::new(s);
     let mut length = 0;
     loop {
@@ -164,9 +171,15 @@ impl Browser {
         let mut port = None;
         let t = Instant::now();
         while port.is_none() {
-            assert!(t.elapsed() < Duration::from_secs(60), "Chromium gave no DevTools address");
+            assert!(
+                t.elapsed() < Duration::from_secs(60),
+                "Chromium gave no DevTools address"
+            );
             let mut line = String::new();
-            assert!(err.read_line(&mut line).unwrap() > 0, "Chromium exited: {line}");
+            assert!(
+                err.read_line(&mut line).unwrap() > 0,
+                "Chromium exited: {line}"
+            );
             if let Some(rest) = line.trim().strip_prefix("DevTools listening on ws://") {
                 port = rest
                     .split('/')
@@ -276,7 +289,14 @@ impl Drop for Browser {
 fn the_replay_page_shows_the_stream_its_last_year_features_and_alarms() {
     let exe = need_chromium!();
     let mut replay = Command::new(BIN)
-        .args(["replay", "--http", "127.0.0.1:0", "--no-figures", "--bootstrap", "0"])
+        .args([
+            "replay",
+            "--http",
+            "127.0.0.1:0",
+            "--no-figures",
+            "--bootstrap",
+            "0",
+        ])
         .stdout(Stdio::null())
         .stderr(Stdio::piped())
         .spawn()
@@ -302,7 +322,10 @@ fn the_replay_page_shows_the_stream_its_last_year_features_and_alarms() {
     }
     let alarms = b.text("#alarms tbody");
     assert!(alarms.contains("confirmed change"), "{alarms}");
-    assert!(alarms.contains("1964"), "the fixture's confirmed change: {alarms}");
+    assert!(
+        alarms.contains("1964"),
+        "the fixture's confirmed change: {alarms}"
+    );
     let rows = b.eval("document.querySelectorAll('#alarms tbody tr').length");
     assert_eq!(rows, json!(2), "appeared and withdrawn: {alarms}");
     let timeline = b.eval("document.querySelectorAll('#timeline svg rect').length");
@@ -318,8 +341,15 @@ fn the_replay_page_shows_the_stream_its_last_year_features_and_alarms() {
     );
     let card = b.text("article[data-stream=\"lake-como\"]");
     assert!(card.contains("65 years"), "{card}");
-    assert!(card.contains("interval"), "the final regime's interval: {card}");
-    assert!(b.console.iter().all(|m| !m.starts_with("exception")), "{:?}", b.console);
+    assert!(
+        card.contains("interval"),
+        "the final regime's interval: {card}"
+    );
+    assert!(
+        b.console.iter().all(|m| !m.starts_with("exception")),
+        "{:?}",
+        b.console
+    );
 }
 
 #[test]
@@ -327,7 +357,14 @@ fn the_page_updates_as_the_monitor_decides_episodes() {
     let exe = need_chromium!();
     let service = unique("browser");
     let mut monitor = Command::new(BIN)
-        .args(["monitor", "--service", &service, "--json", "--http", "127.0.0.1:0"])
+        .args([
+            "monitor",
+            "--service",
+            &service,
+            "--json",
+            "--http",
+            "127.0.0.1:0",
+        ])
         .stdout(Stdio::null())
         .stderr(Stdio::piped())
         .spawn()

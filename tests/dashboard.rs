@@ -59,7 +59,11 @@ fn request(addr: SocketAddr, method: &str, path: &str, extra: &[&str]) -> Reply 
     let chunked = headers
         .iter()
         .any(|(k, v)| k.eq_ignore_ascii_case("transfer-encoding") && v.contains("chunked"));
-    let body = if chunked { dechunk(body) } else { body.to_string() };
+    let body = if chunked {
+        dechunk(body)
+    } else {
+        body.to_string()
+    };
     Reply {
         status,
         headers,
@@ -138,7 +142,10 @@ fn feed_hub(hub: &Hub, sender: &regimewatch::dashboard::HubSender, records: &[Va
     }
     let t = Instant::now();
     while hub.applied() < before + records.len() as u64 {
-        assert!(t.elapsed() < Duration::from_secs(30), "the hub stopped applying");
+        assert!(
+            t.elapsed() < Duration::from_secs(30),
+            "the hub stopped applying"
+        );
         std::thread::sleep(Duration::from_millis(5));
     }
 }
@@ -178,7 +185,10 @@ fn every_endpoint_serves_what_the_records_said() {
     assert!(page.body.contains("<script src=\"/assets/app.js\""));
     let csp = page.header("content-security-policy").unwrap();
     assert!(csp.contains("default-src 'self'"), "{csp}");
-    assert!(!page.body.contains("http://") && !page.body.contains("https://"), "no outside URL");
+    assert!(
+        !page.body.contains("http://") && !page.body.contains("https://"),
+        "no outside URL"
+    );
     let stream_page = get(addr, "/stream/dam/one");
     assert_eq!(stream_page.status, 200);
     assert!(stream_page.body.contains("Alarm log"));
@@ -187,7 +197,10 @@ fn every_endpoint_serves_what_the_records_said() {
         assert_eq!(a.status, 200, "{asset}");
         // the SVG namespace is a name, not an address anything is fetched from
         let body = a.body.replace("'http://www.w3.org/2000/svg'", "");
-        assert!(!body.contains("http://") && !body.contains("https://"), "{asset}: no outside URL");
+        assert!(
+            !body.contains("http://") && !body.contains("https://"),
+            "{asset}: no outside URL"
+        );
     }
     let list = get(addr, "/api/streams");
     assert_eq!(list.status, 200);
@@ -202,7 +215,10 @@ fn every_endpoint_serves_what_the_records_said() {
     assert_eq!(v["timeline"].as_array().unwrap().len(), 2);
     assert_eq!(v["status"]["loss"], json!([1.0]));
     // the same stream, its '/' encoded
-    assert_eq!(get(addr, "/api/streams/dam%2Fone").json()["name"], "dam/one");
+    assert_eq!(
+        get(addr, "/api/streams/dam%2Fone").json()["name"],
+        "dam/one"
+    );
     let missing = get(addr, "/api/streams/none");
     assert_eq!(missing.status, 404);
     assert!(missing.json()["error"].as_str().unwrap().contains("none"));
@@ -224,11 +240,22 @@ fn a_token_guards_every_request() {
     let server = serve(hub, &settings).unwrap();
     let addr = server.addr();
     let bearer = format!("Authorization: Bearer {token}");
-    for path in ["/", "/api/streams", "/api/events", "/assets/app.js", "/stream/x"] {
+    for path in [
+        "/",
+        "/api/streams",
+        "/api/events",
+        "/assets/app.js",
+        "/stream/x",
+    ] {
         let none = request(addr, "GET", path, &[]);
         assert_eq!(none.status, 401, "{path} without a token");
         assert_eq!(none.header("www-authenticate"), Some("Bearer"));
-        let wrong = request(addr, "GET", path, &["Authorization: Bearer s3cret-token-0123456788"]);
+        let wrong = request(
+            addr,
+            "GET",
+            path,
+            &["Authorization: Bearer s3cret-token-0123456788"],
+        );
         assert_eq!(wrong.status, 401, "{path} with a wrong token");
         let basic = request(addr, "GET", path, &["Authorization: Basic czNjcmV0"]);
         assert_eq!(basic.status, 401, "{path} with another scheme");
@@ -236,7 +263,16 @@ fn a_token_guards_every_request() {
     assert_eq!(request(addr, "GET", "/", &[&bearer]).status, 200);
     assert_eq!(request(addr, "GET", "/api/streams", &[&bearer]).status, 200);
     // the token does not open writes
-    assert_eq!(request(addr, "POST", "/api/streams", &[&bearer, "Content-Length: 0"]).status, 405);
+    assert_eq!(
+        request(
+            addr,
+            "POST",
+            "/api/streams",
+            &[&bearer, "Content-Length: 0"]
+        )
+        .status,
+        405
+    );
     server.stop();
 
     // Any address but loopback needs a token; a token must be long enough.
@@ -245,7 +281,11 @@ fn a_token_guards_every_request() {
     assert!(err.contains("token"), "{err}");
     let mut short = local();
     short.token = Some("short".into());
-    assert!(short.validate().unwrap_err().to_string().contains("16 characters"));
+    assert!(short
+        .validate()
+        .unwrap_err()
+        .to_string()
+        .contains("16 characters"));
     let mut remote = ServerSettings::new("0.0.0.0:0".parse().unwrap());
     remote.token = Some(token.into());
     assert!(remote.validate().is_ok());
@@ -302,7 +342,10 @@ fn a_subscriber_that_never_reads_does_not_hold_the_hub_back() {
             break;
         }
     }
-    assert!(saw_resync, "a subscriber that fell behind is told to re-read");
+    assert!(
+        saw_resync,
+        "a subscriber that fell behind is told to re-read"
+    );
     server.stop();
 }
 
@@ -311,7 +354,14 @@ fn a_subscriber_that_never_reads_does_not_hold_the_hub_back() {
 #[test]
 fn replay_serves_its_answer_until_stopped() {
     let mut child = Command::new(BIN)
-        .args(["replay", "--http", "127.0.0.1:0", "--no-figures", "--bootstrap", "0"])
+        .args([
+            "replay",
+            "--http",
+            "127.0.0.1:0",
+            "--no-figures",
+            "--bootstrap",
+            "0",
+        ])
         .stdout(Stdio::piped())
         .stderr(Stdio::piped())
         .spawn()
@@ -321,11 +371,17 @@ fn replay_serves_its_answer_until_stopped() {
     let mut done = false;
     let t = Instant::now();
     while !done {
-        assert!(t.elapsed() < Duration::from_secs(600), "replay never finished");
+        assert!(
+            t.elapsed() < Duration::from_secs(600),
+            "replay never finished"
+        );
         let mut line = String::new();
         assert!(err.read_line(&mut line).unwrap() > 0, "replay exited early");
         if let Some(rest) = line.strip_prefix("dashboard: http://") {
-            addr = rest.split('/').next().map(|a| a.parse::<SocketAddr>().unwrap());
+            addr = rest
+                .split('/')
+                .next()
+                .map(|a| a.parse::<SocketAddr>().unwrap());
         }
         done = line.contains("the replay is done");
     }
@@ -370,10 +426,17 @@ fn replay_serves_its_answer_until_stopped() {
     assert_eq!(alarms, expected, "the page shows the replay's alarms");
     assert_eq!(v["summary"]["confirmed"], replay["confirmed"]);
     let last = &v["timeline"][64];
-    assert_eq!(last["since_label"], replay["statuses"][64]["regime"]["since_label"]);
+    assert_eq!(
+        last["since_label"],
+        replay["statuses"][64]["regime"]["since_label"]
+    );
     // SIGTERM: a clean exit
     let pid = child.id().to_string();
-    assert!(Command::new("kill").args(["-TERM", &pid]).status().unwrap().success());
+    assert!(Command::new("kill")
+        .args(["-TERM", &pid])
+        .status()
+        .unwrap()
+        .success());
     let status = child.wait().unwrap();
     assert!(status.success(), "{status:?}");
 }
@@ -388,7 +451,13 @@ fn serving_another_address_without_a_token_is_refused_before_anything_runs() {
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(err.contains("token") && err.contains("0.0.0.0"), "{err}");
     let out = Command::new(BIN)
-        .args(["replay", "--http", "127.0.0.1:0", "--token-file", "/nonexistent/token"])
+        .args([
+            "replay",
+            "--http",
+            "127.0.0.1:0",
+            "--token-file",
+            "/nonexistent/token",
+        ])
         .output()
         .unwrap();
     assert!(!out.status.success());

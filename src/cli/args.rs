@@ -451,7 +451,12 @@ pub struct HttpArgs {
     pub http: Option<std::net::SocketAddr>,
     /// Every request must carry `Authorization: Bearer TOKEN` (≥ 16 characters). Prefer
     /// `--token-file`: a token on the command line is visible to other users of the machine.
-    #[arg(long, value_name = "TOKEN", requires = "http", conflicts_with = "token_file")]
+    #[arg(
+        long,
+        value_name = "TOKEN",
+        requires = "http",
+        conflicts_with = "token_file"
+    )]
     pub token: Option<String>,
     /// The token, read from the first line of FILE.
     #[arg(long, value_name = "FILE", requires = "http")]

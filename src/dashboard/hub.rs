@@ -221,7 +221,8 @@ impl StreamView {
 
     /// The whole state (the stream page and `GET /api/streams/NAME`).
     pub fn full(&self, now: u64, dropped: u64) -> Value {
-        let mut v = serde_json::to_value(self).unwrap_or_else(|e| json!({ "error": e.to_string() }));
+        let mut v =
+            serde_json::to_value(self).unwrap_or_else(|e| json!({ "error": e.to_string() }));
         v["feature_names"] = json!(self.names());
         v["card"] = self.card(now, dropped);
         v["health"] = self.health(now, dropped);
@@ -250,7 +251,9 @@ fn current_regime(v: &StreamView) -> Value {
         })
     });
     // With confirmation: the regime since the last confirmed change.
-    let confirmation = status.and_then(|s| s.get("confirmation")).filter(|c| !c.is_null());
+    let confirmation = status
+        .and_then(|s| s.get("confirmation"))
+        .filter(|c| !c.is_null());
     let confirmed = confirmation.map(|c| {
         let changes = c["confirmed"].as_array().cloned().unwrap_or_default();
         let since = changes.last().map(|x| x["label"].clone());
@@ -347,9 +350,9 @@ impl HubState {
                     label: label.unwrap_or_default(),
                     regimes: s["regimes"].as_u64(),
                     since_label: s["since_label"].as_str().map(str::to_string),
-                    weights: s["weights"].as_array().map(|w| {
-                        w.iter().map(|x| x.as_f64().unwrap_or(f64::NAN)).collect()
-                    }),
+                    weights: s["weights"]
+                        .as_array()
+                        .map(|w| w.iter().map(|x| x.as_f64().unwrap_or(f64::NAN)).collect()),
                     confirmed_labels,
                     at_ms: now,
                 });
@@ -546,7 +549,13 @@ mod tests {
     #[test]
     fn records_fold_into_the_stream_view() {
         let mut h = HubState::default();
-        assert_eq!(h.apply(&json!({"event": "stale_resources_cleaned", "stream": ""}), 0), None);
+        assert_eq!(
+            h.apply(
+                &json!({"event": "stale_resources_cleaned", "stream": ""}),
+                0
+            ),
+            None
+        );
         h.apply(&json!({"event": "waiting", "stream": "a"}), 0);
         assert_eq!(h.stream("a").unwrap().phase, Phase::Waiting);
         h.apply(
@@ -554,11 +563,17 @@ mod tests {
             10,
         );
         for i in 0..3 {
-            h.apply(&episode("a", i, &format!("{}", 2000 + i), "2000", [0.25, 0.75]), 1000 * (i + 1));
+            h.apply(
+                &episode("a", i, &format!("{}", 2000 + i), "2000", [0.25, 0.75]),
+                1000 * (i + 1),
+            );
         }
         h.apply(&json!({"event": "gap", "stream": "a", "missing_steps": 7, "expected_seq": 1, "got_seq": 8}), 3500);
-        h.apply(&json!({"event": "regime_shift", "stream": "a", "confirmed": true, "kind": "appeared",
-                        "label": "2002", "change_label": "2001"}), 3600);
+        h.apply(
+            &json!({"event": "regime_shift", "stream": "a", "confirmed": true, "kind": "appeared",
+                        "label": "2002", "change_label": "2001"}),
+            3600,
+        );
         let v = h.stream("a").unwrap();
         assert_eq!((v.episodes, v.last_label.as_deref()), (3, Some("2002")));
         assert_eq!(v.timeline.len(), 3);
@@ -571,7 +586,11 @@ mod tests {
         // 3 arrivals 1 s apart: 2 intervals in 2 s = 60 per minute
         assert_eq!(v.rate_per_min(), Some(60.0));
         let card = v.card(4000, 0);
-        assert_eq!(card["feature_names"], json!(["ω1", "ω2"]), "names from the declaration");
+        assert_eq!(
+            card["feature_names"],
+            json!(["ω1", "ω2"]),
+            "names from the declaration"
+        );
         assert_eq!(card["health"]["lag_s"], json!(1.0));
         assert_eq!(card["current"]["provisional"]["since_label"], "2000");
         assert_eq!(card["last_alarm"]["change_label"], "2001");
@@ -591,7 +610,10 @@ mod tests {
     fn logs_and_timelines_are_bounded() {
         let mut h = HubState::default();
         for i in 0..(LOG_LIMIT as u64 + 5) {
-            h.apply(&json!({"event": "malformed_sample", "stream": "b", "seq": i, "reason": "x"}), i);
+            h.apply(
+                &json!({"event": "malformed_sample", "stream": "b", "seq": i, "reason": "x"}),
+                i,
+            );
         }
         let v = h.stream("b").unwrap();
         assert_eq!(v.log.len(), LOG_LIMIT);
@@ -601,7 +623,10 @@ mod tests {
     #[test]
     fn a_failed_stream_says_so() {
         let mut h = HubState::default();
-        h.apply(&json!({"event": "sink_error", "stream": "c", "label": "1990", "error": "boom"}), 0);
+        h.apply(
+            &json!({"event": "sink_error", "stream": "c", "label": "1990", "error": "boom"}),
+            0,
+        );
         let v = h.stream("c").unwrap();
         assert_eq!(v.phase, Phase::Failed);
         assert_eq!(v.log[0].message, "boom");

@@ -156,8 +156,9 @@ pub fn serve(hub: Hub, settings: &ServerSettings) -> Result<Server> {
     listener
         .set_nonblocking(true)
         .map_err(|e| Error::io("cannot make the listener non-blocking", e))?;
-    let quota = Quota::per_second(NonZeroU32::new(settings.requests_per_s).unwrap_or(NonZeroU32::MIN))
-        .allow_burst(NonZeroU32::new(settings.burst).unwrap_or(NonZeroU32::MIN));
+    let quota =
+        Quota::per_second(NonZeroU32::new(settings.requests_per_s).unwrap_or(NonZeroU32::MIN))
+            .allow_burst(NonZeroU32::new(settings.burst).unwrap_or(NonZeroU32::MIN));
     let state = AppState {
         hub,
         token: settings.token.as_deref().map(Arc::from),
@@ -206,12 +207,23 @@ fn router(state: AppState) -> Router {
     Router::new()
         .route("/", get(|| async { page(INDEX_HTML) }))
         .route("/stream/{*name}", get(|| async { page(STREAM_HTML) }))
-        .route("/assets/app.js", get(|| async { asset(APP_JS, "text/javascript; charset=utf-8") }))
-        .route("/assets/style.css", get(|| async { asset(STYLE_CSS, "text/css; charset=utf-8") }))
+        .route(
+            "/assets/app.js",
+            get(|| async { asset(APP_JS, "text/javascript; charset=utf-8") }),
+        )
+        .route(
+            "/assets/style.css",
+            get(|| async { asset(STYLE_CSS, "text/css; charset=utf-8") }),
+        )
         .route("/api/streams", get(streams))
         .route("/api/streams/{*name}", get(stream))
         .route("/api/events", get(events))
-        .fallback(|| async { (StatusCode::NOT_FOUND, Json(json!({ "error": "no such page" }))) })
+        .fallback(|| async {
+            (
+                StatusCode::NOT_FOUND,
+                Json(json!({ "error": "no such page" })),
+            )
+        })
         .layer(middleware::from_fn_with_state(state.clone(), guard))
         .with_state(state)
 }
@@ -233,10 +245,18 @@ fn security_headers(r: &mut Response) {
     // Nothing from outside: scripts, styles, images and connections from this server only.
     h.insert(
         header::CONTENT_SECURITY_POLICY,
-        HeaderValue::from_static("default-src 'self'; img-src 'self' data:; frame-ancestors 'none'"),
+        HeaderValue::from_static(
+            "default-src 'self'; img-src 'self' data:; frame-ancestors 'none'",
+        ),
     );
-    h.insert(header::X_CONTENT_TYPE_OPTIONS, HeaderValue::from_static("nosniff"));
-    h.insert(header::REFERRER_POLICY, HeaderValue::from_static("no-referrer"));
+    h.insert(
+        header::X_CONTENT_TYPE_OPTIONS,
+        HeaderValue::from_static("nosniff"),
+    );
+    h.insert(
+        header::REFERRER_POLICY,
+        HeaderValue::from_static("no-referrer"),
+    );
 }
 
 fn api<T: serde::Serialize>(value: T) -> Response {
@@ -268,7 +288,10 @@ async fn guard(
         let wait = not_until.wait_time_from(governor::clock::Clock::now(
             &governor::clock::DefaultClock::default(),
         ));
-        let mut r = error(StatusCode::TOO_MANY_REQUESTS, "too many requests from this address");
+        let mut r = error(
+            StatusCode::TOO_MANY_REQUESTS,
+            "too many requests from this address",
+        );
         let secs = wait.as_secs_f64().ceil().max(1.0) as u64;
         if let Ok(v) = HeaderValue::from_str(&secs.to_string()) {
             r.headers_mut().insert(header::RETRY_AFTER, v);

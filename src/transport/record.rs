@@ -263,12 +263,15 @@ pub enum Format {
     Json,
 }
 
+/// Something else handed every record (e.g. the dashboard's hub).
+type Tap = Box<dyn FnMut(&Record) + Send>;
+
 /// Prints records, one line each.
 pub struct Output {
     format: Format,
     writer: Box<dyn Write + Send>,
     /// Also handed every record (e.g. the dashboard's hub); must not block.
-    taps: Vec<Box<dyn FnMut(&Record) + Send>>,
+    taps: Vec<Tap>,
 }
 
 impl Output {
