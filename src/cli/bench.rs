@@ -42,6 +42,8 @@ enum BenchCommand {
     /// Confirmed alarms and weight intervals on seeded histories with a known truth
     /// (docs/detection.md).
     Detection(DetectionArgs),
+    /// Page times of the dashboard with 8 streams and 10 event feeds (docs/dashboard.md).
+    Dashboard(super::bench_dashboard::DashboardArgs),
     /// The producer side of `bench latency` (started by it).
     #[command(hide = true)]
     Producer(ProducerArgs),
@@ -80,6 +82,10 @@ struct LatencyArgs {
     sink: SinkKind,
     #[command(flatten)]
     engine: EngineArgs,
+    /// Serve the dashboard during the run with this many event-feed clients and a page client
+    /// attached (0: no dashboard), to measure what they cost the decisions.
+    #[arg(long, value_name = "N", default_value_t = 0)]
+    dashboard_clients: usize,
     /// One JSON object instead of text.
     #[arg(long)]
     json: bool,
@@ -201,6 +207,7 @@ pub fn run(args: BenchArgs) -> anyhow::Result<()> {
     match args.command {
         BenchCommand::Latency(a) => latency(a),
         BenchCommand::Detection(a) => detection(a),
+        BenchCommand::Dashboard(a) => super::bench_dashboard::run(a),
         BenchCommand::Producer(a) => producer(a),
     }
 }
@@ -292,6 +299,8 @@ struct LatencyReport {
     sink: String,
     /// The Lake Como table published, if any.
     como: Option<String>,
+    /// With `--dashboard-clients`: what the browser-like load saw.
+    dashboard: Option<super::bench_dashboard::LoadReport>,
 }
 
 fn latency(a: LatencyArgs) -> anyhow::Result<()> {
@@ -363,7 +372,37 @@ fn latency(a: LatencyArgs) -> anyhow::Result<()> {
         publish_events: true,
         measure: true,
     };
-    let outcome = monitor::run(&settings, factory, Output::discard(), shutdown.clone())?;
+    // The dashboard and its load, attached for the whole run when asked.
+    let mut output = Output::discard();
+    let dashboard = if a.dashboard_clients > 0 {
+        let (hub, sender) = regimewatch::dashboard::Hub::start();
+        let server = regimewatch::dashboard::serve(
+            hub,
+            &super::bench_dashboard::bench_server(a.dashboard_clients),
+        )?;
+        output = output.with_tap(move |r| sender.send(r.to_json()));
+        let paths = vec![
+            "/".to_string(),
+            "/api/streams".to_string(),
+            format!("/stream/{service}"),
+            format!("/api/streams/{service}"),
+        ];
+        let load = super::bench_dashboard::Load::attach(
+            server.addr(),
+            a.dashboard_clients,
+            paths,
+            Duration::from_millis(5),
+        );
+        Some((server, load))
+    } else {
+        None
+    };
+    let outcome = monitor::run(&settings, factory, output, shutdown.clone())?;
+    let dashboard = dashboard.map(|(server, load)| {
+        let report = load.finish();
+        server.stop();
+        report
+    });
     let out = watchdog
         .join()
         .map_err(|_| anyhow::anyhow!("the producer watchdog panicked"))?
@@ -396,6 +435,7 @@ fn latency(a: LatencyArgs) -> anyhow::Result<()> {
         flow: w.flow,
         sink: factory_name(a.sink).into(),
         como: w.como.as_ref().map(|p| p.display().to_string()),
+        dashboard,
     };
     if a.json {
         println!("{}", serde_json::to_string(&report)?);
@@ -431,6 +471,15 @@ fn latency(a: LatencyArgs) -> anyhow::Result<()> {
             report.episode_decision_ns.human_us()
         );
         println!("  inside the sink:           {}", report.sink_ns.human_us());
+        if let Some(d) = &report.dashboard {
+            println!(
+                "  dashboard: {} event feeds ({} changes received), pages {}; {} failed requests",
+                d.feed_clients,
+                d.changes_received,
+                super::bench_dashboard::ms(&d.all_pages_ns),
+                d.failed_requests
+            );
+        }
         println!(
             "  throughput {:.0} steps/s at ingest (producer {:.0} samples/s); {} episodes; lost {}",
             report.throughput_per_s, report.producer_rate_per_s, report.episodes, report.lost

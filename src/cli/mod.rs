@@ -7,6 +7,7 @@ use clap::{Parser, Subcommand};
 
 mod args;
 mod bench;
+mod bench_dashboard;
 mod cluster;
 mod feed;
 mod fit;
