@@ -684,6 +684,7 @@ mod tests {
                 n_features: 2,
                 gamma: 0.9,
             },
+            feature_names: vec![],
         };
         let err = f
             .create(&info(ActionSpace::Discrete { n_actions: 4 }))

@@ -409,6 +409,11 @@ fn the_page_updates_as_the_monitor_decides_episodes() {
         |v| v == "75 episodes",
     );
     assert_ne!(first, "75 episodes", "the page saw the stream grow");
+    // the names the feed declared on the stream, not ω1 … ω3
+    let weights = b.text("#card .weights");
+    for name in regimewatch::resops::FEATURE_NAMES {
+        assert!(weights.contains(name), "{name} in the weights: {weights}");
+    }
     assert_eq!(b.eval("window.__kept"), json!("no reload"));
     let timeline = b.eval("document.querySelectorAll('#weights svg path').length");
     assert!(timeline.as_u64().unwrap() >= 1, "weights drawn");

@@ -14,6 +14,11 @@ const KEY_STATE_DIM: &str = "regimewatch.state_dim";
 const KEY_ACTIONS: &str = "regimewatch.actions";
 const KEY_FEATURES: &str = "regimewatch.n_features";
 const KEY_GAMMA: &str = "regimewatch.gamma";
+/// Optional: the reward features' names, a JSON array of strings (iceoryx2 allows 8 attributes
+/// of at most 256 bytes each, so one attribute holds them all).
+const KEY_FEATURE_NAMES: &str = "regimewatch.feature_names";
+/// The longest attribute value iceoryx2 stores.
+pub const MAX_ATTRIBUTE_BYTES: usize = 256;
 /// Version of the wire format ([`crate::transport::payload`]).
 pub const FORMAT: &str = "1";
 
@@ -79,6 +84,55 @@ impl StreamDecl {
 
     /// The service attributes that declare this stream.
     pub fn to_attributes(&self) -> Result<AttributeSpecifier> {
+        self.to_attributes_named(&[])
+    }
+
+    /// The service attributes that declare this stream and its reward features' names: none,
+    /// or one per feature, at most [`MAX_ATTRIBUTE_BYTES`] as a JSON array (see
+    /// [`StreamDecl::declarable_names`]). Names are optional: a consumer that finds none calls
+    /// the features ω1 … ωq.
+    pub fn to_attributes_named(&self, feature_names: &[String]) -> Result<AttributeSpecifier> {
+        let mut spec = self.dimension_attributes()?;
+        if feature_names.is_empty() {
+            return Ok(spec);
+        }
+        let json = self.declarable_names(feature_names).ok_or_else(|| {
+            Error::Invalid(format!(
+                "cannot declare the feature names {feature_names:?}: expected {} name(s) taking at \
+                 most {MAX_ATTRIBUTE_BYTES} bytes as a JSON array",
+                self.n_features
+            ))
+        })?;
+        spec = spec
+            .define(&key(KEY_FEATURE_NAMES)?, &value(&json)?)
+            .map_err(|e| Error::Transport(format!("cannot declare the feature names: {e:?}")))?;
+        Ok(spec)
+    }
+
+    /// The names as the attribute declares them (a JSON array), when there is one per feature
+    /// and they fit in an attribute.
+    pub fn declarable_names(&self, feature_names: &[String]) -> Option<String> {
+        let json = serde_json::to_string(feature_names).ok()?;
+        (feature_names.len() == self.n_features && json.len() <= MAX_ATTRIBUTE_BYTES)
+            .then_some(json)
+    }
+
+    /// The reward features' names a service declares (empty when it declares none, or when
+    /// what it declares is not one name per feature).
+    pub fn feature_names(&self, attrs: &AttributeSet) -> Vec<String> {
+        let names: Vec<String> = key(KEY_FEATURE_NAMES)
+            .ok()
+            .and_then(|k| attrs.key_value(&k, 0).map(|v| v.to_string()))
+            .and_then(|v| serde_json::from_str(&v).ok())
+            .unwrap_or_default();
+        if names.len() == self.n_features {
+            names
+        } else {
+            Vec::new()
+        }
+    }
+
+    fn dimension_attributes(&self) -> Result<AttributeSpecifier> {
         let actions = match self.actions {
             ActionSpace::Continuous { dim } => format!("continuous:{dim}"),
             ActionSpace::Discrete { n_actions } => format!("discrete:{n_actions}"),
@@ -184,5 +238,32 @@ mod tests {
             "{err}"
         );
         assert_eq!(a.width(), 6);
+    }
+
+    #[test]
+    fn feature_names_ride_in_one_attribute_in_order() {
+        let d = StreamDecl {
+            state_dim: 3,
+            actions: ActionSpace::Continuous { dim: 1 },
+            n_features: 3,
+            gamma: 0.99,
+        };
+        let names: Vec<String> = ["supply_shortfall", "flood", "drought"]
+            .map(String::from)
+            .to_vec();
+        let spec = d.to_attributes_named(&names).unwrap();
+        assert_eq!(d.feature_names(spec.attributes()), names, "order kept");
+        assert_eq!(
+            StreamDecl::from_attributes("s", spec.attributes()).unwrap(),
+            d
+        );
+        // none declared: none read
+        let plain = d.to_attributes().unwrap();
+        assert!(d.feature_names(plain.attributes()).is_empty());
+        // the wrong count, or too long for an attribute: refused, with the limit named
+        assert!(d.declarable_names(&names[..2]).is_none());
+        let long = vec!["x".repeat(200), "y".repeat(60), "z".into()];
+        let err = d.to_attributes_named(&long).err().unwrap().to_string();
+        assert!(err.contains("256 bytes"), "{err}");
     }
 }

@@ -156,15 +156,30 @@ pub(crate) fn feed_until_abort(
     cleanup_dead_nodes()?;
     let node = create_node("regimewatch-feed")?;
     let max_steps = if settings.per_episode { max_len } else { 1 };
+    // The feature names ride in the declaration when they fit (a note says when they do not).
+    let mut notes = Vec::new();
+    let names: &[String] = if dataset.feature_names.is_empty()
+        || decl.declarable_names(&dataset.feature_names).is_some()
+    {
+        &dataset.feature_names
+    } else {
+        notes.push(format!(
+            "the feature names are not declared on the stream (one per feature, at most {} bytes \
+             as JSON): the monitor calls them ω1 … ω{}",
+            super::decl::MAX_ATTRIBUTE_BYTES,
+            decl.n_features
+        ));
+        &[]
+    };
     let mut publisher = StreamPublisher::new(
         &node,
         &settings.service,
         decl,
+        names,
         settings.flow,
         max_steps,
         shutdown.clone(),
     )?;
-    let mut notes = Vec::new();
     if !publisher.wait_for_subscribers(settings.subscribers, settings.wait_timeout) {
         if shutdown.requested() {
             return Ok(outcome(

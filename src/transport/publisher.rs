@@ -89,11 +89,12 @@ impl StreamPublisher {
         node: &Node<Ipc>,
         name: &str,
         decl: StreamDecl,
+        feature_names: &[String],
         flow: FlowControl,
         max_steps: usize,
         shutdown: Shutdown,
     ) -> Result<Self> {
-        let service = create_or_open(node, name, &decl)?;
+        let service = create_or_open(node, name, &decl, feature_names)?;
         let waited = Arc::new(AtomicBool::new(false));
         let mut builder = service
             .publisher_builder()

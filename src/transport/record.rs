@@ -95,6 +95,7 @@ impl Record {
     pub fn opened(
         stream: &str,
         decl: &StreamDecl,
+        feature_names: &[String],
         resume_seq: u64,
         episodes: u64,
         sink: &str,
@@ -112,7 +113,7 @@ impl Record {
             "stream_open",
             human,
             object(
-                json!({ "decl": decl, "resume_seq": resume_seq, "episodes_processed": episodes, "sink": sink }),
+                json!({ "decl": decl, "feature_names": feature_names, "resume_seq": resume_seq, "episodes_processed": episodes, "sink": sink }),
             ),
         )
     }

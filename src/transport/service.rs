@@ -58,7 +58,14 @@ fn open_error(name: &str, e: PublishSubscribeOpenError) -> Error {
 
 /// Producer side: creates the stream `name` declaring `decl`, or opens the existing one and
 /// checks that it declares the same dimensions.
-pub fn create_or_open(node: &Node<Ipc>, name: &str, decl: &StreamDecl) -> Result<StreamService> {
+/// `feature_names` (empty, or one per feature) are declared beside the dimensions when this call
+/// creates the service.
+pub fn create_or_open(
+    node: &Node<Ipc>,
+    name: &str,
+    decl: &StreamDecl,
+    feature_names: &[String],
+) -> Result<StreamService> {
     let sname = service_name(name)?;
     for _ in 0..50 {
         match builder(node, &sname).open() {
@@ -85,7 +92,9 @@ pub fn create_or_open(node: &Node<Ipc>, name: &str, decl: &StreamDecl) -> Result
             }
             Err(e) => return Err(open_error(name, e)),
         }
-        match builder(node, &sname).create_with_attributes(&decl.to_attributes()?) {
+        match builder(node, &sname)
+            .create_with_attributes(&decl.to_attributes_named(feature_names)?)
+        {
             Ok(service) => return Ok(service),
             Err(
                 PublishSubscribeCreateError::AlreadyExists
@@ -101,6 +110,11 @@ pub fn create_or_open(node: &Node<Ipc>, name: &str, decl: &StreamDecl) -> Result
     Err(Error::Transport(format!(
         "cannot open or create stream service '{name}': it keeps changing (another process creates and removes it)"
     )))
+}
+
+/// The reward features' names `service` (declaring `decl`) declares; empty when none.
+pub fn feature_names(service: &StreamService, decl: &StreamDecl) -> Vec<String> {
+    decl.feature_names(service.attributes())
 }
 
 /// Consumer side: opens the stream `name` and reads its declaration; `None` while no producer

@@ -23,6 +23,9 @@ pub struct StreamInfo {
     pub service: String,
     /// Its declared dimensions and discount.
     pub decl: StreamDecl,
+    /// The reward features' names, when the producer declared them (else empty).
+    #[serde(default)]
+    pub feature_names: Vec<String>,
 }
 
 /// Where an episode sits in its stream.

@@ -248,6 +248,7 @@ fn open_stream(
         info: StreamInfo {
             service: s.name.clone(),
             decl,
+            feature_names: super::super::service::feature_names(&service, &decl),
         },
         resume_seq,
         snapshot: s.snapshot.clone(),

@@ -98,6 +98,7 @@ pub(super) fn solve(
                 let r = Record::opened(
                     &info.service,
                     &info.decl,
+                    &info.feature_names,
                     resume_seq,
                     episodes,
                     factory.name(),
