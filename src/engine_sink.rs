@@ -246,7 +246,15 @@ pub struct NsSink {
     gamma: f64,
     watcher: Watcher<SigmaGirlCost>,
     confirmer: Option<ConfirmWorker>,
+    /// Weight jobs started after alarms ([`NsSink::start_weights`]) and their results.
+    weights_tx: WeightsSender,
+    weights_rx: crossbeam_channel::Receiver<WeightsDone>,
+    weights_pending: usize,
 }
+
+/// A finished weight job: the alarm's episode, the change points, the labels, the regimes.
+type WeightsDone = (EpisodeMeta, Vec<usize>, Vec<String>, Value);
+type WeightsSender = crossbeam_channel::Sender<WeightsDone>;
 
 impl NsSink {
     /// An empty watcher for the stream `service` with discount `gamma`; with `confirm`, a
@@ -265,18 +273,19 @@ impl NsSink {
             )?)?),
             None => None,
         };
+        let (weights_tx, weights_rx) = crossbeam_channel::unbounded();
         Ok(NsSink {
             service: service.to_string(),
             settings,
             gamma,
             watcher,
             confirmer,
+            weights_tx,
+            weights_rx,
+            weights_pending: 0,
         })
     }
 
-    /// The regimes between the confirmed changes standing, each with the Σ-GIRL weights of its
-    /// episodes and their 90% episode-bootstrap intervals (200 replicates, seed 1; resampled
-    /// from the episodes the interval cost keeps), as JSON.
     /// The status facts: the watched regime ([`report::watch::status_json`]) and the loss
     /// curve.
     fn status_detail(&self, status: &crate::watcher::Status) -> Value {
@@ -287,41 +296,55 @@ impl NsSink {
         detail
     }
 
+    /// The regimes between the confirmed changes standing, with weights and intervals
+    /// ([`confirmed_regimes_json`]).
     fn confirmed_regimes(&self, confirmed: &[ConfirmedChange]) -> Value {
-        use crate::cost::{IntervalCost, RegimeSolution};
-        let cost = self.watcher.engine().cost();
-        let t = cost.episodes();
-        if t == 0 {
-            return json!([]);
-        }
-        let labels = self.watcher.labels();
         let positions: Vec<usize> = confirmed.iter().map(|x| x.position).collect();
-        let spans = crate::search::regime_spans(&positions, t);
-        let intervals = crate::uncertainty::bootstrap_cost_regimes(
-            cost,
-            &spans,
-            &crate::uncertainty::BootstrapSettings::default(),
-        );
-        spans
-            .iter()
-            .enumerate()
-            .map(|(j, &(a, b))| {
-                let fit = cost.fit(a, b);
-                let mut v = json!({
-                    "start": a, "end": b,
-                    "start_label": labels.get(a), "end_label": labels.get(b),
-                    "weights": fit.as_ref().ok().and_then(|f| f.solution.weights().map(<[f64]>::to_vec)),
-                });
-                match &intervals {
-                    Ok(u) => {
-                        v["weights_ci"] = json!(u[j].intervals);
-                        v["uncertainty"] = json!(u[j]);
-                    }
-                    Err(e) => v["weights_ci_note"] = json!(e.to_string()),
-                }
-                v
-            })
-            .collect()
+        confirmed_regimes_json(
+            self.watcher.engine().cost(),
+            self.watcher.labels(),
+            &positions,
+        )
+    }
+
+    /// After alarms: the confirmed regimes' weights and intervals, computed on a thread of
+    /// their own from a copy of the interval cost, so the decision never waits for the
+    /// bootstrap; reported as a `regime_weights` event about the episode of the alarm.
+    fn start_weights(&mut self, about: EpisodeMeta) {
+        let Some(c) = &self.confirmer else { return };
+        let positions: Vec<usize> = c.confirmed.iter().map(|x| x.position).collect();
+        let cost = self.watcher.engine().cost().clone();
+        let labels = self.watcher.labels().to_vec();
+        let tx = self.weights_tx.clone();
+        self.weights_pending += 1;
+        let spawned = std::thread::Builder::new()
+            .name("regime-weights".into())
+            .spawn(move || {
+                let regimes = confirmed_regimes_json(&cost, &labels, &positions);
+                let _ = tx.send((about, positions, labels, regimes));
+            });
+        if spawned.is_err() {
+            // no thread: nothing to wait for; the summary still has the weights
+            self.weights_pending -= 1;
+        }
+    }
+
+    /// The `regime_weights` events finished since the last call; with `wait`, all of them.
+    fn drain_weights(&mut self, wait: bool) -> Vec<SinkEvent> {
+        let mut events = Vec::new();
+        while self.weights_pending > 0 {
+            let got = if wait {
+                self.weights_rx.recv().ok()
+            } else {
+                self.weights_rx.try_recv().ok()
+            };
+            let Some((about, positions, labels, regimes)) = got else {
+                break;
+            };
+            self.weights_pending -= 1;
+            events.push(weights_event(about, &positions, &labels, regimes));
+        }
+        events
     }
 
     /// The confirmed alarms so far (of the episodes the confirmer has finished), when
@@ -340,12 +363,113 @@ impl NsSink {
     }
 }
 
+/// The regimes between the confirmed change points `positions`, each with the Σ-GIRL weights
+/// of its episodes and their 90% episode-bootstrap intervals (200 replicates, seed 1;
+/// resampled from the episodes the interval cost keeps), as JSON.
+fn confirmed_regimes_json(cost: &SigmaGirlCost, labels: &[String], positions: &[usize]) -> Value {
+    use crate::cost::{IntervalCost, RegimeSolution};
+    let t = cost.episodes();
+    if t == 0 {
+        return json!([]);
+    }
+    let spans = crate::search::regime_spans(positions, t);
+    let intervals = crate::uncertainty::bootstrap_cost_regimes(
+        cost,
+        &spans,
+        &crate::uncertainty::BootstrapSettings::default(),
+    );
+    spans
+        .iter()
+        .enumerate()
+        .map(|(j, &(a, b))| {
+            let fit = cost.fit(a, b);
+            let mut v = json!({
+                "start": a, "end": b,
+                "start_label": labels.get(a), "end_label": labels.get(b),
+                "weights": fit.as_ref().ok().and_then(|f| f.solution.weights().map(<[f64]>::to_vec)),
+            });
+            match &intervals {
+                Ok(u) => {
+                    v["weights_ci"] = json!(u[j].intervals);
+                    v["uncertainty"] = json!(u[j]);
+                }
+                Err(e) => v["weights_ci_note"] = json!(e.to_string()),
+            }
+            v
+        })
+        .collect()
+}
+
+/// The `regime_weights` event: the confirmed regimes standing after an alarm, with their
+/// weights and intervals.
+fn weights_event(
+    about: EpisodeMeta,
+    positions: &[usize],
+    labels: &[String],
+    regimes: Value,
+) -> SinkEvent {
+    let text: Vec<String> = regimes
+        .as_array()
+        .into_iter()
+        .flatten()
+        .map(|r| {
+            let w = r["weights"].as_array().map_or_else(
+                || "not identifiable".to_string(),
+                |w| {
+                    w.iter()
+                        .zip(
+                            r["weights_ci"]
+                                .as_array()
+                                .into_iter()
+                                .flatten()
+                                .chain(std::iter::repeat(&Value::Null)),
+                        )
+                        .map(
+                            |(x, ci)| match (x.as_f64(), ci[0].as_f64(), ci[1].as_f64()) {
+                                (Some(x), Some(lo), Some(hi)) => {
+                                    format!("{x:.2} [{lo:.2}, {hi:.2}]")
+                                }
+                                (Some(x), _, _) => format!("{x:.2}"),
+                                _ => "—".into(),
+                            },
+                        )
+                        .collect::<Vec<_>>()
+                        .join(" · ")
+                },
+            );
+            format!(
+                "{}–{}: {w}",
+                r["start_label"].as_str().unwrap_or("?"),
+                r["end_label"].as_str().unwrap_or("?")
+            )
+        })
+        .collect();
+    SinkEvent {
+        kind: "regime_weights".into(),
+        message: format!(
+            "confirmed regimes' weights (90% intervals): {}",
+            text.join(" | ")
+        ),
+        detail: json!({
+            "change_points": positions,
+            "change_labels": positions.iter().map(|&p| labels.get(p)).collect::<Vec<_>>(),
+            "regimes": regimes,
+        }),
+        about: Some(about),
+    }
+}
+
 impl EpisodeSink for NsSink {
     fn on_episode(&mut self, meta: &EpisodeMeta, episode: Episode) -> Result<Vec<SinkEvent>> {
         if let Some(c) = &mut self.confirmer {
             self.watcher.push(episode.clone(), meta.label.clone())?;
             c.send(episode, meta)?;
-            return c.drain(false);
+            let mut events = c.drain(false)?;
+            if let Some(about) = events.iter().rev().find_map(|e| e.about.clone()) {
+                self.start_weights(about);
+            }
+            events.extend(self.drain_weights(false));
+            return Ok(events);
         }
         let update = self.watcher.push(episode, meta.label.clone())?;
         let Some(e) = update.event else {
@@ -474,10 +598,15 @@ impl EpisodeSink for NsSink {
     }
 
     fn finish(&mut self) -> Result<Vec<SinkEvent>> {
-        match &mut self.confirmer {
-            Some(c) => c.drain(true),
-            None => Ok(Vec::new()),
+        let mut events = match &mut self.confirmer {
+            Some(c) => c.drain(true)?,
+            None => Vec::new(),
+        };
+        if let Some(about) = events.iter().rev().find_map(|e| e.about.clone()) {
+            self.start_weights(about);
         }
+        events.extend(self.drain_weights(true));
+        Ok(events)
     }
 
     fn summary(&self) -> Value {

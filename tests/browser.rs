@@ -415,6 +415,22 @@ fn the_page_updates_as_the_monitor_decides_episodes() {
         assert!(weights.contains(name), "{name} in the weights: {weights}");
     }
     assert_eq!(b.eval("window.__kept"), json!("no reload"));
+    // the confirmed regime's weights with their interval, without the stream's summary
+    let caption = b.wait_for(
+        "document.querySelector('#card .weights caption')?.textContent",
+        "the confirmed regime's interval",
+        |v| {
+            v.as_str()
+                .is_some_and(|s| s.contains("interval") && !s.contains("no interval"))
+        },
+    );
+    assert!(
+        caption
+            .as_str()
+            .unwrap()
+            .contains("confirmed regime since 1954"),
+        "{caption}"
+    );
     let timeline = b.eval("document.querySelectorAll('#weights svg path').length");
     assert!(timeline.as_u64().unwrap() >= 1, "weights drawn");
     let pid = monitor.0.id().to_string();

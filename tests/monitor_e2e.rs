@@ -1020,6 +1020,39 @@ fn a_resops_reservoir_fed_to_the_monitor_confirms_what_replay_confirms() {
     let replay: Value = serde_json::from_slice(&out.stdout).unwrap();
     assert_eq!(&replay["alarms"], &sink["confirmed_alarms"]);
     assert_eq!(sink["confirmed_change_points"], serde_json::json!([9]));
+    // After the alarm, the confirmed regimes' weights with their intervals, computed in the
+    // background (`regime_weights`), about the episode that raised the alarm.
+    let weights: Vec<&Value> = records
+        .iter()
+        .filter(|v| v["event"] == "regime_weights")
+        .collect();
+    assert_eq!(weights.len(), 1, "one alarm, one weights record");
+    let w = weights[0];
+    assert_eq!(w["change_labels"], serde_json::json!(["1954"]));
+    assert_eq!(w["label"], replay["alarms"][0]["label"]);
+    let regimes = w["regimes"].as_array().unwrap();
+    assert_eq!(regimes.len(), 2);
+    assert_eq!(regimes[1]["start_label"], "1954");
+    for r in regimes {
+        let (est, ci) = (
+            r["weights"].as_array().unwrap(),
+            r["weights_ci"].as_array().unwrap(),
+        );
+        assert_eq!((est.len(), ci.len()), (3, 3));
+        let total: f64 = est.iter().map(|x| x.as_f64().unwrap()).sum();
+        assert!(
+            (total - 1.0).abs() < 1e-9,
+            "weights on the simplex: {est:?}"
+        );
+        for (x, c) in est.iter().zip(ci) {
+            let (x, lo, hi) = (
+                x.as_f64().unwrap(),
+                c[0].as_f64().unwrap(),
+                c[1].as_f64().unwrap(),
+            );
+            assert!(lo <= x + 1e-12 && x <= hi + 1e-12, "{lo} ≤ {x} ≤ {hi}");
+        }
+    }
     for (key, value) in sink["segmentation"].as_object().unwrap() {
         assert_eq!(
             &replay[key], value,

@@ -120,6 +120,9 @@ pub struct StreamView {
     pub alarms: Vec<Value>,
     pub log: VecDeque<LogEntry>,
     pub counts: Counts,
+    /// The last `regime_weights` record: the confirmed regimes standing after the last alarm,
+    /// with their weights and intervals (the monitor computes them in the background).
+    pub confirmed_regimes: Option<Value>,
     /// The final summary (`summary` record of the monitor, or the replay's whole result).
     pub summary: Option<Value>,
     pub opened_ms: u64,
@@ -147,6 +150,7 @@ impl StreamView {
             alarms: Vec::new(),
             log: VecDeque::new(),
             counts: Counts::default(),
+            confirmed_regimes: None,
             summary: None,
             opened_ms: now,
             last_episode_ms: None,
@@ -257,11 +261,19 @@ fn current_regime(v: &StreamView) -> Value {
     let confirmed = confirmation.map(|c| {
         let changes = c["confirmed"].as_array().cloned().unwrap_or_default();
         let since = changes.last().map(|x| x["label"].clone());
+        // its weights and intervals, once computed for the changes standing now
+        let positions: Vec<&Value> = changes.iter().map(|x| &x["position"]).collect();
+        let regime = v
+            .confirmed_regimes
+            .as_ref()
+            .filter(|r| r["change_points"].as_array().is_some_and(|p| p.iter().eq(positions.iter().copied())))
+            .and_then(|r| r["regimes"].as_array()?.last().cloned());
         json!({
             "changes": changes.len(),
             "since_label": since.unwrap_or_else(|| v.timeline.front().map_or(Value::Null, |p| json!(p.label))),
             "test": c["test"],
             "behind": c["behind"],
+            "regime": regime,
         })
     });
     // The answer's last regime with its interval, once the result is known.
@@ -358,6 +370,7 @@ impl HubState {
                 });
             }
             "regime_shift" => v.alarms.push(record.clone()),
+            "regime_weights" => v.confirmed_regimes = Some(record.clone()),
             "summary" => {
                 // a replay sends its whole result; a monitor its counters and the sink's summary
                 v.summary = Some(match record.get("result") {
@@ -599,11 +612,44 @@ mod tests {
                                     "weights_ci": [[0.1, 0.3], [0.7, 0.9]]}]}}), 5000);
         let v = h.stream("a").unwrap();
         assert_eq!(v.phase, Phase::Ended);
+        // (the confirmed regime of a `regime_weights` record is tested below)
         assert_eq!(
             v.card(5000, 0)["current"]["final"]["weights_ci"],
             json!([[0.1, 0.3], [0.7, 0.9]]),
             "the final regime's interval, once known"
         );
+    }
+
+    #[test]
+    fn the_confirmed_regime_gets_its_weights_when_they_match_the_changes_standing() {
+        let mut h = HubState::default();
+        let status = |changes: Value| {
+            json!({"event": "episode", "stream": "w", "episode": 5, "label": "1995",
+                   "status": {"regimes": 2, "since_label": "1993", "weights": [0.5, 0.5],
+                              "provisional": true,
+                              "confirmation": {"confirmed": changes, "behind": 0, "test": null}}})
+        };
+        h.apply(
+            &status(json!([{"position": 3, "label": "1993", "confirmed_at": 5}])),
+            0,
+        );
+        h.apply(
+            &json!({"event": "regime_weights", "stream": "w", "change_points": [3],
+                        "regimes": [{"start_label": "1990", "weights": [1.0, 0.0]},
+                                    {"start_label": "1993", "weights": [0.2, 0.8],
+                                     "weights_ci": [[0.1, 0.3], [0.7, 0.9]]}]}),
+            1,
+        );
+        let card = h.stream("w").unwrap().card(2, 0);
+        assert_eq!(card["current"]["confirmed"]["since_label"], "1993");
+        assert_eq!(
+            card["current"]["confirmed"]["regime"]["weights_ci"],
+            json!([[0.1, 0.3], [0.7, 0.9]])
+        );
+        // a change withdrawn since: those weights no longer describe the regime standing
+        h.apply(&status(json!([])), 3);
+        let card = h.stream("w").unwrap().card(4, 0);
+        assert_eq!(card["current"]["confirmed"]["regime"], Value::Null);
     }
 
     #[test]

@@ -51,6 +51,13 @@ function weightsTable(names, current) {
     const conf = fin.uncertainty && fin.uncertainty.confidence;
     caption = 'regime ' + (fin.start_label ?? '') + '–' + (fin.end_label ?? '') +
       (ci ? ' (' + Math.round((conf || 0.9) * 100) + '% interval)' : ' (no interval)');
+  } else if (current && current.confirmed && current.confirmed.regime && Array.isArray(current.confirmed.regime.weights)) {
+    const r = current.confirmed.regime;
+    weights = r.weights;
+    ci = r.weights_ci || null;
+    const conf = r.uncertainty && r.uncertainty.confidence;
+    caption = 'confirmed regime since ' + (r.start_label ?? '') + ', up to ' + (r.end_label ?? '') +
+      (ci ? ' (' + Math.round((conf || 0.9) * 100) + '% interval)' : ' (no interval)');
   } else if (prov && Array.isArray(prov.weights)) {
     weights = prov.weights;
     caption = prov.provisional ? 'provisional: no interval yet' : 'current regime: no interval';
@@ -233,7 +240,8 @@ function weightsSvg(v) {
   const ys = (w) => T + (1 - w) * (H - T - B);
   // the final regimes' intervals, as bands over their spans
   const regimes = (v.summary && ((v.summary.confirmed && v.summary.confirmed.regimes) ||
-    (v.summary.sink && v.summary.sink.confirmed_regimes) || (v.summary.penalized && v.summary.penalized.regimes))) || [];
+    (v.summary.sink && v.summary.sink.confirmed_regimes) || (v.summary.penalized && v.summary.penalized.regimes))) ||
+    (v.confirmed_regimes && v.confirmed_regimes.regimes) || [];
   const pos = new Map(labels.map((l, i) => [l, i]));
   for (const r of regimes) {
     if (!r.weights_ci) continue;
