@@ -87,6 +87,7 @@ choice!(PolicyKind, "policy", [
     Auto => "auto": "Gaussian for continuous actions, softmax for discrete ones",
     Gaussian => "gaussian": "Linear-Gaussian a ~ N(θᵀ[s;1], σ²I)",
     Softmax => "softmax": "Linear softmax π(a|s) ∝ exp(θ_aᵀ[s;1])",
+    Mlp => "mlp": "One-hidden-layer perceptron: softmax head (discrete) or Gaussian head (continuous)",
 ]);
 use crate::fit::PolicyKind;
 
@@ -113,6 +114,7 @@ mod tests {
         round_trip::<crate::girl::Method>();
         round_trip::<crate::girl::CovarianceKind>();
         round_trip::<crate::fit::PolicyKind>();
+        round_trip::<crate::policy::Activation>();
         round_trip::<crate::cluster::em::Likelihood>();
         round_trip::<crate::cluster::em::Init>();
         #[cfg(feature = "transport")]

@@ -26,7 +26,8 @@ use crate::error::{Error, Result};
 use crate::girl::{self, Solution};
 use crate::gradient::{gpomdp, Baseline, Jacobians};
 use crate::policy::{
-    BcReport, GaussianBcOptions, LinearGaussian, LinearSoftmax, Policy, SoftmaxBcOptions,
+    BcReport, GaussianBcOptions, LinearGaussian, LinearSoftmax, Mlp, MlpBcOptions, Policy,
+    SoftmaxBcOptions,
 };
 
 /// Which policy class BC fits.
@@ -40,6 +41,9 @@ pub enum PolicyKind {
     Gaussian,
     /// Linear softmax π(a|s) ∝ exp(θ_aᵀ\[s;1\]).
     Softmax,
+    /// A one-hidden-layer perceptron ([`crate::policy::mlp`]): softmax head for discrete
+    /// actions, Gaussian head for continuous ones.
+    Mlp,
 }
 
 impl PolicyKind {
@@ -49,6 +53,7 @@ impl PolicyKind {
             PolicyKind::Auto => "auto",
             PolicyKind::Gaussian => "gaussian",
             PolicyKind::Softmax => "softmax",
+            PolicyKind::Mlp => "mlp",
         }
     }
 
@@ -60,7 +65,8 @@ impl PolicyKind {
             (PolicyKind::Auto, ActionSpace::Continuous { .. }) => Ok(PolicyKind::Gaussian),
             (PolicyKind::Auto, ActionSpace::Discrete { .. }) => Ok(PolicyKind::Softmax),
             (PolicyKind::Gaussian, ActionSpace::Continuous { .. })
-            | (PolicyKind::Softmax, ActionSpace::Discrete { .. }) => Ok(self),
+            | (PolicyKind::Softmax, ActionSpace::Discrete { .. })
+            | (PolicyKind::Mlp, _) => Ok(self),
             (k, space) => Err(Error::setting(
                 "policy",
                 k.name(),
@@ -93,6 +99,9 @@ pub struct IrlSettings {
     pub gaussian: GaussianBcOptions,
     /// Linear-softmax BC (discrete actions).
     pub softmax: SoftmaxBcOptions,
+    /// MLP BC (either action kind), used when `policy` is [`PolicyKind::Mlp`].
+    #[serde(default)]
+    pub mlp: MlpBcOptions,
     /// The G(PO)MDP baseline.
     pub baseline: Baseline,
     /// Tolerance of the zero-parameter filter ([`Jacobians::filter_zero_params`]).
@@ -109,6 +118,7 @@ impl Default for IrlSettings {
             policy: PolicyKind::Auto,
             gaussian: GaussianBcOptions::default(),
             softmax: SoftmaxBcOptions::default(),
+            mlp: MlpBcOptions::default(),
             baseline: Baseline::default(),
             filter_tol: DEFAULT_FILTER_TOL,
             girl: girl::Settings::default(),
@@ -125,7 +135,7 @@ impl IrlSettings {
 
     /// Checks every value (a setting out of range is [`Error::Setting`] with its name). The
     /// softmax options are checked when a softmax policy is cloned, so that they do not matter
-    /// to a Gaussian fit.
+    /// to a Gaussian fit; the MLP options are checked when the MLP is the policy class.
     pub fn validate(&self) -> Result<()> {
         if !(self.filter_tol >= 0.0 && self.filter_tol.is_finite()) {
             return Err(Error::setting(
@@ -135,6 +145,9 @@ impl IrlSettings {
             ));
         }
         self.gaussian.validate()?;
+        if self.policy == PolicyKind::Mlp {
+            self.mlp.validate()?;
+        }
         self.girl.validate()
     }
 }
@@ -165,6 +178,11 @@ pub fn clone_episodes(
     let (jac, bc, names) = match settings.policy.resolve(first.actions().space())? {
         PolicyKind::Softmax => {
             let (p, bc) = LinearSoftmax::fit(episodes, &settings.softmax)?;
+            let jac = gpomdp(episodes, &p, gamma, settings.baseline)?;
+            (jac, bc, p.param_names(state_names))
+        }
+        PolicyKind::Mlp => {
+            let (p, bc) = Mlp::fit(episodes, &settings.mlp)?;
             let jac = gpomdp(episodes, &p, gamma, settings.baseline)?;
             (jac, bc, p.param_names(state_names))
         }

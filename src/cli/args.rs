@@ -13,7 +13,9 @@ use regimewatch::data::{self, ActionKind, Columns, Dataset, LoadOptions};
 use regimewatch::fit::{IrlSettings, PolicyKind};
 use regimewatch::girl::{self, CovarianceKind, Method};
 use regimewatch::gradient::Baseline;
-use regimewatch::policy::{ClassWeights, GaussianBcOptions, SigmaRule, SoftmaxBcOptions};
+use regimewatch::policy::{
+    Activation, ClassWeights, GaussianBcOptions, MlpBcOptions, SigmaRule, SoftmaxBcOptions,
+};
 use regimewatch::resops;
 
 /// The value parser of a library [`Choice`]: exactly its names are accepted, and `--help`
@@ -295,9 +297,27 @@ pub struct IrlArgs {
     /// Softmax BC L2 strength.
     #[arg(long, default_value_t = 1e-3)]
     pub l2: f64,
-    /// Softmax BC class weights: `none`, `balanced`, or comma-separated numbers.
+    /// Softmax BC class weights: `none`, `balanced`, or comma-separated numbers (also the MLP's).
     #[arg(long, default_value = "none")]
     pub class_weights: String,
+    /// MLP policy: hidden units.
+    #[arg(long, default_value_t = 8)]
+    pub hidden: usize,
+    /// MLP policy: hidden-layer activation.
+    #[arg(long, value_parser = choice::<Activation>(), default_value_t = Activation::Tanh)]
+    pub activation: Activation,
+    /// MLP policy: L2 strength (default: the value of --l2).
+    #[arg(long)]
+    pub mlp_l2: Option<f64>,
+    /// MLP policy: share of episodes held out for early stopping.
+    #[arg(long, default_value_t = 0.2)]
+    pub holdout: f64,
+    /// MLP policy: L-BFGS iteration cap.
+    #[arg(long, default_value_t = 500)]
+    pub mlp_max_iter: usize,
+    /// MLP policy: seed of the initialisation and the held-out split.
+    #[arg(long, default_value_t = 0)]
+    pub mlp_seed: u64,
 }
 
 impl IrlArgs {
@@ -324,8 +344,20 @@ impl IrlArgs {
                     })?,
             ),
         };
+        let mlp = MlpBcOptions {
+            hidden: self.hidden,
+            activation: self.activation,
+            l2: self.mlp_l2.unwrap_or(self.l2),
+            class_weights: class_weights.clone(),
+            sigma,
+            max_iter: self.mlp_max_iter,
+            holdout: self.holdout,
+            seed: self.mlp_seed,
+            ..Default::default()
+        };
         let settings = IrlSettings {
             policy: self.policy,
+            mlp,
             gaussian: GaussianBcOptions {
                 ridge: self.ridge,
                 sigma,

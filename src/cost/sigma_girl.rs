@@ -67,7 +67,8 @@ impl SigmaGirlCostSettings {
         }
     }
 
-    /// Checks γ, the pipeline's settings and that its policy class is the linear Gaussian.
+    /// Checks γ, the pipeline's settings and that its policy class is the linear Gaussian
+    /// (softmax and MLP are refused with an [`Error::Setting`] `policy`, never replaced).
     pub fn validate(&self) -> Result<()> {
         if !(self.gamma > 0.0 && self.gamma <= 1.0) {
             return Err(Error::setting("gamma", self.gamma, "0 < γ ≤ 1"));
@@ -80,12 +81,13 @@ impl SigmaGirlCostSettings {
                 "sigma-girl (the NS-Σ-GIRL interval cost is Σ-GIRL's)",
             ));
         }
-        if self.irl.policy == PolicyKind::Softmax {
+        if matches!(self.irl.policy, PolicyKind::Softmax | PolicyKind::Mlp) {
             return Err(Error::setting(
                 "policy",
                 self.irl.policy.name(),
                 "gaussian or auto (the interval cost clones a linear-Gaussian policy from \
-                 prefix sums)",
+                 prefix sums; an MLP would be trained afresh on each of the O(T²) intervals, \
+                 and a softmax has no sufficient statistics)",
             ));
         }
         Ok(())

@@ -315,6 +315,7 @@ impl LinearGaussian {
                 regularization: lambda,
                 iterations: 0,
                 converged: true,
+                held_out_mean_log_likelihood: None,
             },
         ))
     }

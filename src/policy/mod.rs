@@ -6,8 +6,12 @@
 //!   can be fitted from prefix sums).
 //! - [`softmax::LinearSoftmax`]: π(a|s) ∝ exp(θ_aᵀx) for discrete actions; fitted by Newton's
 //!   method with L2 regularisation and optional class weights.
+//! - [`mlp::Mlp`]: one hidden layer (tanh or relu) with a softmax head (discrete actions) or a
+//!   Gaussian head of fixed σ (continuous actions); fitted by L-BFGS with L2, class weights and
+//!   early stopping on held-out episodes; score by backpropagation.
 
 pub mod gaussian;
+pub mod mlp;
 pub mod softmax;
 
 use serde::{Deserialize, Serialize};
@@ -16,6 +20,7 @@ use crate::data::Episode;
 use crate::error::Result;
 
 pub use gaussian::{GaussianBcOptions, GaussianStats, LinearGaussian, SigmaRule};
+pub use mlp::{Activation, Mlp, MlpBcOptions, MlpHead, MlpTraining};
 pub use softmax::{ClassWeights, LinearSoftmax, SoftmaxBcOptions};
 
 /// A differentiable stochastic policy π_θ with d parameters.
@@ -58,7 +63,7 @@ pub(crate) fn input_name(i: usize, state_dim: usize, state_names: &[String]) -> 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[non_exhaustive]
 pub struct BcReport {
-    /// "gaussian" or "softmax".
+    /// "gaussian", "softmax", "mlp-softmax" or "mlp-gaussian".
     pub policy: String,
     /// Number of steps fitted.
     pub n_steps: usize,
@@ -79,6 +84,10 @@ pub struct BcReport {
     pub regularization: f64,
     /// Optimiser iterations (softmax) — 0 for closed-form fits.
     pub iterations: usize,
-    /// Whether the optimiser met its tolerance.
+    /// Whether the optimiser met its tolerance (MLP: or stopped early on the held-out loss).
     pub converged: bool,
+    /// MLP: mean log-likelihood per held-out step (class-weighted as in training) at the kept
+    /// parameters; `None` without a held-out share and for the linear policies.
+    #[serde(default)]
+    pub held_out_mean_log_likelihood: Option<f64>,
 }

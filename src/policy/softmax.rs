@@ -377,6 +377,7 @@ impl LinearSoftmax {
             regularization: opts.l2,
             iterations,
             converged,
+            held_out_mean_log_likelihood: None,
         };
         Ok((pol, report))
     }
