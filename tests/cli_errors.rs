@@ -99,6 +99,30 @@ fn fit_simulate_and_feed_name_the_flag_of_a_bad_setting() {
         &["fit", "--jacobians", MISSING, "--ridge=-1"],
         "error: --ridge -1: expected a finite number ≥ 0",
     );
+    // The MLP policy's options, checked when it is the policy class.
+    let mlp = |extra: &[&'static str]| -> Vec<&str> {
+        ["fit", "--jacobians", MISSING, "--policy", "mlp"]
+            .iter()
+            .copied()
+            .chain(extra.iter().copied())
+            .collect()
+    };
+    refuses(
+        &mlp(&["--hidden", "0"]),
+        "error: --hidden 0: expected ≥ 1 hidden unit",
+    );
+    refuses(
+        &mlp(&["--holdout", "1"]),
+        "error: --holdout 1: expected 0 ≤ share < 1",
+    );
+    refuses(
+        &mlp(&["--mlp-l2=-1"]),
+        "error: --mlp-l2 -1: expected a finite number ≥ 0",
+    );
+    refuses(
+        &mlp(&["--activation", "sigmoid"]),
+        "invalid value 'sigmoid' for '--activation <ACTIVATION>'",
+    );
     let out = std::env::temp_dir().join(format!("rw-cli-errors-{}", std::process::id()));
     let out = out.display().to_string();
     refuses(

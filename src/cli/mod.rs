@@ -90,6 +90,11 @@ pub fn flag_of(setting: &str) -> Option<&'static str> {
         "ridge" => "--ridge",
         "l2" => "--l2",
         "class_weights" => "--class-weights",
+        "hidden" => "--hidden",
+        "activation" => "--activation",
+        "mlp.l2" => "--mlp-l2",
+        "mlp.max_iter" => "--mlp-max-iter",
+        "holdout" => "--holdout",
         // the IRL pipeline
         "policy" => "--policy",
         "method" => "--method",

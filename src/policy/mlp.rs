@@ -876,3 +876,352 @@ impl Policy for Mlp {
         names
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Seeded episodes on ds = 3 states in [−1, 1]: discrete actions from `K` classes drawn from
+    /// a linear softmax of the state, or continuous 2-D actions linear in the state plus noise.
+    fn episodes(discrete: bool, n_ep: usize, len: usize, seed: u64) -> Vec<Episode> {
+        let mut r = rng::seeded(seed);
+        (0..n_ep)
+            .map(|_| {
+                let mut states = Vec::new();
+                let mut disc = Vec::new();
+                let mut cont = Vec::new();
+                for _ in 0..len {
+                    let s: Vec<f64> = (0..3).map(|_| 2.0 * rng::uniform(&mut r) - 1.0).collect();
+                    let logits = [0.0, 2.0 * s[0] - s[1], 1.5 * s[2] - 0.5];
+                    let m = logits.iter().cloned().fold(f64::MIN, f64::max);
+                    let z: f64 = logits.iter().map(|l| (l - m).exp()).sum();
+                    let u = rng::uniform(&mut r);
+                    let mut acc = 0.0;
+                    let mut a = 2;
+                    for (b, l) in logits.iter().enumerate() {
+                        acc += (l - m).exp() / z;
+                        if u < acc {
+                            a = b;
+                            break;
+                        }
+                    }
+                    disc.push(a);
+                    cont.push(s[0] * s[1] + 0.3 * rng::standard_normal(&mut r));
+                    cont.push((2.0 * s[2]).tanh() + 0.3 * rng::standard_normal(&mut r));
+                    states.extend(s);
+                }
+                let actions = if discrete {
+                    Actions::Discrete {
+                        n_actions: 3,
+                        values: disc,
+                    }
+                } else {
+                    Actions::Continuous {
+                        dim: 2,
+                        values: cont,
+                    }
+                };
+                Episode::new("t", 3, states, actions, 1, vec![0.0; len]).unwrap()
+            })
+            .collect()
+    }
+
+    fn random_policy(discrete: bool, activation: Activation, seed: u64) -> Mlp {
+        let head = if discrete {
+            MlpHead::Softmax { n_actions: 3 }
+        } else {
+            MlpHead::Gaussian {
+                action_dim: 2,
+                sigma: 0.7,
+            }
+        };
+        let d = Mlp::n_params_of(3, 5, head.width());
+        let mut r = rng::seeded(seed);
+        let theta = (0..d).map(|_| 2.0 * rng::uniform(&mut r) - 1.0).collect();
+        Mlp::new(3, 5, activation, head, theta).unwrap()
+    }
+
+    /// Smallest |z_j| of the hidden pre-activations at s.
+    fn min_abs_preactivation(p: &Mlp, s: &[f64]) -> f64 {
+        (0..p.hidden)
+            .map(|j| {
+                let z = p.theta[p.offsets().0 + j]
+                    + (0..p.state_dim)
+                        .map(|i| p.theta[j * p.state_dim + i] * s[i])
+                        .sum::<f64>();
+                z.abs()
+            })
+            .fold(f64::INFINITY, f64::min)
+    }
+
+    #[test]
+    fn score_equals_central_finite_differences_for_every_parameter() {
+        let h = 1e-6;
+        for discrete in [true, false] {
+            for activation in [Activation::Tanh, Activation::Relu] {
+                let eps = episodes(discrete, 1, 40, 11);
+                let e = &eps[0];
+                let mut p = random_policy(discrete, activation, 5);
+                let d = p.n_params();
+                let mut score = vec![0.0; d];
+                let mut worst = 0.0f64;
+                let mut checked = 0;
+                for t in 0..e.len() {
+                    // relu: only steps away from the kink, so that ±h stays on one side.
+                    if activation == Activation::Relu
+                        && min_abs_preactivation(&p, e.state(t)) < 1e-3
+                    {
+                        continue;
+                    }
+                    checked += 1;
+                    p.score(e, t, &mut score);
+                    for u in 0..d {
+                        let th = p.theta[u];
+                        p.theta[u] = th + h;
+                        let up = p.log_prob(e, t);
+                        p.theta[u] = th - h;
+                        let down = p.log_prob(e, t);
+                        p.theta[u] = th;
+                        let fd = (up - down) / (2.0 * h);
+                        worst = worst.max((fd - score[u]).abs() / (1.0 + fd.abs()));
+                    }
+                }
+                assert!(checked >= 20, "{discrete} {activation}: {checked} steps");
+                eprintln!(
+                    "discrete {discrete}, {activation}: {checked} steps × {d} parameters, \
+                     worst relative error {worst:.1e}"
+                );
+                // Observed: 3e-10 (softmax head), 9e-10 (Gaussian head), tanh and relu alike;
+                // central differences at h = 1e-6 are accurate to ~1e-9.
+                assert!(
+                    worst < 1e-7,
+                    "{discrete} {activation}: worst error {worst:e}"
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn log_prob_is_normalised() {
+        // Softmax head: Σ_a π(a|s) = 1; Gaussian head: the density of N(o, σ²I).
+        let p = random_policy(true, Activation::Tanh, 2);
+        let mut out = [0.0; 3];
+        p.output(&[0.3, -0.2, 0.9], &mut out);
+        assert!((out.iter().sum::<f64>() - 1.0).abs() < 1e-12);
+        let e = Episode::new(
+            "one",
+            3,
+            vec![0.3, -0.2, 0.9],
+            Actions::Discrete {
+                n_actions: 3,
+                values: vec![1],
+            },
+            1,
+            vec![0.0],
+        )
+        .unwrap();
+        assert!((p.log_prob(&e, 0) - out[1].ln()).abs() < 1e-12);
+        let g = random_policy(false, Activation::Relu, 2);
+        let mut mean = [0.0; 2];
+        g.output(&[0.3, -0.2, 0.9], &mut mean);
+        let e = Episode::new(
+            "one",
+            3,
+            vec![0.3, -0.2, 0.9],
+            Actions::Continuous {
+                dim: 2,
+                values: vec![mean[0] + 0.7, mean[1]],
+            },
+            1,
+            vec![0.0],
+        )
+        .unwrap();
+        let want = -(std::f64::consts::TAU * 0.49).ln() - 0.5;
+        assert!((g.log_prob(&e, 0) - want).abs() < 1e-12);
+    }
+
+    #[test]
+    fn training_is_bit_identical_for_a_seed_and_lowers_the_held_out_loss() {
+        for discrete in [true, false] {
+            let eps = episodes(discrete, 20, 50, 3);
+            let opts = MlpBcOptions {
+                hidden: 6,
+                seed: 7,
+                ..Default::default()
+            };
+            let (a, ra, ta) = Mlp::fit_detailed(&eps, &opts).unwrap();
+            let (b, rb, tb) = Mlp::fit_detailed(&eps, &opts).unwrap();
+            let bits = |p: &Mlp| p.theta.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+            assert_eq!(bits(&a), bits(&b));
+            assert_eq!(ra, rb);
+            assert_eq!(ta, tb);
+            let (c, _, tc) = Mlp::fit_detailed(
+                &eps,
+                &MlpBcOptions {
+                    seed: 8,
+                    ..opts.clone()
+                },
+            )
+            .unwrap();
+            assert_ne!(bits(&a), bits(&c));
+            assert_ne!(ta.held_out, tc.held_out, "another seed, another split");
+            // 20 episodes, 20 % held out.
+            assert_eq!(ta.held_out.len(), 4);
+            let h = &ta.held_out_loss;
+            assert_eq!(h.len(), ta.train_loss.len());
+            assert!(
+                h[ta.best_iteration] < 0.9 * h[0],
+                "{discrete}: held-out loss {} → {}",
+                h[0],
+                h[ta.best_iteration]
+            );
+            assert!(ta.train_loss.last() < ta.train_loss.first());
+            eprintln!(
+                "discrete {discrete}: held-out loss {:.4} → {:.4} (iteration {}, stop {})",
+                h[0], h[ta.best_iteration], ta.best_iteration, ta.stop
+            );
+            assert!(ra.converged, "{ra:?} {}", ta.stop);
+            assert_eq!(ra.held_out_mean_log_likelihood, Some(-h[ta.best_iteration]));
+            if discrete {
+                // The data come from a softmax whose best accuracy is ≈ 0.6–0.7.
+                assert!(ra.accuracy.unwrap() > 0.55, "{ra:?}");
+                assert_eq!(ra.per_action_accuracy.len(), 3);
+            } else {
+                // Both means are smooth functions the network can fit: R² well above 0.
+                assert!(ra.r2.iter().all(|&r| r > 0.3), "{ra:?}");
+                assert_eq!(ra.sigma, Some(1.0));
+            }
+        }
+    }
+
+    #[test]
+    fn class_weights_and_ml_sigma_are_used() {
+        let eps = episodes(false, 10, 50, 4);
+        let (p, r) = Mlp::fit(
+            &eps,
+            &MlpBcOptions {
+                sigma: SigmaRule::MaxLikelihood,
+                ..Default::default()
+            },
+        )
+        .unwrap();
+        // Noise sd 0.3 plus the fit's error.
+        let s = r.sigma.unwrap();
+        assert!(s > 0.25 && s < 0.6, "{s}");
+        assert!(matches!(p.head, MlpHead::Gaussian { sigma, .. } if sigma == s));
+        let eps = episodes(true, 10, 50, 4);
+        let plain = Mlp::fit(&eps, &MlpBcOptions::default()).unwrap().1;
+        let heavy = Mlp::fit(
+            &eps,
+            &MlpBcOptions {
+                class_weights: ClassWeights::Given(vec![0.01, 0.01, 10.0]),
+                ..Default::default()
+            },
+        )
+        .unwrap()
+        .1;
+        let recall2 = |r: &BcReport| r.per_action_accuracy[2].unwrap();
+        assert!(recall2(&heavy) > recall2(&plain), "{heavy:?} vs {plain:?}");
+        match Mlp::fit(
+            &eps,
+            &MlpBcOptions {
+                class_weights: ClassWeights::Given(vec![1.0, 1.0]),
+                ..Default::default()
+            },
+        ) {
+            Err(Error::Invalid(why)) => assert!(why.contains("expected 3"), "{why}"),
+            other => panic!("expected Error::Invalid, got {other:?}"),
+        }
+    }
+
+    #[test]
+    fn bad_settings_and_mismatched_episodes_are_clear_errors() {
+        let eps = episodes(true, 3, 10, 1);
+        let cases = [
+            (
+                MlpBcOptions {
+                    hidden: 0,
+                    ..Default::default()
+                },
+                "hidden",
+            ),
+            (
+                MlpBcOptions {
+                    holdout: 1.0,
+                    ..Default::default()
+                },
+                "holdout",
+            ),
+            (
+                MlpBcOptions {
+                    l2: -1.0,
+                    ..Default::default()
+                },
+                "mlp.l2",
+            ),
+            (
+                MlpBcOptions {
+                    max_iter: 0,
+                    ..Default::default()
+                },
+                "mlp.max_iter",
+            ),
+            (
+                MlpBcOptions {
+                    sigma: SigmaRule::Fixed(0.0),
+                    ..Default::default()
+                },
+                "sigma",
+            ),
+        ];
+        for (opts, want) in cases {
+            match Mlp::fit(&eps, &opts) {
+                Err(Error::Setting { name, .. }) => assert_eq!(name, want),
+                other => panic!("expected Error::Setting {want}, got {other:?}"),
+            }
+        }
+        match "sigmoid".parse::<Activation>() {
+            Err(Error::Setting { name, expected, .. }) => {
+                assert_eq!(name, "activation");
+                assert!(expected.contains("tanh") && expected.contains("relu"));
+            }
+            other => panic!("expected Error::Setting, got {other:?}"),
+        }
+        assert!(matches!(
+            Mlp::new(
+                3,
+                0,
+                Activation::Tanh,
+                MlpHead::Softmax { n_actions: 3 },
+                vec![]
+            ),
+            Err(Error::Setting { .. })
+        ));
+        // A softmax-head policy and continuous episodes; a later episode of another shape.
+        let p = random_policy(true, Activation::Tanh, 1);
+        let cont = episodes(false, 1, 5, 1);
+        assert!(matches!(p.check_episode(&cont[0]), Err(Error::Invalid(_))));
+        let mixed = vec![eps[0].clone(), cont[0].clone()];
+        match Mlp::fit(&mixed, &MlpBcOptions::default()) {
+            Err(Error::Invalid(why)) => assert!(why.starts_with("episode 1:"), "{why}"),
+            other => panic!("expected Error::Invalid, got {other:?}"),
+        }
+        assert!(matches!(
+            Mlp::fit(&[], &MlpBcOptions::default()),
+            Err(Error::Invalid(_))
+        ));
+    }
+
+    #[test]
+    fn parameters_are_named_in_pytorch_order() {
+        let p = random_policy(true, Activation::Tanh, 1);
+        let names = p.param_names(&["x".into(), "y".into(), "z".into()]);
+        assert_eq!(names.len(), 5 * 3 + 5 + 3 * 5 + 3);
+        assert_eq!(names[0], "W1[h0, x]");
+        assert_eq!(names[15], "b1[h0]");
+        assert_eq!(names[20], "W2[a0, h0]");
+        assert_eq!(names[35], "b2[a0]");
+        // The paper's highway network: 25-8-3 has 235 parameters.
+        assert_eq!(Mlp::n_params_of(25, 8, 3), 235);
+    }
+}
