@@ -15,7 +15,7 @@
 //! ε_j = g'(z_j) Σ_k W₂[k,j] δ_k,   ∂/∂W₁[j,i] = ε_j s_i,   ∂/∂b₁[j] = ε_j
 //! ```
 //!
-//! with g'(z) = 1 − tanh²(z) or 1[z > 0] (relu's derivative is taken as 0 at the kink z = 0).
+//! with g'(z) = 1 − tanh²(z) or 1(z > 0) (relu's derivative is taken as 0 at the kink z = 0).
 //! θ = (W₁ row-major H×ds, b₁, W₂ row-major K×H, b₂): the order of PyTorch's
 //! `fc1.weight, fc1.bias, fc2.weight, fc2.bias`, so d = H·ds + H + K·H + K.
 //!
@@ -35,7 +35,7 @@
 //! log-likelihood is evaluated after each iteration, the parameters of the best iteration are
 //! kept, and training stops after `patience` iterations without improvement.
 //!
-//! **Initialisation** (seeded, [`crate::rng`] stream 0 of `seed`): W₁[j,i] ~ U(±r₁)/sd_i with
+//! **Initialisation** (seeded, [`crate::rng`] stream 0 of `seed`): W₁\[j,i\] ~ U(±r₁)/sd_i with
 //! r₁ = √(6/(ds+H)) (Glorot; √(6/ds) for relu) and sd_i the standard deviation of state column i
 //! (1 where it is constant), b₁ = −W₁ s̄ (so every hidden unit starts centred on the data: the
 //! parameterisation stays the raw one, only the starting point is scaled); W₂ ~ U(±√(6/(H+K))),

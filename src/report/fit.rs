@@ -164,6 +164,15 @@ pub fn to_table(r: &FitReport) -> String {
                 .collect();
             let _ = write!(out, " ({})", per.join(", "));
         }
+        if let Some(h) = bc.held_out_mean_log_likelihood {
+            let _ = write!(
+                out,
+                "; held-out mean log-likelihood {}, {} iterations{}",
+                num(h),
+                bc.iterations,
+                if bc.converged { "" } else { " (not converged)" }
+            );
+        }
         let _ = writeln!(out);
     }
     out
