@@ -212,3 +212,31 @@ fn bad_mlp_settings_fail_before_any_fit() {
     };
     assert!(fit::fit_dataset(&data, &softmax).is_ok());
 }
+
+#[test]
+fn an_mlp_expert_is_fit_on_its_demonstrations() {
+    // One pipeline: the MI-Σ-GIRL expert built from demonstrations under the MLP settings has
+    // `fit`'s ω, and a one-expert clustering returns it.
+    use regimewatch::cluster::{self, ClusterSettings, Expert};
+    let data = indifferent_expert(200, 10, 4);
+    let irl = IrlSettings {
+        policy: PolicyKind::Mlp,
+        mlp: MlpBcOptions {
+            hidden: 4,
+            seed: 9,
+            ..MlpBcOptions::default()
+        },
+        ..IrlSettings::default()
+    };
+    let f = fit::fit_dataset(&data, &irl).unwrap();
+    let expert = Expert::from_demonstrations("mlp", &data, &irl).unwrap();
+    assert_eq!(expert.n_params, f.solution.n_params);
+    assert!(l1(&expert.individual_weights, &f.solution.weights) < 1e-12);
+    let c = cluster::cluster(
+        std::slice::from_ref(&expert),
+        1,
+        &ClusterSettings::default(),
+    )
+    .unwrap();
+    assert!(l1(&c.clusters[0].weights, &f.solution.weights) < 1e-9);
+}
