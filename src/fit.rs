@@ -77,8 +77,8 @@ impl PolicyKind {
                         ActionSpace::Discrete { .. } => "discrete",
                     },
                     match space {
-                        ActionSpace::Continuous { .. } => "gaussian or auto",
-                        ActionSpace::Discrete { .. } => "softmax or auto",
+                        ActionSpace::Continuous { .. } => "gaussian, mlp or auto",
+                        ActionSpace::Discrete { .. } => "softmax, mlp or auto",
                     }
                 ),
             )),
