@@ -78,7 +78,7 @@ pub fn run(args: FeedArgs) -> anyhow::Result<()> {
     };
     // Checked before the data loads (errors name the flag through `cli::flag_of`).
     settings.validate()?;
-    let dataset = load(&args)?;
+    let dataset = load(&args.data, args.como)?;
     #[cfg(feature = "testkit")]
     let outcome = match args.crash_after_steps {
         Some(steps) => regimewatch::testkit::feed_then_abort(&dataset, &settings, &shutdown, steps),
@@ -99,13 +99,13 @@ pub fn run(args: FeedArgs) -> anyhow::Result<()> {
 }
 
 /// The dataset to publish: a Lake Como table through the pipeline, anything else through the
-/// loaders.
-fn load(args: &FeedArgs) -> anyhow::Result<Dataset> {
-    match &args.data.data {
-        Some(path) if args.como || super::args::is_como_table(path) => {
-            args.data.load_como(path, Default::default())
+/// loaders (`export` writes the same dataset, so that other producers publish what `feed` would).
+pub(super) fn load(data: &DataArgs, como: bool) -> anyhow::Result<Dataset> {
+    match &data.data {
+        Some(path) if como || super::args::is_como_table(path) => {
+            data.load_como(path, Default::default())
         }
-        _ => args.data.load(),
+        _ => data.load(),
     }
 }
 

@@ -9,6 +9,7 @@ mod args;
 mod bench;
 mod bench_dashboard;
 mod cluster;
+mod export;
 mod feed;
 mod fit;
 mod fleet;
@@ -39,6 +40,9 @@ enum Command {
     Cluster(cluster::ClusterArgs),
     /// Publish a dataset over iceoryx2 shared memory, step by step or episode by episode.
     Feed(feed::FeedArgs),
+    /// Write the dataset `feed` would publish as an `.npy` folder with its stream declaration
+    /// (for producers in other languages, e.g. examples/python/feed.py).
+    Export(export::ExportArgs),
     /// ResOpsUS fleet report: every reservoir segmented, then clustered by intention.
     Fleet(fleet::FleetArgs),
     /// Subscribe to one or more streams and watch for regime shifts.
@@ -57,6 +61,7 @@ pub fn main() -> ExitCode {
         Command::Simulate(a) => simulate::run(a),
         Command::Cluster(a) => cluster::run(a),
         Command::Feed(a) => feed::run(a),
+        Command::Export(a) => export::run(a),
         Command::Fleet(a) => fleet::run(a),
         Command::Monitor(a) => monitor::run(a),
         Command::Bench(a) => bench::run(a),

@@ -132,19 +132,37 @@ impl StreamDecl {
         }
     }
 
-    fn dimension_attributes(&self) -> Result<AttributeSpecifier> {
+    /// The dimension attributes as (key, value) text, in the order they are declared: what
+    /// another producer (e.g. `examples/python/feed.py`, through `regimewatch export`) must
+    /// declare, byte for byte.
+    pub fn dimension_attribute_values(&self) -> [(&'static str, String); 5] {
         let actions = match self.actions {
             ActionSpace::Continuous { dim } => format!("continuous:{dim}"),
             ActionSpace::Discrete { n_actions } => format!("discrete:{n_actions}"),
         };
-        let mut spec = AttributeSpecifier::new();
-        for (k, v) in [
+        [
             (KEY_FORMAT, FORMAT.to_string()),
             (KEY_STATE_DIM, self.state_dim.to_string()),
             (KEY_ACTIONS, actions),
             (KEY_FEATURES, self.n_features.to_string()),
             (KEY_GAMMA, format!("{}", self.gamma)),
-        ] {
+        ]
+    }
+
+    /// Every attribute [`StreamDecl::to_attributes_named`] declares, as (key, value) text: the
+    /// dimensions, and the feature names when they are declarable (otherwise left out, as
+    /// `feed` leaves them out).
+    pub fn attribute_values(&self, feature_names: &[String]) -> Vec<(&'static str, String)> {
+        let mut out = self.dimension_attribute_values().to_vec();
+        if let Some(json) = self.declarable_names(feature_names) {
+            out.push((KEY_FEATURE_NAMES, json));
+        }
+        out
+    }
+
+    fn dimension_attributes(&self) -> Result<AttributeSpecifier> {
+        let mut spec = AttributeSpecifier::new();
+        for (k, v) in self.dimension_attribute_values() {
             spec = spec
                 .define(&key(k)?, &value(&v)?)
                 .map_err(|e| Error::Transport(format!("cannot declare attribute {k}: {e:?}")))?;

@@ -79,6 +79,20 @@ impl SampleHeader {
     }
 }
 
+/// The iceoryx2 type name of [`SampleHeader`] (what `#[type_name]` declares): a producer in
+/// another language declares its header under this name, with [`HEADER_SIZE`] bytes aligned to
+/// [`HEADER_ALIGN`].
+pub fn header_type_name() -> &'static str {
+    // SAFETY: `type_name` is unsafe to implement (the implementer vouches for the layout), not
+    // to call: it only returns the declared name.
+    unsafe { <SampleHeader as ZeroCopySend>::type_name() }
+}
+
+/// Size of [`SampleHeader`] in bytes (4 × u64, 4 × u32, the label).
+pub const HEADER_SIZE: usize = std::mem::size_of::<SampleHeader>();
+/// Alignment of [`SampleHeader`].
+pub const HEADER_ALIGN: usize = std::mem::align_of::<SampleHeader>();
+
 /// Encodes an episode label into the fixed header field; a label that does not fit is an error
 /// (never silently truncated).
 pub fn encode_label(label: &str) -> Result<[u8; LABEL_BYTES]> {
@@ -132,6 +146,15 @@ mod tests {
         assert_eq!(h.label().len(), LABEL_BYTES);
         let err = encode_label(&"x".repeat(LABEL_BYTES + 1)).unwrap_err();
         assert!(err.to_string().contains("at most 32 bytes"), "{err}");
+    }
+
+    #[test]
+    fn the_header_layout_is_what_other_languages_declare() {
+        // examples/python/feed.py declares exactly this (a ctypes.Structure of 80 bytes)
+        assert_eq!(header_type_name(), "regimewatch::SampleHeader/1");
+        assert_eq!((HEADER_SIZE, HEADER_ALIGN), (80, 8));
+        // and computes the stream id with the same FNV-1a (value computed in Python)
+        assert_eq!(stream_id("como"), 0x0bcd_1191_195f_cbc3);
     }
 
     #[test]
