@@ -365,6 +365,15 @@ def feed(a):
         import iceoryx2 as iox2
     except ImportError as e:
         raise Failure(f"{e}: install the bindings with `pip install iceoryx2==0.10.0 numpy`")
+    try:
+        from importlib.metadata import version
+
+        found = version("iceoryx2")
+    except Exception:  # noqa: BLE001 - a build without metadata: nothing to compare
+        found = None
+    if found is not None and not found.startswith("0.10."):
+        print(f"warning: iceoryx2 {found} is installed; regimewatch speaks iceoryx2 0.10 "
+              f"(pip install iceoryx2==0.10.0): the service may be refused", file=sys.stderr)
     if not os.path.exists(a.data):
         raise Failure(f"{a.data}: no such file or folder")
     with tempfile.TemporaryDirectory(prefix="regimewatch-feed-") as tmp:
