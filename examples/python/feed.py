@@ -20,6 +20,7 @@ import ctypes
 import json
 import os
 import shutil
+import signal
 import subprocess
 import sys
 import tempfile
@@ -521,8 +522,16 @@ def feed(a):
     return outcome("finished", total, acked), 0
 
 
+def _interrupt(signum, frame):
+    raise KeyboardInterrupt
+
+
 def main(argv=None):
     a = parse_args(sys.argv[1:] if argv is None else argv)
+    # Ctrl-C and SIGTERM stop the feed between samples, as they stop `regimewatch feed` (set
+    # explicitly: a shell starts background jobs with SIGINT ignored)
+    signal.signal(signal.SIGINT, _interrupt)
+    signal.signal(signal.SIGTERM, _interrupt)
     try:
         result, status = feed(a)
     except Failure as e:
