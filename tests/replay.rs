@@ -607,6 +607,7 @@ fn the_monitor_sink_confirms_the_same_alarms_as_the_replay_across_a_restore() {
     };
     let mut sink = new_sink();
     let mut alarms = Vec::new();
+    let mut weights = Vec::new();
     let half = data.years.len() / 2;
     for (i, (e, y)) in data.dataset.episodes.iter().zip(&data.years).enumerate() {
         if i == half {
@@ -621,6 +622,10 @@ fn the_monitor_sink_confirms_the_same_alarms_as_the_replay_across_a_restore() {
             first_seq: 0,
         };
         for ev in sink.on_episode(&meta, e.clone()).unwrap() {
+            if ev.kind == "regime_weights" {
+                weights.push(ev.detail);
+                continue;
+            }
             assert_eq!(ev.kind, "regime_shift");
             assert_eq!(ev.detail["confirmed"], Value::Bool(true), "{}", ev.detail);
             alarms.push(ev.detail);
@@ -628,8 +633,24 @@ fn the_monitor_sink_confirms_the_same_alarms_as_the_replay_across_a_restore() {
     }
     // the confirmer runs beside the ingest: what it still has comes at the end
     for ev in sink.finish().unwrap() {
+        if ev.kind == "regime_weights" {
+            weights.push(ev.detail);
+            continue;
+        }
         assert_eq!(ev.detail["confirmed"], Value::Bool(true), "{}", ev.detail);
         alarms.push(ev.detail);
+    }
+    // After alarms, the confirmed regimes' weights (computed in the background): at least one
+    // report, at most one per alarm (alarms of one episode share one), each covering every
+    // episode with one regime more than the changes standing.
+    assert!(
+        !weights.is_empty() && weights.len() <= alarms.len(),
+        "{}",
+        weights.len()
+    );
+    for w in &weights {
+        let changes = w["change_points"].as_array().unwrap().len();
+        assert_eq!(w["regimes"].as_array().unwrap().len(), changes + 1, "{w}");
     }
     assert_eq!(
         alarms,
