@@ -284,6 +284,42 @@ fn same_seed_gives_bit_identical_results() {
 }
 
 #[test]
+fn parallel_restarts_equal_one_thread_exactly() {
+    // Soft restarts run on several threads; the clustering (and every restart's score) must be
+    // the one `threads = 1` gives, bit for bit, whatever the thread count. Fresh experts for
+    // each run, so that no run is answered from another's evaluation memo.
+    for (init, likelihood) in [
+        (cluster::Init::Mixed, cluster::Likelihood::Eq11),
+        (cluster::Init::RandomAssignment, cluster::Likelihood::Eq11),
+        (cluster::Init::Mixed, cluster::Likelihood::Authors),
+    ] {
+        let run = |threads: usize| {
+            let (experts, _) = synthetic_experts(3, 3, 0.3, 5);
+            let settings = ClusterSettings {
+                em: EmSettings {
+                    restarts: 12,
+                    init,
+                    likelihood,
+                    seed: 7,
+                    threads,
+                    ..EmSettings::default()
+                },
+                ..ClusterSettings::default()
+            };
+            serde_json::to_string(&cluster::cluster(&experts, 3, &settings).unwrap()).unwrap()
+        };
+        let serial = run(1);
+        for threads in [0, 2, 3, 5] {
+            assert_eq!(
+                run(threads),
+                serial,
+                "{init:?} {likelihood:?}, {threads} threads"
+            );
+        }
+    }
+}
+
+#[test]
 fn loss_curve_is_nonincreasing_in_k() {
     let (experts, _) = synthetic_experts(2, 3, 0.3, 8);
     let settings = ClusterSettings {

@@ -138,6 +138,7 @@ pub fn run(a: ClusterArgs) -> anyhow::Result<()> {
             max_iter: a.max_iter,
             tol: a.tol,
             seed: a.seed,
+            ..EmSettings::default()
         },
         ..ClusterSettings::default()
     };

@@ -113,6 +113,10 @@ pub struct EmSettings {
     /// Stop when max |Δz| ≤ tol.
     pub tol: f64,
     pub seed: u64,
+    /// Worker threads for the restarts (`0` = all cores). Soft restarts run in parallel; the
+    /// result is the same for any thread count (hard EM runs its restarts in order).
+    #[serde(skip, default)]
+    pub threads: usize,
 }
 
 impl EmSettings {
@@ -148,6 +152,7 @@ impl Default for EmSettings {
             max_iter: 100,
             tol: 1e-7,
             seed: 0,
+            threads: 0,
         }
     }
 }
@@ -208,15 +213,15 @@ pub fn em(
     cache: &mut GroupCache,
 ) -> Result<EmResult> {
     s.validate()?;
-    let mut memo = MStep {
-        simplex,
-        cache,
-        solves: 0,
-        hits: 0,
-    };
+    let m = experts.len();
+    // The starts first (cheap, sequential): restart r's own stream draws its start; a start
+    // drawn from a set of experts already started is a deterministic repeat of that restart.
+    enum Plan {
+        Run(Vec<usize>, Box<Rng>),
+        Repeat(usize, Vec<usize>),
+    }
     let mut by_start: HashMap<Vec<usize>, usize> = HashMap::new();
-    let mut runs: Vec<EmRun> = Vec::with_capacity(s.restarts);
-    let mut repeated = 0;
+    let mut plans = Vec::with_capacity(s.restarts);
     for r in 0..s.restarts {
         let mut rng = rng::stream(s.seed, r as u64);
         let init = match s.init {
@@ -226,23 +231,22 @@ pub fn em(
         };
         let start = match init {
             Init::KmeansPlusPlus => kmeanspp_start(experts, k, &mut rng),
-            Init::Random => random_start(experts.len(), k, &mut rng),
+            Init::Random => random_start(m, k, &mut rng),
             _ => Vec::new(),
         };
         if !start.is_empty() {
             let mut key = start.clone();
             key.sort_unstable();
             if let Some(&prev) = by_start.get(&key) {
-                repeated += 1;
-                let mut run = runs[prev].clone();
-                run.start = start;
-                runs.push(run);
+                plans.push(Plan::Repeat(prev, start));
                 continue;
             }
             by_start.insert(key, r);
         }
-        let run = if start.is_empty() {
-            let m = experts.len();
+        plans.push(Plan::Run(start, Box::new(rng)));
+    }
+    let run_one = |start: Vec<usize>, mut rng: Rng, memo: &mut MStep| -> EmRun {
+        if start.is_empty() {
             let mut z = vec![0.0; m * k];
             for i in 0..m {
                 let row = &mut z[i * k..(i + 1) * k];
@@ -255,16 +259,72 @@ pub fn em(
                 }
             }
             let (weights, alpha) = memo.step(experts, &z, k, s, None);
-            run_from(experts, weights, alpha, Vec::new(), s, &mut memo)
+            run_from(experts, weights, alpha, Vec::new(), s, memo)
         } else {
             let weights = start
                 .iter()
                 .map(|&i| experts[i].individual_weights.clone())
                 .collect();
             let alpha = vec![1.0 / k as f64; k];
-            run_from(experts, weights, alpha, start, s, &mut memo)
+            run_from(experts, weights, alpha, start, s, memo)
+        }
+    };
+    // The distinct restarts. Soft restarts share nothing but the experts' memos (a pure
+    // function's), so they run in parallel and give the same runs for any thread count; hard
+    // M-steps go through the shared group cache, so hard EM runs them in order.
+    let todo: Vec<(usize, Vec<usize>, Rng)> = plans
+        .iter_mut()
+        .enumerate()
+        .filter_map(|(r, p)| match p {
+            Plan::Run(start, rng) => Some((r, std::mem::take(start), (**rng).clone())),
+            Plan::Repeat(..) => None,
+        })
+        .collect();
+    let (mut solves, mut hits) = (0, 0);
+    let mut done: Vec<Option<EmRun>> = (0..s.restarts).map(|_| None).collect();
+    if s.hard || crate::parallel::resolve_threads(s.threads).min(todo.len()) <= 1 {
+        let mut memo = MStep {
+            simplex,
+            cache,
+            solves: 0,
+            hits: 0,
         };
-        runs.push(run);
+        for (r, start, rng) in todo {
+            done[r] = Some(run_one(start, rng, &mut memo));
+        }
+        solves += memo.solves;
+        hits += memo.hits;
+    } else {
+        let out = crate::parallel::map(todo.len(), s.threads, |t| {
+            let (_, start, rng) = &todo[t];
+            let mut local = GroupCache::new();
+            let mut memo = MStep {
+                simplex,
+                cache: &mut local,
+                solves: 0,
+                hits: 0,
+            };
+            let run = run_one(start.clone(), rng.clone(), &mut memo);
+            (run, memo.solves, memo.hits)
+        });
+        for ((r, _, _), (run, sv, h)) in todo.iter().zip(out) {
+            solves += sv;
+            hits += h;
+            done[*r] = Some(run);
+        }
+    }
+    let mut runs: Vec<EmRun> = Vec::with_capacity(s.restarts);
+    let mut repeated = 0;
+    for (r, p) in plans.into_iter().enumerate() {
+        match p {
+            Plan::Run(..) => runs.push(done[r].take().expect("every distinct restart ran")),
+            Plan::Repeat(prev, start) => {
+                repeated += 1;
+                let mut run = runs[prev].clone();
+                run.start = start;
+                runs.push(run);
+            }
+        }
     }
     let mut best = 0;
     for (r, run) in runs.iter().enumerate() {
@@ -276,8 +336,8 @@ pub fn em(
         scores: runs.iter().map(|r| r.score).collect(),
         converged_restarts: runs.iter().filter(|r| r.converged).count(),
         repeated_restarts: repeated,
-        mstep_solves: memo.solves,
-        mstep_hits: memo.hits,
+        mstep_solves: solves,
+        mstep_hits: hits,
         best_restart: best,
         best: runs.swap_remove(best),
     })

@@ -2,8 +2,8 @@
 //! its likelihood (eq. 11), its own Σ-GIRL solution ω̂_i, and f_i on the simplex search grid
 //! (computed once and reused by every weighted sum, see [`super::loss`]).
 
-use std::cell::RefCell;
 use std::collections::HashMap;
+use std::sync::Mutex;
 
 use serde::{Deserialize, Serialize};
 
@@ -46,7 +46,9 @@ pub struct Expert {
     /// KKT check at the end point of the refinement, restarts meeting at one fixed point. A
     /// pure function's memo, so every result is bit for bit the same; cleared at
     /// [`MEMO_CAP`] entries.
-    memo: RefCell<HashMap<MemoKey, (f64, Option<MemoGrad>)>>,
+    /// Behind a mutex so that EM's restarts can run on several threads (one memo shared by
+    /// all: an entry is the same whichever thread computed it).
+    memo: Mutex<HashMap<MemoKey, (f64, Option<MemoGrad>)>>,
 }
 
 /// Entries of an expert's evaluation memo before it is cleared (≈ 2.5 MB per expert).
@@ -117,7 +119,7 @@ impl Expert {
             objective,
             grid_values,
             grid_n,
-            memo: RefCell::new(HashMap::new()),
+            memo: Mutex::new(HashMap::new()),
         })
     }
 
@@ -170,7 +172,7 @@ impl Expert {
         let Some(key) = memo_key(w) else {
             return self.objective.value(w);
         };
-        if let Some(&(v, _)) = self.memo.borrow().get(&key) {
+        if let Some(&(v, _)) = self.memo_lock().get(&key) {
             return v;
         }
         let v = self.objective.value(w);
@@ -185,7 +187,7 @@ impl Expert {
         let Some(key) = memo_key(w).filter(|_| q <= 8) else {
             return self.objective.value_grad(w, grad);
         };
-        if let Some(&(v, Some(g))) = self.memo.borrow().get(&key) {
+        if let Some(&(v, Some(g))) = self.memo_lock().get(&key) {
             grad.copy_from_slice(&g[..q]);
             return v;
         }
@@ -196,8 +198,13 @@ impl Expert {
         v
     }
 
+    fn memo_lock(&self) -> std::sync::MutexGuard<'_, HashMap<MemoKey, (f64, Option<MemoGrad>)>> {
+        // A poisoned memo still holds only correct entries (each inserted whole).
+        self.memo.lock().unwrap_or_else(|e| e.into_inner())
+    }
+
     fn remember(&self, key: MemoKey, v: f64, g: Option<MemoGrad>) {
-        let mut memo = self.memo.borrow_mut();
+        let mut memo = self.memo_lock();
         if memo.len() >= MEMO_CAP {
             memo.clear();
         }

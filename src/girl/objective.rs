@@ -21,7 +21,7 @@
 //! Gradient: ∂f/∂ω_k = n [2 hᵀĴ̄_{:,k} − hᵀ(∂A/∂ω_k)h] with h = A⁻¹g and
 //! hᵀ(∂A/∂ω_k)h = 2cω_k hᵀh + 2w Σ_i (hᵀY_i)_k (hᵀY_iω) + 2ω_k Σ_u D_k\[u\] h_u².
 
-use std::cell::RefCell;
+use std::sync::Mutex;
 
 use super::covariance::{Centred, Covariance};
 use super::simplex::SimplexObjective;
@@ -60,7 +60,9 @@ pub struct SigmaGirlObjective {
     /// D in [v][u] order (empty when none).
     diag: Vec<f64>,
     path: Path,
-    scratch: RefCell<Vec<f64>>,
+    /// Reused work space; a thread that finds it taken (another thread evaluating the same
+    /// objective) works in a fresh buffer, so the objective is `Sync` without serialising.
+    scratch: Mutex<Vec<f64>>,
 }
 
 impl Clone for SigmaGirlObjective {
@@ -75,7 +77,7 @@ impl Clone for SigmaGirlObjective {
             w: self.w,
             diag: self.diag.clone(),
             path: self.path.clone(),
-            scratch: RefCell::new(Vec::new()),
+            scratch: Mutex::new(Vec::new()),
         }
     }
 }
@@ -174,7 +176,7 @@ impl SigmaGirlObjective {
             w: cov.w,
             diag: cov.diag.clone(),
             path,
-            scratch: RefCell::new(Vec::new()),
+            scratch: Mutex::new(Vec::new()),
         }
     }
 
@@ -314,7 +316,12 @@ impl SigmaGirlObjective {
             Path::LowRank { gram, sym, cross } => {
                 let cp = self.c * s2;
                 let rho = cp / self.w;
-                let mut scratch = self.scratch.borrow_mut();
+                let mut guard = self.scratch.try_lock().ok();
+                let mut local = Vec::new();
+                let scratch: &mut Vec<f64> = match guard.as_deref_mut() {
+                    Some(v) => v,
+                    None => &mut local,
+                };
                 scratch.resize(n * n + 2 * n, 0.0);
                 let (m, rest) = scratch.split_at_mut(n * n);
                 let (b, alpha) = rest.split_at_mut(n);
@@ -383,7 +390,12 @@ impl SigmaGirlObjective {
                 value
             }
             Path::Dense { blocks } => {
-                let mut scratch = self.scratch.borrow_mut();
+                let mut guard = self.scratch.try_lock().ok();
+                let mut local = Vec::new();
+                let scratch: &mut Vec<f64> = match guard.as_deref_mut() {
+                    Some(v) => v,
+                    None => &mut local,
+                };
                 scratch.resize(d * d + 2 * d, 0.0);
                 let (a, rest) = scratch.split_at_mut(d * d);
                 let (g, h) = rest.split_at_mut(d);
