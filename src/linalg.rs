@@ -27,28 +27,52 @@ pub fn dot(a: &[f64], b: &[f64]) -> f64 {
 /// In-place Cholesky factorisation A = L Lᵀ of a symmetric positive-definite n×n row-major
 /// matrix; only the lower triangle is read, and L overwrites it (the strict upper triangle is
 /// left untouched). Returns `Err(k)` when the leading minor of order k+1 is not positive
-/// (pivot ≤ `tiny`·max diagonal), i.e. the matrix is singular or indefinite to working accuracy.
+/// (pivot ≤ `tiny`·max diagonal), i.e. the matrix is singular or indefinite to working accuracy;
+/// the matrix is then partly overwritten (rows ≥ k as well as rows < k).
 pub fn cholesky(a: &mut [f64], n: usize) -> Result<(), usize> {
     debug_assert_eq!(a.len(), n * n);
     let max_diag = (0..n).map(|i| a[i * n + i].abs()).fold(0.0, f64::max);
     let tiny = max_diag * 1e-14;
-    // Cholesky–Banachiewicz, row by row: L_ij = (A_ij − Σ_{k<j} L_ik L_jk) / L_jj.
-    for i in 0..n {
-        let (upper, lower) = a.split_at_mut(i * n);
-        let row_i = &mut lower[..n];
-        for j in 0..i {
+    // Cholesky–Banachiewicz, row by row: L_ij = (A_ij − Σ_{k<j} L_ik L_jk) / L_jj, each entry
+    // with the same `dot` as the plain row-by-row loop (so the same bits). Rows are taken
+    // CHOL_BLOCK at a time: their entries left of the block depend only on finished rows, so
+    // the block's rows are computed together, independent chains the CPU overlaps (the plain
+    // loop waits on every division).
+    let mut i0 = 0;
+    while i0 < n {
+        let rows = CHOL_BLOCK.min(n - i0);
+        let (upper, lower) = a.split_at_mut(i0 * n);
+        let block = &mut lower[..rows * n];
+        for j in 0..i0 {
             let row_j = &upper[j * n..j * n + j + 1];
-            let s = row_i[j] - dot(&row_i[..j], &row_j[..j]);
-            row_i[j] = s / row_j[j];
+            let (head, ljj) = (&row_j[..j], row_j[j]);
+            for row_i in block.chunks_exact_mut(n) {
+                let s = row_i[j] - dot(&row_i[..j], head);
+                row_i[j] = s / ljj;
+            }
         }
-        let d = row_i[i] - dot(&row_i[..i], &row_i[..i]);
-        if d <= tiny || !d.is_finite() {
-            return Err(i);
+        for r in 0..rows {
+            let i = i0 + r;
+            let (done, rest) = block.split_at_mut(r * n);
+            let row_i = &mut rest[..n];
+            for j in i0..i {
+                let row_j = &done[(j - i0) * n..(j - i0) * n + j + 1];
+                let s = row_i[j] - dot(&row_i[..j], &row_j[..j]);
+                row_i[j] = s / row_j[j];
+            }
+            let d = row_i[i] - dot(&row_i[..i], &row_i[..i]);
+            if d <= tiny || !d.is_finite() {
+                return Err(i);
+            }
+            row_i[i] = d.sqrt();
         }
-        row_i[i] = d.sqrt();
+        i0 += rows;
     }
     Ok(())
 }
+
+/// Rows factored together by [`cholesky`].
+const CHOL_BLOCK: usize = 4;
 
 /// Solves L y = b in place (forward substitution) with the factor from [`cholesky`].
 pub fn forward_solve(l: &[f64], n: usize, b: &mut [f64]) {

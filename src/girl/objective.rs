@@ -259,7 +259,9 @@ impl SigmaGirlObjective {
         }
     }
 
-    /// M(ω) = Σ_{k≤l} ω_k ω_l C^{kl} (n×n, row-major, full: one contiguous pass per pair).
+    /// The lower triangle (diagonal included) of M(ω) = Σ_{k≤l} ω_k ω_l C^{kl} into `m` (n×n
+    /// row-major; the strict upper part is left as zeros — Cholesky reads only the lower
+    /// triangle, and `condition_at` mirrors it).
     fn assemble_m(&self, sym: &[f64], w: &[f64], m: &mut [f64]) {
         let q = self.q;
         let n = self.n;
@@ -269,8 +271,11 @@ impl SigmaGirlObjective {
             for l in k..q {
                 let f = w[k] * w[l];
                 let c = &sym[pk * n * n..(pk + 1) * n * n];
-                for (o, x) in m.iter_mut().zip(c) {
-                    *o += f * x;
+                for i in 0..n {
+                    let row = &mut m[i * n..i * n + i + 1];
+                    for (o, x) in row.iter_mut().zip(&c[i * n..i * n + i + 1]) {
+                        *o += f * x;
+                    }
                 }
                 pk += 1;
             }
