@@ -186,6 +186,7 @@ fn the_monitor_republishes_its_records_on_the_events_service() {
                 until_end: true,
                 publish_events: true,
                 measure: false,
+                spin: false,
             };
             monitor::run(
                 &settings,
@@ -251,5 +252,45 @@ fn the_monitor_republishes_its_records_on_the_events_service() {
             "summary"
         ]
     );
+    cleanup_dead_nodes().unwrap();
+}
+
+/// `--spin`: a busy-polling ingest delivers the same episodes, in order, nothing lost.
+#[test]
+fn a_spinning_monitor_receives_every_episode_intact() {
+    let name = unique("spin");
+    let d = dataset(4, 25);
+    let mon = {
+        let name = name.clone();
+        thread::spawn(move || {
+            let settings = MonitorSettings {
+                services: vec![name],
+                state_dir: None,
+                until_end: true,
+                publish_events: true, // the feed reads its acknowledgement there
+                measure: false,
+                spin: true,
+            };
+            monitor::run(
+                &settings,
+                Arc::new(CountingSinkFactory),
+                Output::discard(),
+                Shutdown::new(),
+            )
+        })
+    };
+    let mut s = settings(&name, FlowControl::Block);
+    s.ack_timeout = Duration::from_secs(10);
+    let fed = feed(&d, &s, &Shutdown::new()).unwrap();
+    assert_eq!(fed.acknowledged, Some(true));
+    let outcome = mon.join().unwrap().unwrap();
+    let c = &outcome.streams[0].counters;
+    assert_eq!((c.episodes, c.steps, c.gaps), (4, 100, 0));
+    // the counting sink's digests: every episode as it was sent
+    let seen = outcome.streams[0].sink_summary["seen"].as_array().unwrap();
+    assert_eq!(seen.len(), 4);
+    for (e, v) in d.episodes.iter().zip(seen) {
+        assert_eq!(v["digest"], regimewatch::transport::sink::episode_digest(e));
+    }
     cleanup_dead_nodes().unwrap();
 }

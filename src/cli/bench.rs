@@ -86,6 +86,9 @@ struct LatencyArgs {
     /// attached (0: no dashboard), to measure what they cost the decisions.
     #[arg(long, value_name = "N", default_value_t = 0)]
     dashboard_clients: usize,
+    /// The monitor's ingest busy-polls (`monitor --spin`).
+    #[arg(long)]
+    spin: bool,
     /// One JSON object instead of text.
     #[arg(long)]
     json: bool,
@@ -371,6 +374,7 @@ fn latency(a: LatencyArgs) -> anyhow::Result<()> {
         until_end: true,
         publish_events: true,
         measure: true,
+        spin: a.spin,
     };
     // The dashboard and its load, attached for the whole run when asked.
     let mut output = Output::discard();

@@ -127,6 +127,10 @@ pub struct MonitorArgs {
     no_events: bool,
     #[command(flatten)]
     http: super::args::HttpArgs,
+    /// Busy-poll the streams: ingest never yields or sleeps, for the lowest publish → ingest
+    /// latency, at the cost of one core at 100% even when idle (docs/monitor.md).
+    #[arg(long)]
+    spin: bool,
 }
 
 /// Runs `regimewatch monitor`.
@@ -142,6 +146,7 @@ pub fn run(args: MonitorArgs) -> anyhow::Result<()> {
         until_end: args.until_end,
         publish_events: !args.no_events,
         measure: false,
+        spin: args.spin,
     };
     let format = if args.json {
         Format::Json

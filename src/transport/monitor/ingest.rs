@@ -165,7 +165,9 @@ pub(super) fn ingest(
         {
             return Ok((first, last, hist));
         }
-        if idle < Duration::from_millis(5) {
+        if settings.spin {
+            std::hint::spin_loop();
+        } else if idle < Duration::from_millis(5) {
             thread::yield_now();
         } else {
             thread::sleep(Duration::from_micros(500));

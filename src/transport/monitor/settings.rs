@@ -17,6 +17,9 @@ pub struct MonitorSettings {
     pub publish_events: bool,
     /// Record latencies (for `bench latency`).
     pub measure: bool,
+    /// Busy-poll: ingest never yields or sleeps between samples, so it keeps a core to itself
+    /// (lower publish → ingest latency at the cost of 100% of one core, even when idle).
+    pub spin: bool,
 }
 
 impl MonitorSettings {
