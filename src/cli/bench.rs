@@ -384,7 +384,7 @@ fn latency(a: LatencyArgs) -> anyhow::Result<()> {
             hub,
             &super::bench_dashboard::bench_server(a.dashboard_clients),
         )?;
-        output = output.with_tap(move |r| sender.send(r.to_json()));
+        output = output.with_tap(move |v| sender.send(v.clone()));
         let paths = vec![
             "/".to_string(),
             "/api/streams".to_string(),

@@ -158,7 +158,7 @@ pub fn run(args: MonitorArgs) -> anyhow::Result<()> {
     let dashboard = args.http.start()?;
     if let Some((_, sender)) = &dashboard {
         let sender = sender.clone();
-        output = output.with_tap(move |r| sender.send(r.to_json()));
+        output = output.with_tap(move |v| sender.send(v.clone()));
     }
     let outcome = monitor::run(&settings, factory, output, shutdown.clone())?;
     if let Some((server, _)) = dashboard {

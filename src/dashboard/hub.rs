@@ -17,7 +17,7 @@ use std::sync::{Arc, RwLock};
 use std::thread;
 use std::time::{SystemTime, UNIX_EPOCH};
 
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 use serde_json::{json, Value};
 use tokio::sync::broadcast;
 
@@ -67,8 +67,11 @@ pub struct LogEntry {
     pub at_ms: u64,
 }
 
-/// Transport counts of a stream (from its records).
-#[derive(Clone, Debug, Default, PartialEq, Serialize)]
+/// Transport counts of a stream: the monitor's own counters, as its `episode` and `summary`
+/// records carry them (they survive a restart), counted up from `gap`, `duplicates`, … records
+/// in between.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[serde(default)]
 pub struct Counts {
     pub gaps: u64,
     pub missing_steps: u64,
@@ -318,6 +321,12 @@ impl HubState {
             .entry(stream.to_string())
             .or_insert_with(|| StreamView::new(stream, now));
         let label = record["label"].as_str().map(str::to_string);
+        if let Some(c) = record
+            .get("counters")
+            .and_then(|c| Counts::deserialize(c).ok())
+        {
+            v.counts = c;
+        }
         match event {
             "waiting" => v.phase = Phase::Waiting,
             "stream_open" => {
@@ -607,6 +616,18 @@ mod tests {
         assert_eq!(card["health"]["lag_s"], json!(1.0));
         assert_eq!(card["current"]["provisional"]["since_label"], "2000");
         assert_eq!(card["last_alarm"]["change_label"], "2001");
+        // the monitor's own counters, when a record carries them, are the counts (a restarted
+        // monitor's include what came before the restart)
+        let mut e = episode("b", 0, "2000", "2000", [0.5, 0.5]);
+        e["counters"] = json!({"episodes": 9, "gaps": 2, "missing_steps": 30, "samples": 1});
+        h.apply(&e, 0);
+        assert_eq!(
+            (
+                h.stream("b").unwrap().counts.gaps,
+                h.stream("b").unwrap().counts.missing_steps
+            ),
+            (2, 30)
+        );
         h.apply(&json!({"event": "summary", "stream": "a", "counters": {}, "sink": {
             "confirmed_regimes": [{"start_label": "2000", "end_label": "2002", "weights": [0.2, 0.8],
                                     "weights_ci": [[0.1, 0.3], [0.7, 0.9]]}]}}), 5000);

@@ -157,6 +157,7 @@ impl Record {
             "steps": steps,
             "decision_ns": decision_ns,
             "queued": queued,
+            "counters": counters,
         }));
         Self::new(stream, "episode", human, detail)
     }
@@ -264,8 +265,8 @@ pub enum Format {
     Json,
 }
 
-/// Something else handed every record (e.g. the dashboard's hub).
-type Tap = Box<dyn FnMut(&Record) + Send>;
+/// Something else handed every record's JSON object (e.g. the dashboard's hub).
+type Tap = Box<dyn FnMut(&Value) + Send>;
 
 /// Prints records, one line each.
 pub struct Output {
@@ -285,9 +286,10 @@ impl Output {
         }
     }
 
-    /// Also hands every record to `tap` (after printing it). The tap runs on the thread that
-    /// emits (the monitor's solver thread), so it must return at once: e.g. a `try_send`.
-    pub fn with_tap(mut self, tap: impl FnMut(&Record) + Send + 'static) -> Self {
+    /// Also hands every record's JSON object to `tap` (after printing it). The tap runs on the
+    /// thread that emits (the monitor's solver thread), so it must return at once: e.g. a
+    /// `try_send`.
+    pub fn with_tap(mut self, tap: impl FnMut(&Value) + Send + 'static) -> Self {
         self.taps.push(Box::new(tap));
         self
     }
@@ -297,16 +299,32 @@ impl Output {
         Output::new(Format::Json, Box::new(std::io::sink()))
     }
 
+    /// Whether [`Output::emit_json`] reads the record's JSON object (JSON lines or taps): a
+    /// caller that needs the object anyway builds it once and passes it.
+    pub fn wants_json(&self) -> bool {
+        self.format == Format::Json || !self.taps.is_empty()
+    }
+
     /// Prints one record. A closed output (e.g. a closed pipe) is not an error of the monitor.
     pub fn emit(&mut self, r: &Record) {
-        let line = match self.format {
-            Format::Human => r.to_human(),
-            Format::Json => r.to_json().to_string(),
+        let json = self.wants_json().then(|| r.to_json());
+        self.emit_json(r, json.as_ref());
+    }
+
+    /// [`Output::emit`] with the record's JSON object already built (`r.to_json()`; required
+    /// when [`Output::wants_json`]).
+    pub fn emit_json(&mut self, r: &Record, json: Option<&Value>) {
+        let line = match (self.format, json) {
+            (Format::Json, Some(v)) => v.to_string(),
+            (Format::Json, None) => r.to_json().to_string(),
+            (Format::Human, _) => r.to_human(),
         };
         let _ = writeln!(self.writer, "{line}");
         let _ = self.writer.flush();
-        for tap in &mut self.taps {
-            tap(r);
+        if let Some(v) = json {
+            for tap in &mut self.taps {
+                tap(v);
+            }
         }
     }
 }

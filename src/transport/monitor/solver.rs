@@ -48,10 +48,12 @@ pub(super) fn solve(
     let mut outcomes: Vec<Option<StreamOutcome>> = vec![None; n];
     let mut hist = histogram();
     let mut sink_hist = histogram();
-    let emit = |output: &mut Output, events: &Option<EventPublisher>, r: &Record| {
-        output.emit(r);
-        if let Some(p) = events {
-            let _ = p.publish(r.to_json().to_string().as_bytes());
+    // Each record's JSON object is built once, for the output, its taps and `NAME/events`.
+    let emit = |output: &mut Output, events: Option<&EventPublisher>, r: &Record| {
+        let json = (events.is_some() || output.wants_json()).then(|| r.to_json());
+        output.emit_json(r, json.as_ref());
+        if let (Some(p), Some(v)) = (events, &json) {
+            let _ = p.publish(v.to_string().as_bytes());
         }
     };
     for work in rx.iter() {
@@ -62,10 +64,7 @@ pub(super) fn solve(
                     .flatten()
                     .find(|s| s.info.service == r.stream)
                     .and_then(|s| s.events.as_ref());
-                output.emit(&r);
-                if let Some(p) = events {
-                    let _ = p.publish(r.to_json().to_string().as_bytes());
-                }
+                emit(&mut output, events, &r);
             }
             Work::Opened {
                 idx,
@@ -103,7 +102,7 @@ pub(super) fn solve(
                     episodes,
                     factory.name(),
                 );
-                emit(&mut output, &events, &r);
+                emit(&mut output, events.as_ref(), &r);
                 streams[idx] = Some(SolverStream {
                     info,
                     sink,
@@ -117,7 +116,7 @@ pub(super) fn solve(
                 if let Some(s) = &streams[idx] {
                     emit(
                         &mut output,
-                        &s.events,
+                        s.events.as_ref(),
                         &Record::report(&s.info.service, &report),
                     );
                 }
@@ -150,7 +149,7 @@ pub(super) fn solve(
                     Ok(events) => events,
                     Err(e) => {
                         let r = Record::sink_failed(&s.info.service, &meta, &e.to_string());
-                        emit(&mut output, &s.events, &r);
+                        emit(&mut output, s.events.as_ref(), &r);
                         s.failure = Some(format!("sink error on episode {index}: {e}"));
                         continue;
                     }
@@ -175,7 +174,7 @@ pub(super) fn solve(
                 for e in &events {
                     emit(
                         &mut output,
-                        &s.events,
+                        s.events.as_ref(),
                         &Record::sink_event(&s.info.service, &meta, e),
                     );
                 }
@@ -189,7 +188,7 @@ pub(super) fn solve(
                     &counters,
                 )
                 .with_status(s.sink.status().as_ref());
-                emit(&mut output, &s.events, &r);
+                emit(&mut output, s.events.as_ref(), &r);
             }
             Work::Closing {
                 idx,
@@ -210,14 +209,14 @@ pub(super) fn solve(
                                 for e in &events {
                                     emit(
                                         &mut output,
-                                        &s.events,
+                                        s.events.as_ref(),
                                         &Record::sink_event(&s.info.service, &last, e),
                                     );
                                 }
                             }
                             Err(e) => {
                                 let r = Record::sink_failed(&s.info.service, &last, &e.to_string());
-                                emit(&mut output, &s.events, &r);
+                                emit(&mut output, s.events.as_ref(), &r);
                                 s.failure = Some(format!("sink error at the end: {e}"));
                             }
                         }
@@ -234,10 +233,7 @@ pub(super) fn solve(
                     None => (0, serde_json::Value::Null, "none".into(), failure, None),
                 };
                 let r = Record::summary(name, &counters, resume_seq, &summary, &line);
-                output.emit(&r);
-                if let Some(p) = events {
-                    let _ = p.publish(r.to_json().to_string().as_bytes());
-                }
+                emit(&mut output, events, &r);
                 outcomes[idx] = Some(StreamOutcome {
                     service: name.clone(),
                     counters,
