@@ -104,12 +104,14 @@ impl SinkFactory for NsSinkFactory {
                 stream.service
             )));
         }
-        Ok(Box::new(NsSink::new(
+        let mut sink = NsSink::new(
             &stream.service,
             self.settings.clone(),
             self.confirm.clone(),
             gamma,
-        )?))
+        )?;
+        sink.feature_names = stream.feature_names.clone();
+        Ok(Box::new(sink))
     }
 }
 
@@ -250,6 +252,8 @@ pub struct NsSink {
     weights_tx: WeightsSender,
     weights_rx: crossbeam_channel::Receiver<WeightsDone>,
     weights_pending: usize,
+    /// The reward features' names the stream declared (for the reports' text; may be empty).
+    feature_names: Vec<String>,
 }
 
 /// A finished weight job: the alarm's episode, the change points, the labels, the regimes.
@@ -283,6 +287,7 @@ impl NsSink {
             weights_tx,
             weights_rx,
             weights_pending: 0,
+            feature_names: Vec::new(),
         })
     }
 
@@ -342,7 +347,13 @@ impl NsSink {
                 break;
             };
             self.weights_pending -= 1;
-            events.push(weights_event(about, &positions, &labels, regimes));
+            events.push(weights_event(
+                about,
+                &positions,
+                &labels,
+                &self.feature_names,
+                regimes,
+            ));
         }
         events
     }
@@ -406,6 +417,7 @@ fn weights_event(
     about: EpisodeMeta,
     positions: &[usize],
     labels: &[String],
+    names: &[String],
     regimes: Value,
 ) -> SinkEvent {
     let text: Vec<String> = regimes
@@ -413,34 +425,13 @@ fn weights_event(
         .into_iter()
         .flatten()
         .map(|r| {
-            let w = r["weights"].as_array().map_or_else(
-                || "not identifiable".to_string(),
-                |w| {
-                    w.iter()
-                        .zip(
-                            r["weights_ci"]
-                                .as_array()
-                                .into_iter()
-                                .flatten()
-                                .chain(std::iter::repeat(&Value::Null)),
-                        )
-                        .map(
-                            |(x, ci)| match (x.as_f64(), ci[0].as_f64(), ci[1].as_f64()) {
-                                (Some(x), Some(lo), Some(hi)) => {
-                                    format!("{x:.2} [{lo:.2}, {hi:.2}]")
-                                }
-                                (Some(x), _, _) => format!("{x:.2}"),
-                                _ => "—".into(),
-                            },
-                        )
-                        .collect::<Vec<_>>()
-                        .join(" · ")
-                },
-            );
+            let w: Option<Vec<f64>> = serde_json::from_value(r["weights"].clone()).ok();
+            let ci: Option<Vec<[f64; 2]>> = serde_json::from_value(r["weights_ci"].clone()).ok();
             format!(
-                "{}–{}: {w}",
+                "{}–{}: {}",
                 r["start_label"].as_str().unwrap_or("?"),
-                r["end_label"].as_str().unwrap_or("?")
+                r["end_label"].as_str().unwrap_or("?"),
+                report::weights::named_with_intervals(names, w.as_deref(), ci.as_deref())
             )
         })
         .collect();

@@ -173,29 +173,35 @@ fn blocking_mode_waits_for_a_full_subscriber_loses_nothing_and_stops_on_request(
     cleanup_dead_nodes().unwrap();
 }
 
+/// A monitor with the counting sink on `name` until the end of the stream, republishing its
+/// records on `NAME/events` (where a feed reads its acknowledgement); `spin`: busy-polling.
+fn counting_monitor(
+    name: &str,
+    spin: bool,
+) -> thread::JoinHandle<regimewatch::error::Result<monitor::MonitorOutcome>> {
+    let settings = MonitorSettings {
+        services: vec![name.to_string()],
+        state_dir: None,
+        until_end: true,
+        publish_events: true,
+        measure: false,
+        spin,
+    };
+    thread::spawn(move || {
+        monitor::run(
+            &settings,
+            Arc::new(CountingSinkFactory),
+            Output::discard(),
+            Shutdown::new(),
+        )
+    })
+}
+
 #[test]
 fn the_monitor_republishes_its_records_on_the_events_service() {
     let name = unique("events");
     let d = dataset(3, 10);
-    let mon = {
-        let name = name.clone();
-        thread::spawn(move || {
-            let settings = MonitorSettings {
-                services: vec![name],
-                state_dir: None,
-                until_end: true,
-                publish_events: true,
-                measure: false,
-                spin: false,
-            };
-            monitor::run(
-                &settings,
-                Arc::new(CountingSinkFactory),
-                Output::discard(),
-                Shutdown::new(),
-            )
-        })
-    };
+    let mon = counting_monitor(&name, false);
     // a reader of NAME/events, polling as a program would
     let reader = {
         let name = name.clone();
@@ -260,25 +266,7 @@ fn the_monitor_republishes_its_records_on_the_events_service() {
 fn a_spinning_monitor_receives_every_episode_intact() {
     let name = unique("spin");
     let d = dataset(4, 25);
-    let mon = {
-        let name = name.clone();
-        thread::spawn(move || {
-            let settings = MonitorSettings {
-                services: vec![name],
-                state_dir: None,
-                until_end: true,
-                publish_events: true, // the feed reads its acknowledgement there
-                measure: false,
-                spin: true,
-            };
-            monitor::run(
-                &settings,
-                Arc::new(CountingSinkFactory),
-                Output::discard(),
-                Shutdown::new(),
-            )
-        })
-    };
+    let mon = counting_monitor(&name, true);
     let mut s = settings(&name, FlowControl::Block);
     s.ack_timeout = Duration::from_secs(10);
     let fed = feed(&d, &s, &Shutdown::new()).unwrap();

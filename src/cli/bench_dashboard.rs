@@ -235,12 +235,9 @@ fn como_records() -> anyhow::Result<(Vec<Value>, Vec<Value>, Value)> {
     let data = regimewatch::como::build_dataset(&table, "fixture", settings.pipeline)?;
     let labels: Vec<String> = data.years.iter().map(i32::to_string).collect();
     let mut per_episode = Vec::new();
+    let unit = regimewatch::report::replay::UNIT;
     let result = regimewatch::replay::replay_dataset(&data, "fixture", &settings, |u, c| {
-        let mut batch = vec![records::episode("S", u, c, &labels)];
-        if let Some(c) = c {
-            batch.extend(c.alarms.iter().map(|a| records::alarm("S", a, "yr")));
-        }
-        per_episode.push(Value::Array(batch));
+        per_episode.push(Value::Array(records::of_push("S", u, c, &labels, unit)));
     })?;
     let open = records::opened(
         "S",

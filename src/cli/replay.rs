@@ -215,19 +215,15 @@ pub fn run(args: ReplayArgs) -> anyhow::Result<()> {
     let on_year = |update: &regimewatch::watcher::Update,
                    confirm: Option<&regimewatch::search::ConfirmStatus>| {
         if let Some(h) = &hub {
-            use regimewatch::dashboard::records;
-            h.send(records::episode(&stream, update, confirm, &year_labels));
-            match confirm {
-                Some(c) => {
-                    for a in &c.alarms {
-                        h.send(records::alarm(&stream, a, report::replay::UNIT));
-                    }
-                }
-                None => {
-                    if let Some(e) = &update.event {
-                        h.send(records::shift(&stream, e));
-                    }
-                }
+            let unit = report::replay::UNIT;
+            for r in regimewatch::dashboard::records::of_push(
+                &stream,
+                update,
+                confirm,
+                &year_labels,
+                unit,
+            ) {
+                h.send(r);
             }
         }
         if let Some(p) = pace {

@@ -50,6 +50,23 @@ pub fn episode(
     )
 }
 
+/// Every record of one push, as the monitor emits them: the sink's events (with confirmation its
+/// alarms; without, the watcher's provisional shift), then the episode's status line.
+pub fn of_push(
+    stream: &str,
+    update: &Update,
+    confirm: Option<&ConfirmStatus>,
+    labels: &[String],
+    unit: &str,
+) -> Vec<Value> {
+    let mut out: Vec<Value> = match confirm {
+        Some(c) => c.alarms.iter().map(|a| alarm(stream, a, unit)).collect(),
+        None => update.event.iter().map(|e| shift(stream, e)).collect(),
+    };
+    out.push(episode(stream, update, confirm, labels));
+    out
+}
+
 /// A confirmed alarm (or withdrawal) with its evidence.
 pub fn alarm(stream: &str, alarm: &crate::search::Alarm, unit: &str) -> Value {
     let mut v = serde_json::to_value(alarm).unwrap_or_else(|e| json!({ "error": e.to_string() }));
