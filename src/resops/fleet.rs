@@ -52,15 +52,8 @@ pub struct GrandInfo {
 /// The rows of a GRanD table: columns `id` (required), `dam_name` and `main_use` (by name; a
 /// table without `main_use` is an error, since the fleet report compares with it).
 pub fn read_grand(path: &Path) -> Result<Vec<GrandInfo>> {
-    let text = std::fs::read_to_string(path)
-        .map_err(|e| Error::io(format!("reading the GRanD table {}", path.display()), e))?;
-    let mut reader = ::csv::ReaderBuilder::new()
-        .trim(::csv::Trim::All)
-        .from_reader(text.as_bytes());
-    let header = reader
-        .headers()
-        .map_err(|e| Error::input(path, "line 1", format!("unreadable header: {e}")))?
-        .clone();
+    let text = super::read_grand_text(path)?;
+    let (mut reader, header) = super::record::csv_reader(path, &text)?;
     let col = |name: &str| header.iter().position(|h| h.eq_ignore_ascii_case(name));
     let missing = |name: &str| {
         Error::input(
@@ -74,11 +67,7 @@ pub fn read_grand(path: &Path) -> Result<Vec<GrandInfo>> {
     let name_col = col("dam_name");
     let mut rows = Vec::new();
     for record in reader.records() {
-        let record = record.map_err(|e| {
-            let line = e.position().map_or(0, |p| p.line());
-            Error::input(path, format!("line {line}"), format!("malformed CSV: {e}"))
-        })?;
-        let line = record.position().map_or(0, |p| p.line());
+        let (record, line) = super::record::csv_row(path, record)?;
         let text = record.get(id_col).unwrap_or("");
         let id = text.parse::<u32>().map_err(|_| {
             Error::input(

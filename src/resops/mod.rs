@@ -287,18 +287,17 @@ pub fn id_from_file_name(path: &Path) -> Option<u32> {
         .ok()
 }
 
+/// The text of the GRanD table `path`.
+pub(crate) fn read_grand_text(path: &Path) -> Result<String> {
+    std::fs::read_to_string(path)
+        .map_err(|e| Error::io(format!("reading the GRanD table {}", path.display()), e))
+}
+
 /// The `cap_mcm` of dam `id` in a GRanD table (a CSV with columns `id` and `cap_mcm`, found by
 /// name); `Ok(None)` when the table has no row for `id` or its capacity is `NA`.
 pub fn grand_capacity(path: &Path, id: u32) -> Result<Option<f64>> {
-    let text = std::fs::read_to_string(path)
-        .map_err(|e| Error::io(format!("reading the GRanD table {}", path.display()), e))?;
-    let mut reader = ::csv::ReaderBuilder::new()
-        .trim(::csv::Trim::All)
-        .from_reader(text.as_bytes());
-    let header = reader
-        .headers()
-        .map_err(|e| Error::input(path, "line 1", format!("unreadable header: {e}")))?
-        .clone();
+    let text = read_grand_text(path)?;
+    let (mut reader, header) = record::csv_reader(path, &text)?;
     let col = |name: &str| {
         header
             .iter()
@@ -313,11 +312,7 @@ pub fn grand_capacity(path: &Path, id: u32) -> Result<Option<f64>> {
     };
     let (id_col, cap_col) = (col("id")?, col("cap_mcm")?);
     for record in reader.records() {
-        let record = record.map_err(|e| {
-            let line = e.position().map_or(0, |p| p.line());
-            Error::input(path, format!("line {line}"), format!("malformed CSV: {e}"))
-        })?;
-        let line = record.position().map_or(0, |p| p.line());
+        let (record, line) = record::csv_row(path, record)?;
         if record.get(id_col).and_then(|s| s.parse::<u32>().ok()) != Some(id) {
             continue;
         }

@@ -149,9 +149,12 @@ pub fn read_record(path: &Path) -> Result<(Record, Vec<Warning>)> {
     parse_record(path, &text)
 }
 
-/// Parses the text of a ResOpsUS file; `path` names it in errors and warnings.
-pub fn parse_record(path: &Path, text: &str) -> Result<(Record, Vec<Warning>)> {
-    let file = path.display().to_string();
+/// A trimming CSV reader over `text` (its first row the header) and that header; `path` names
+/// the source in errors.
+pub(crate) fn csv_reader<'t>(
+    path: &Path,
+    text: &'t str,
+) -> Result<(::csv::Reader<&'t [u8]>, ::csv::StringRecord)> {
     let mut reader = ::csv::ReaderBuilder::new()
         .has_headers(true)
         .trim(::csv::Trim::All)
@@ -160,6 +163,27 @@ pub fn parse_record(path: &Path, text: &str) -> Result<(Record, Vec<Warning>)> {
         .headers()
         .map_err(|e| Error::input(path, "line 1", format!("unreadable header: {e}")))?
         .clone();
+    Ok((reader, header))
+}
+
+/// A row read from the CSV file `path` and its line, or the error naming the line of a
+/// malformed row.
+pub(crate) fn csv_row(
+    path: &Path,
+    record: ::csv::Result<::csv::StringRecord>,
+) -> Result<(::csv::StringRecord, u64)> {
+    let record = record.map_err(|e| {
+        let line = e.position().map_or(0, |p| p.line());
+        Error::input(path, format!("line {line}"), format!("malformed CSV: {e}"))
+    })?;
+    let line = record.position().map_or(0, |p| p.line());
+    Ok((record, line))
+}
+
+/// Parses the text of a ResOpsUS file; `path` names it in errors and warnings.
+pub fn parse_record(path: &Path, text: &str) -> Result<(Record, Vec<Warning>)> {
+    let file = path.display().to_string();
+    let (mut reader, header) = csv_reader(path, text)?;
     let find = |names: &[&str], required: bool| -> Result<Option<usize>> {
         let found: Vec<usize> = header
             .iter()
@@ -207,11 +231,7 @@ pub fn parse_record(path: &Path, text: &str) -> Result<(Record, Vec<Warning>)> {
     // The line each filled slot came from (for the duplicate warnings).
     let mut lines: Vec<u64> = Vec::new();
     for record in reader.records() {
-        let record = record.map_err(|e| {
-            let line = e.position().map_or(0, |p| p.line());
-            Error::input(path, format!("line {line}"), format!("malformed CSV: {e}"))
-        })?;
-        let line = record.position().map_or(0, |p| p.line());
+        let (record, line) = csv_row(path, record)?;
         let field = |c: usize| record.get(c).unwrap_or("");
         let raw_date = field(date_col);
         let day = parse_date(raw_date).ok_or_else(|| {
