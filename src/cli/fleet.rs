@@ -13,11 +13,8 @@ use regimewatch::cluster::{ClusterSettings, EmSettings};
 use regimewatch::report;
 use regimewatch::resops::fleet::{self, FleetSettings};
 use regimewatch::resops::ResopsSettings;
-use regimewatch::search::{
-    CalibrationSettings, ChangeIntervalSettings, PenaltyMode, SegmentSettings,
-};
+use regimewatch::search::{PenaltyMode, SegmentSettings};
 use regimewatch::segment::BehaviourSegmentSettings;
-use regimewatch::uncertainty::BootstrapSettings;
 
 /// Arguments of `regimewatch fleet`. The segmentation flags and their defaults are those of
 /// `segment --resops` (behaviour cost, calibrated penalty), so each reservoir's result is the
@@ -85,30 +82,22 @@ pub struct FleetArgs {
 pub fn run(a: FleetArgs) -> anyhow::Result<()> {
     let irl = a.irl.settings()?;
     regimewatch::cluster::Expert::check_settings(&irl)?;
+    let (calibration, intervals, bootstrap) = super::segment::resampling_settings(
+        a.alarm_level,
+        a.permutations,
+        a.confidence,
+        a.bootstrap,
+        a.seed,
+    );
     let segment = BehaviourSegmentSettings {
         search: SegmentSettings {
             max_regimes: a.max_regimes,
             min_len: a.min_len,
             penalty: PenaltyMode::Auto, // replaced by the calibrated β
         },
-        calibration: Some(CalibrationSettings {
-            alarm_level: a.alarm_level,
-            permutations: a.permutations,
-            seed: a.seed,
-            threads: 0,
-        }),
-        intervals: (a.bootstrap > 0).then_some(ChangeIntervalSettings {
-            confidence: a.confidence,
-            replicates: a.bootstrap,
-            seed: a.seed,
-            threads: 0,
-        }),
-        bootstrap: (a.bootstrap > 0).then_some(BootstrapSettings {
-            replicates: a.bootstrap,
-            confidence: a.confidence,
-            seed: a.seed,
-            threads: 0,
-        }),
+        calibration: Some(calibration),
+        intervals,
+        bootstrap,
         irl,
     };
     let settings = FleetSettings {

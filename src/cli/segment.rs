@@ -105,6 +105,41 @@ pub struct SegmentArgs {
     json: bool,
 }
 
+/// The calibration, the change-point intervals and the whole-record weight bootstrap that
+/// `segment` and `fleet` build from `--alarm-level`, `--permutations`, `--confidence`,
+/// `--bootstrap` and `--seed` (the intervals and the bootstrap `None` for `--bootstrap 0`).
+pub(crate) fn resampling_settings(
+    alarm_level: f64,
+    permutations: usize,
+    confidence: f64,
+    bootstrap: usize,
+    seed: u64,
+) -> (
+    CalibrationSettings,
+    Option<ChangeIntervalSettings>,
+    Option<BootstrapSettings>,
+) {
+    let calibration = CalibrationSettings {
+        alarm_level,
+        permutations,
+        seed,
+        threads: 0,
+    };
+    let intervals = (bootstrap > 0).then_some(ChangeIntervalSettings {
+        confidence,
+        replicates: bootstrap,
+        seed,
+        threads: 0,
+    });
+    let bootstrap = (bootstrap > 0).then_some(BootstrapSettings {
+        replicates: bootstrap,
+        confidence,
+        seed,
+        threads: 0,
+    });
+    (calibration, intervals, bootstrap)
+}
+
 /// Runs `regimewatch segment`.
 pub fn run(args: SegmentArgs) -> anyhow::Result<()> {
     let penalty = match &args.penalty {
@@ -133,18 +168,13 @@ pub fn run(args: SegmentArgs) -> anyhow::Result<()> {
             penalty.parse::<PenaltyMode>()?
         },
     };
-    let calibration = CalibrationSettings {
-        alarm_level: args.alarm_level,
-        permutations: args.permutations,
-        seed: args.seed,
-        threads: 0,
-    };
-    let intervals = (args.bootstrap > 0).then_some(ChangeIntervalSettings {
-        confidence: args.confidence,
-        replicates: args.bootstrap,
-        seed: args.seed,
-        threads: 0,
-    });
+    let (calibration, intervals, bootstrap) = resampling_settings(
+        args.alarm_level,
+        args.permutations,
+        args.confidence,
+        args.bootstrap,
+        args.seed,
+    );
     // Checked before any data loads (errors name the flag through `cli::flag_of`).
     settings.validate()?;
     if calibrated {
@@ -230,12 +260,7 @@ pub fn run(args: SegmentArgs) -> anyhow::Result<()> {
                         search: settings.clone(),
                         calibration: calibration.clone(),
                         intervals: intervals.cloned(),
-                        bootstrap: (args.bootstrap > 0).then_some(BootstrapSettings {
-                            replicates: args.bootstrap,
-                            confidence: args.confidence,
-                            seed: args.seed,
-                            threads: 0,
-                        }),
+                        bootstrap: bootstrap.clone(),
                         irl: args.irl.settings()?,
                     };
                     let seg = segment_behaviour(&data, &seg_settings).with_context(what)?;
