@@ -128,6 +128,51 @@ fn n_weights<'a, S: RegimeSolution + 'a>(
         .unwrap_or(0)
 }
 
+/// The chart of a figure with one row per regime count or reservoir over the years.
+type RowChart<'a, 'b> = ChartContext<
+    'a,
+    SVGBackend<'b>,
+    plotters::coord::cartesian::Cartesian2d<
+        plotters::coord::types::RangedCoordf64,
+        plotters::coord::ranged1d::SegmentedCoord<plotters::coord::types::RangedCoordi32>,
+    >,
+>;
+
+/// The chart of `regimes.svg` and `fleet_timeline.svg`: the years `x0..x1` across, `rows`
+/// rows down (row 0 at the bottom), the row labels `y_label_area` pixels wide.
+fn row_chart<'a, 'b>(
+    body: &'a DrawingArea<SVGBackend<'b>, plotters::coord::Shift>,
+    (x0, x1): (f64, f64),
+    rows: i32,
+    y_label_area: u32,
+) -> std::result::Result<RowChart<'a, 'b>, DrawingAreaErrorKind<std::io::Error>> {
+    ChartBuilder::on(body)
+        .margin(12)
+        .margin_top(4)
+        .x_label_area_size(44)
+        .y_label_area_size(y_label_area)
+        .build_cartesian_2d(x0..x1, (0..rows - 1).into_segmented())
+}
+
+/// White lines `width` pixels wide between the `rows` rows of a [`row_chart`].
+fn row_gaps(
+    chart: &mut RowChart<'_, '_>,
+    (x0, x1): (f64, f64),
+    rows: i32,
+    width: u32,
+) -> std::result::Result<(), DrawingAreaErrorKind<std::io::Error>> {
+    for row in 1..rows {
+        chart.draw_series(std::iter::once(PathElement::new(
+            vec![
+                (x0, SegmentValue::Exact(row)),
+                (x1, SegmentValue::Exact(row)),
+            ],
+            WHITE.stroke_width(width),
+        )))?;
+    }
+    Ok(())
+}
+
 /// The year axis: regime `start..=end` covers [years[start], years[end] + 1).
 fn year_span(years: &[i32]) -> (f64, f64) {
     let first = years.first().copied().unwrap_or(0) as f64;
@@ -169,13 +214,7 @@ pub fn regimes_svg<S: RegimeSolution>(
                 .to_string(),
         };
         let body = header(&root, &title, &legend)?;
-        let mut chart = ChartBuilder::on(&body)
-            .margin(12)
-            .margin_top(4)
-            .x_label_area_size(44)
-            .y_label_area_size(130)
-            .build_cartesian_2d(x0..x1, (0..kmax - 1).into_segmented())
-            .map_err(e)?;
+        let mut chart = row_chart(&body, (x0, x1), kmax, 130).map_err(e)?;
         let selected = result.selected_k;
         let ylabel = |v: &SegmentValue<i32>| match v {
             SegmentValue::CenterOf(r) => {
@@ -258,17 +297,7 @@ pub fn regimes_svg<S: RegimeSolution>(
             }
         }
         // White gaps between the rows.
-        for row in 1..kmax {
-            chart
-                .draw_series(std::iter::once(PathElement::new(
-                    vec![
-                        (x0, SegmentValue::Exact(row)),
-                        (x1, SegmentValue::Exact(row)),
-                    ],
-                    WHITE.stroke_width(8),
-                )))
-                .map_err(e)?;
-        }
+        row_gaps(&mut chart, (x0, x1), kmax, 8).map_err(e)?;
         if let Some(k) = selected.filter(|&k| k >= 1 && k as i32 <= kmax) {
             let row = kmax - k as i32;
             chart
@@ -900,13 +929,7 @@ pub fn fleet_timeline_svg(fleet: &crate::resops::fleet::Fleet) -> Result<String>
              confirmed change)",
             &feature_legend(&names, names.len(), "mostly "),
         )?;
-        let mut chart = ChartBuilder::on(&body)
-            .margin(12)
-            .margin_top(4)
-            .x_label_area_size(44)
-            .y_label_area_size(230)
-            .build_cartesian_2d(x0..x1, (0..rows - 1).into_segmented())
-            .map_err(e)?;
+        let mut chart = row_chart(&body, (x0, x1), rows, 230).map_err(e)?;
         let ylabel = |v: &SegmentValue<i32>| match v {
             SegmentValue::CenterOf(r) => {
                 let i = (rows - 1 - r) as usize;
@@ -991,17 +1014,7 @@ pub fn fleet_timeline_svg(fleet: &crate::resops::fleet::Fleet) -> Result<String>
                     .map_err(e)?;
             }
         }
-        for row in 1..rows {
-            chart
-                .draw_series(std::iter::once(PathElement::new(
-                    vec![
-                        (x0, SegmentValue::Exact(row)),
-                        (x1, SegmentValue::Exact(row)),
-                    ],
-                    WHITE.stroke_width(6),
-                )))
-                .map_err(e)?;
-        }
+        row_gaps(&mut chart, (x0, x1), rows, 6).map_err(e)?;
         root.present().map_err(e)?;
     }
     Ok(svg)
