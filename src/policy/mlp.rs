@@ -161,15 +161,7 @@ impl MlpBcOptions {
                 return Err(Error::setting("sigma", s, "σ > 0"));
             }
         }
-        if let ClassWeights::Given(w) = &self.class_weights {
-            if w.iter().any(|x| !(x.is_finite() && *x >= 0.0)) {
-                return Err(Error::setting(
-                    "class_weights",
-                    format!("{w:?}"),
-                    "finite nonnegative numbers",
-                ));
-            }
-        }
+        self.class_weights.validate()?;
         Ok(())
     }
 }
@@ -492,26 +484,10 @@ impl Mlp {
         if n_steps == 0 {
             return Err(Error::Invalid("behavioural cloning on no steps".into()));
         }
-        let cw: Vec<f64> = match (&opts.class_weights, head) {
-            (_, MlpHead::Gaussian { .. }) | (ClassWeights::None, _) => vec![1.0; k],
-            (ClassWeights::Balanced, _) => counts
-                .iter()
-                .map(|&c| {
-                    if c > 0 {
-                        n_steps as f64 / (k as f64 * c as f64)
-                    } else {
-                        0.0
-                    }
-                })
-                .collect(),
-            (ClassWeights::Given(w), _) => {
-                if w.len() != k {
-                    return Err(Error::Invalid(format!(
-                        "class weights {w:?}: expected {k} finite nonnegative numbers"
-                    )));
-                }
-                w.clone()
-            }
+        // (Given weights are finite and nonnegative: `opts.validate` checked them.)
+        let cw: Vec<f64> = match head {
+            MlpHead::Gaussian { .. } => vec![1.0; k],
+            MlpHead::Softmax { .. } => opts.class_weights.weights(&counts, n_steps)?,
         };
         // Seeded initialisation.
         let nf = n_steps as f64;
@@ -788,11 +764,7 @@ impl Mlp {
             r2,
             sigma: report_sigma,
             accuracy: is_softmax.then(|| total_correct as f64 / nf),
-            per_action_accuracy: counts
-                .iter()
-                .zip(&correct)
-                .map(|(&c, &ok)| (c > 0).then(|| ok as f64 / c as f64))
-                .collect(),
+            per_action_accuracy: super::per_action_accuracy(&counts, &correct),
             action_counts: counts,
             regularization: opts.l2,
             iterations,

@@ -58,6 +58,16 @@ pub(crate) fn input_name(i: usize, state_dim: usize, state_names: &[String]) -> 
     }
 }
 
+/// Per action, the fraction of its `counts[a]` steps predicted correctly (`correct[a]`), `None`
+/// where the action never occurs ([`BcReport::per_action_accuracy`]).
+pub(crate) fn per_action_accuracy(counts: &[usize], correct: &[usize]) -> Vec<Option<f64>> {
+    counts
+        .iter()
+        .zip(correct)
+        .map(|(&c, &ok)| (c > 0).then(|| ok as f64 / c as f64))
+        .collect()
+}
+
 /// How well the cloned policy explains the demonstrations — the paper's check for a bad
 /// state or policy design.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]

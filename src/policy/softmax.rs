@@ -37,6 +37,51 @@ pub enum ClassWeights {
     Given(Vec<f64>),
 }
 
+impl ClassWeights {
+    /// Checks that given weights are finite and nonnegative (their number is checked against
+    /// the data by [`ClassWeights::weights`]).
+    pub(crate) fn validate(&self) -> Result<()> {
+        if let ClassWeights::Given(w) = self {
+            if w.iter().any(|x| !(x.is_finite() && *x >= 0.0)) {
+                return Err(Error::setting(
+                    "class_weights",
+                    format!("{w:?}"),
+                    "finite nonnegative numbers",
+                ));
+            }
+        }
+        Ok(())
+    }
+
+    /// The weight of each of the k = `counts.len()` actions, where action a occurs in
+    /// `counts[a]` of the `n_steps` steps; an error when given weights are not k finite
+    /// nonnegative numbers.
+    pub(crate) fn weights(&self, counts: &[usize], n_steps: usize) -> Result<Vec<f64>> {
+        let k = counts.len();
+        Ok(match self {
+            ClassWeights::None => vec![1.0; k],
+            ClassWeights::Balanced => counts
+                .iter()
+                .map(|&c| {
+                    if c > 0 {
+                        n_steps as f64 / (k as f64 * c as f64)
+                    } else {
+                        0.0
+                    }
+                })
+                .collect(),
+            ClassWeights::Given(w) => {
+                if w.len() != k || w.iter().any(|x| !(x.is_finite() && *x >= 0.0)) {
+                    return Err(Error::Invalid(format!(
+                        "class weights {w:?}: expected {k} finite nonnegative numbers"
+                    )));
+                }
+                w.clone()
+            }
+        })
+    }
+}
+
 /// BC options of the softmax policy.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct SoftmaxBcOptions {
@@ -68,16 +113,7 @@ impl SoftmaxBcOptions {
                 "a finite number ≥ 0",
             ));
         }
-        if let ClassWeights::Given(w) = &self.class_weights {
-            if w.iter().any(|x| !(x.is_finite() && *x >= 0.0)) {
-                return Err(Error::setting(
-                    "class_weights",
-                    format!("{w:?}"),
-                    "finite nonnegative numbers",
-                ));
-            }
-        }
-        Ok(())
+        self.class_weights.validate()
     }
 }
 
@@ -193,27 +229,7 @@ impl LinearSoftmax {
             }
         }
         let n_steps: usize = counts.iter().sum();
-        let cw: Vec<f64> = match &opts.class_weights {
-            ClassWeights::None => vec![1.0; k],
-            ClassWeights::Balanced => counts
-                .iter()
-                .map(|&c| {
-                    if c > 0 {
-                        n_steps as f64 / (k as f64 * c as f64)
-                    } else {
-                        0.0
-                    }
-                })
-                .collect(),
-            ClassWeights::Given(w) => {
-                if w.len() != k || w.iter().any(|x| !(x.is_finite() && *x >= 0.0)) {
-                    return Err(Error::Invalid(format!(
-                        "class weights {w:?}: expected {k} finite nonnegative numbers"
-                    )));
-                }
-                w.clone()
-            }
-        };
+        let cw = opts.class_weights.weights(&counts, n_steps)?;
         let wsum: f64 = counts.iter().zip(&cw).map(|(&c, w)| c as f64 * w).sum();
         if !(wsum > 0.0) {
             return Err(Error::Invalid("every step has class weight 0".into()));
@@ -362,17 +378,7 @@ impl LinearSoftmax {
             r2: Vec::new(),
             sigma: None,
             accuracy: Some(total_correct as f64 / n_steps as f64),
-            per_action_accuracy: counts
-                .iter()
-                .zip(&correct)
-                .map(|(&c, &ok)| {
-                    if c > 0 {
-                        Some(ok as f64 / c as f64)
-                    } else {
-                        None
-                    }
-                })
-                .collect(),
+            per_action_accuracy: super::per_action_accuracy(&counts, &correct),
             action_counts: counts,
             regularization: opts.l2,
             iterations,
