@@ -480,6 +480,7 @@ macro_rules! for_both_sinks {
 for_both_sinks!(
     every_episode_arrives_intact_per_step_and_per_episode,
     a_sigkilled_monitor_resumes_from_its_snapshot_without_losing_or_repeating_an_episode,
+    an_unattended_feed_resumes_by_itself_where_the_restarted_monitor_stands,
     a_producer_dying_mid_episode_is_reported_and_the_episode_resent_whole,
     a_sequence_gap_is_reported_and_processing_resumes_at_the_next_whole_episode,
     one_monitor_watches_eight_streams_at_once,
@@ -609,7 +610,11 @@ fn a_sigkilled_monitor_resumes_from_its_snapshot_without_losing_or_repeating_an_
     let mut m1 = sink.monitor(&[&s], &["--state-dir", state_s]);
     m1.wait_for("waiting", |v| v["event"] == "waiting");
     // count: 300 steps/s; Como: 365 steps a year at 2000 steps/s, a year every 0.18 s
-    let mut f1 = spawn_feed(&data.path, &s, &["--rate", sink.pick("300", "2000")]);
+    let mut f1 = spawn_feed(
+        &data.path,
+        &s,
+        &["--rate", sink.pick("300", "2000"), "--on-loss", "stop"],
+    );
     m1.wait_for(&format!("{} episodes decided", killed_after + 1), |v| {
         v["event"] == "episode" && v["episode"] == killed_after
     });
@@ -655,6 +660,55 @@ fn a_sigkilled_monitor_resumes_from_its_snapshot_without_losing_or_repeating_an_
     assert!(sum["counters"]["duplicate_steps"].as_u64().unwrap() >= resume);
     assert!(count(&records, "duplicates") >= 1);
     assert_eq!(sum["counters"]["gaps"], 0);
+    cleanup();
+}
+
+/// Unattended: the monitor is SIGKILLed mid-history and restarted from its state dir. The feed
+/// (default `--on-loss wait`) keeps the stream open, learns from `NAME/position` where the new
+/// monitor stands and resumes there by itself: nothing lost, and nothing sent twice (no step is
+/// even reported as a duplicate).
+fn an_unattended_feed_resumes_by_itself_where_the_restarted_monitor_stands(sink: Sink) {
+    let dir = Scratch::new("unattended");
+    let state = dir.0.join("state");
+    let state_s = state.to_str().unwrap();
+    let data = sink.data(&dir.0, sink.pick(5, 14), 10, 2);
+    let n = data.d.len();
+    let s = unique("unattended");
+    let killed_after = sink.pick(2, 4);
+    let mut m1 = sink.monitor(&[&s], &["--state-dir", state_s]);
+    m1.wait_for("waiting", |v| v["event"] == "waiting");
+    let mut f = sink.spawn_feed(&data.path, &s, &["--rate", sink.pick("300", "2000")]);
+    m1.wait_for(&format!("{} episodes decided", killed_after + 1), |v| {
+        v["event"] == "episode" && v["episode"] == killed_after
+    });
+    m1.kill9();
+    // the operator restarts the monitor; nobody touches the feed
+    let mut m2 = sink.monitor(&[&s], &["--state-dir", state_s, "--until-end"]);
+    let open = m2.wait_for("resumed stream", |v| v["event"] == "stream_open");
+    let resume = open["resume_seq"].as_u64().unwrap();
+    assert!(resume >= data.seq(killed_after + 1), "resumed at {resume}");
+    let status = wait_child_for(&mut f, "the unattended feed", sink.timeout());
+    let out = f.wait_with_output().unwrap();
+    assert!(status.success(), "feed: {}", text(&out.stderr));
+    let stdout = text(&out.stdout);
+    assert!(
+        stdout.contains("acknowledged") && stdout.contains("resumed 1 time"),
+        "{stdout} / {}",
+        text(&out.stderr)
+    );
+    assert!(
+        text(&out.stderr).contains(&format!("stands at seq {resume}: resumed there")),
+        "{}",
+        text(&out.stderr)
+    );
+    let (status, records, err) = m2.finish();
+    assert!(status.success(), "monitor 2: {err}");
+    sink.assert_result(&records, &s, &data, 0..n);
+    let sum = summary(&records, &s);
+    assert_eq!(sum["counters"]["duplicate_steps"], 0, "{sum}");
+    assert_eq!(sum["counters"]["gaps"], 0, "{sum}");
+    assert_eq!(sum["counters"]["incomplete_episodes"], 0, "{sum}");
+    assert_eq!(count(&records, "duplicates"), 0);
     cleanup();
 }
 

@@ -56,6 +56,8 @@ fn settings(service: &str, flow: FlowControl) -> FeedSettings {
         subscribers: 1,
         wait_timeout: Duration::from_secs(20),
         ack_timeout: Duration::from_millis(50),
+        resume_on_loss: false,
+        reconnect_timeout: None,
     }
 }
 

@@ -89,6 +89,14 @@ struct LatencyArgs {
     /// The monitor's ingest busy-polls (`monitor --spin`).
     #[arg(long)]
     spin: bool,
+    /// The path measured: `shm` (producer → monitor over iceoryx2) or `zenoh` (producer →
+    /// `bridge out` → zenoh over TCP on loopback → `bridge in` → monitor, three processes
+    /// besides the monitor).
+    #[arg(long, value_parser = ["shm", "zenoh"], default_value = "shm")]
+    via: String,
+    /// With `--via zenoh`: the loopback TCP port the bridges meet on (0: a free one).
+    #[arg(long, default_value_t = 0)]
+    port: u16,
     /// One JSON object instead of text.
     #[arg(long)]
     json: bool,
@@ -279,6 +287,8 @@ fn producer(a: ProducerArgs) -> anyhow::Result<()> {
         subscribers: 1,
         wait_timeout: Duration::from_secs(30),
         ack_timeout: Duration::from_secs(10),
+        resume_on_loss: false,
+        reconnect_timeout: None,
     };
     let outcome = feed(&dataset, &settings, &shutdown)?;
     println!("{}", serde_json::to_string(&outcome)?);
@@ -304,6 +314,10 @@ struct LatencyReport {
     como: Option<String>,
     /// With `--dashboard-clients`: what the browser-like load saw.
     dashboard: Option<super::bench_dashboard::LoadReport>,
+    /// `shm` or `zenoh`.
+    via: String,
+    /// With `--via zenoh`: the counters of `bridge out` and `bridge in`.
+    bridges: Option<serde_json::Value>,
 }
 
 fn latency(a: LatencyArgs) -> anyhow::Result<()> {
@@ -335,7 +349,17 @@ fn latency(a: LatencyArgs) -> anyhow::Result<()> {
         regimewatch::transport::payload::now_ns()
     );
     let exe = std::env::current_exe().context("cannot find the current executable")?;
-    let mut cmd = Command::new(exe);
+    // With --via zenoh the monitor reads what bridge in republishes under another name.
+    let bridges = if a.via == "zenoh" {
+        Some(Bridges::start(&exe, &service, a.port)?)
+    } else {
+        None
+    };
+    let watched = match &bridges {
+        Some(b) => b.local.clone(),
+        None => service.clone(),
+    };
+    let mut cmd = Command::new(&exe);
     cmd.args(["bench", "producer", "--service", &service])
         .args(["--samples", &w.samples.to_string()])
         .args(["--rate", &w.rate.to_string()])
@@ -369,7 +393,7 @@ fn latency(a: LatencyArgs) -> anyhow::Result<()> {
         })
     };
     let settings = MonitorSettings {
-        services: vec![service.clone()],
+        services: vec![watched.clone()],
         state_dir: None,
         until_end: true,
         publish_events: true,
@@ -388,8 +412,8 @@ fn latency(a: LatencyArgs) -> anyhow::Result<()> {
         let paths = vec![
             "/".to_string(),
             "/api/streams".to_string(),
-            format!("/stream/{service}"),
-            format!("/api/streams/{service}"),
+            format!("/stream/{watched}"),
+            format!("/api/streams/{watched}"),
         ];
         let load = super::bench_dashboard::Load::attach(
             server.addr(),
@@ -412,6 +436,7 @@ fn latency(a: LatencyArgs) -> anyhow::Result<()> {
         .map_err(|_| anyhow::anyhow!("the producer watchdog panicked"))?
         .context("waiting for the producer")?;
     anyhow::ensure!(out.status.success(), "the producer failed ({})", out.status);
+    let bridges = bridges.map(Bridges::finish).transpose()?;
     let produced: FeedOutcome =
         serde_json::from_slice(&out.stdout).context("reading the producer's summary")?;
     let m = outcome
@@ -440,6 +465,8 @@ fn latency(a: LatencyArgs) -> anyhow::Result<()> {
         sink: factory_name(a.sink).into(),
         como: w.como.as_ref().map(|p| p.display().to_string()),
         dashboard,
+        via: a.via.clone(),
+        bridges,
     };
     if a.json {
         println!("{}", serde_json::to_string(&report)?);
@@ -457,8 +484,12 @@ fn latency(a: LatencyArgs) -> anyhow::Result<()> {
             SinkKind::Count => "sink count (transport only, not the IRL engine)".to_string(),
             SinkKind::NsGirl => format!("sink ns-girl ({})", a.engine.describe()),
         };
+        let via = match &report.bridges {
+            Some(_) => ", via bridge out → zenoh (TCP loopback) → bridge in",
+            None => ", via iceoryx2 shared memory",
+        };
         println!(
-            "bench latency: {history} ({}), {rate}, flow {:?}, {sink}",
+            "bench latency: {history} ({}), {rate}, flow {:?}, {sink}{via}",
             if w.per_episode {
                 "one sample per episode"
             } else {
@@ -496,6 +527,88 @@ fn latency(a: LatencyArgs) -> anyhow::Result<()> {
         anyhow::bail!("{} samples lost in blocking mode", report.lost);
     }
     Ok(())
+}
+
+/// `bridge out` and `bridge in` as child processes on loopback, for `bench latency --via zenoh`.
+struct Bridges {
+    /// `out` and `in`; killed if the benchmark fails before they end.
+    children: Vec<(&'static str, std::process::Child)>,
+    /// The local service bridge in publishes into (what the monitor watches).
+    local: String,
+}
+
+impl Drop for Bridges {
+    fn drop(&mut self) {
+        for (_, c) in &mut self.children {
+            let _ = c.kill();
+            let _ = c.wait();
+        }
+    }
+}
+
+impl Bridges {
+    fn start(exe: &Path, service: &str, port: u16) -> anyhow::Result<Self> {
+        let port = match port {
+            0 => std::net::TcpListener::bind("127.0.0.1:0")?
+                .local_addr()?
+                .port(),
+            p => p,
+        };
+        let endpoint = format!("tcp/127.0.0.1:{port}");
+        let local = format!("{service}-in");
+        let spawn = |args: &[&str]| {
+            Command::new(exe)
+                .args(args)
+                .stdout(Stdio::piped())
+                .stderr(Stdio::null())
+                .spawn()
+                .context("cannot start a bridge process")
+        };
+        let inbound = spawn(&[
+            "bridge",
+            "in",
+            "--service",
+            service,
+            "--local-service",
+            &local,
+            "--listen",
+            &endpoint,
+            "--until-end",
+            "--json",
+        ])?;
+        let out = spawn(&[
+            "bridge",
+            "out",
+            "--service",
+            service,
+            "--connect",
+            &endpoint,
+            "--until-end",
+            "--json",
+        ])?;
+        Ok(Bridges {
+            children: vec![("out", out), ("in", inbound)],
+            local,
+        })
+    }
+
+    /// Waits for both to end (they do once the monitor has the end of the stream) and returns
+    /// their counters.
+    fn finish(mut self) -> anyhow::Result<serde_json::Value> {
+        let mut stats = serde_json::Map::new();
+        for (name, child) in std::mem::take(&mut self.children) {
+            let out = child.wait_with_output()?;
+            anyhow::ensure!(
+                out.status.success(),
+                "bridge {name} failed ({})",
+                out.status
+            );
+            let v: serde_json::Value = serde_json::from_slice(&out.stdout)
+                .with_context(|| format!("reading bridge {name}'s counters"))?;
+            stats.insert(name.into(), v);
+        }
+        Ok(serde_json::Value::Object(stats))
+    }
 }
 
 fn factory_name(kind: SinkKind) -> &'static str {

@@ -47,6 +47,15 @@ pub struct FeedArgs {
     /// Seconds to wait, after the last sample, for a monitor to acknowledge the end of stream.
     #[arg(long, default_value_t = 5.0)]
     ack_timeout: f64,
+    /// When the monitor (or bridge) disappears mid-stream: `wait` keeps the stream open, waits
+    /// for it to come back and resumes where it stands (learned from `NAME/position`), losing
+    /// and repeating nothing; `stop` exits with an error naming the seq to resume from.
+    #[arg(long, value_parser = ["wait", "stop"], default_value = "wait")]
+    on_loss: String,
+    /// With `--on-loss wait`: give up after this many seconds without a consumer (default: wait
+    /// as long as it takes).
+    #[arg(long)]
+    reconnect_timeout: Option<f64>,
     /// Print the final summary as one JSON object.
     #[arg(long)]
     json: bool,
@@ -60,11 +69,13 @@ pub struct FeedArgs {
 /// Runs `regimewatch feed`.
 pub fn run(args: FeedArgs) -> anyhow::Result<()> {
     let shutdown = Shutdown::on_signals()?;
-    if !(args.wait_timeout >= 0.0 && args.wait_timeout.is_finite()) {
-        anyhow::bail!(
-            "--wait-timeout {}: expected a non-negative number of seconds",
-            args.wait_timeout
-        );
+    for (flag, v) in [
+        ("--wait-timeout", Some(args.wait_timeout)),
+        ("--reconnect-timeout", args.reconnect_timeout),
+    ] {
+        if let Some(v) = v.filter(|v| !(*v >= 0.0 && v.is_finite())) {
+            anyhow::bail!("{flag} {v}: expected a non-negative number of seconds");
+        }
     }
     let settings = FeedSettings {
         service: args.service.clone(),
@@ -75,6 +86,8 @@ pub fn run(args: FeedArgs) -> anyhow::Result<()> {
         subscribers: args.subscribers,
         wait_timeout: Duration::from_secs_f64(args.wait_timeout),
         ack_timeout: Duration::from_secs_f64(args.ack_timeout.max(0.0)),
+        resume_on_loss: args.on_loss == "wait",
+        reconnect_timeout: args.reconnect_timeout.map(Duration::from_secs_f64),
     };
     // Checked before the data loads (errors name the flag through `cli::flag_of`).
     settings.validate()?;
@@ -90,7 +103,7 @@ pub fn run(args: FeedArgs) -> anyhow::Result<()> {
     print_outcome(&outcome, args.json);
     if outcome.end == FeedEnd::SubscriberLost {
         anyhow::bail!(
-            "a subscriber of '{}' disappeared (its process ended or died) after seq {}: stopped so that nothing goes unseen; restart the monitor, then `feed --from-seq` the seq it prints",
+            "a subscriber of '{}' disappeared (its process ended or died) after seq {}, and none came back: stopped so that nothing goes unseen; restart the monitor, then `feed --from-seq` the seq it prints (or leave `--on-loss wait` to resume by itself)",
             outcome.service,
             outcome.next_seq.saturating_sub(1)
         );
@@ -118,10 +131,16 @@ fn print_outcome(o: &FeedOutcome, json: bool) {
         eprintln!("note: {n}");
     }
     let end = match o.end {
-        FeedEnd::Finished => match o.acknowledged {
-            Some(true) => "finished, acknowledged by the monitor".to_string(),
-            _ => "finished".to_string(),
-        },
+        FeedEnd::Finished => {
+            let acked = match o.acknowledged {
+                Some(true) => ", acknowledged by the monitor",
+                _ => "",
+            };
+            match o.resumes {
+                0 => format!("finished{acked}"),
+                n => format!("finished{acked}; resumed {n} time(s) after losing the consumer"),
+            }
+        }
         FeedEnd::Interrupted => format!("interrupted: resume with --from-seq {}", o.next_seq),
         FeedEnd::SubscriberLost => "stopped: a subscriber disappeared".to_string(),
     };

@@ -8,6 +8,7 @@ use clap::{Parser, Subcommand};
 mod args;
 mod bench;
 mod bench_dashboard;
+mod bridge;
 mod cluster;
 mod export;
 mod feed;
@@ -45,6 +46,9 @@ enum Command {
     Export(export::ExportArgs),
     /// ResOpsUS fleet report: every reservoir segmented, then clustered by intention.
     Fleet(fleet::FleetArgs),
+    /// Carry a stream between hosts over zenoh (`bridge out` beside the producer, `bridge in`
+    /// beside the monitor).
+    Bridge(bridge::BridgeArgs),
     /// Subscribe to one or more streams and watch for regime shifts.
     Monitor(monitor::MonitorArgs),
     /// Measured benchmarks printed as hdrhistogram percentiles.
@@ -62,6 +66,7 @@ pub fn main() -> ExitCode {
         Command::Cluster(a) => cluster::run(a),
         Command::Feed(a) => feed::run(a),
         Command::Export(a) => export::run(a),
+        Command::Bridge(a) => bridge::run(a),
         Command::Fleet(a) => fleet::run(a),
         Command::Monitor(a) => monitor::run(a),
         Command::Bench(a) => bench::run(a),

@@ -14,6 +14,7 @@ use super::events::EventSubscriber;
 use super::node::check_service;
 use super::node::{cleanup_dead_nodes, create_node};
 use super::payload::{encode_label, LABEL_BYTES};
+use super::position::PositionSubscriber;
 use super::publisher::{FlowControl, PublishError, PublishStats, StreamPublisher};
 use super::signal::Shutdown;
 use crate::data::{Dataset, Episode};
@@ -40,6 +41,12 @@ pub struct FeedSettings {
     /// `NAME/events` (a producer that exits before its subscriber has connected to it would
     /// take its undelivered samples with it).
     pub ack_timeout: Duration,
+    /// When a subscriber disappears (its monitor died): keep the stream open, wait for a
+    /// consumer to come back, learn where it stands from `NAME/position`, and resume there.
+    /// `false`: stop, as before, and say so ([`FeedEnd::SubscriberLost`]).
+    pub resume_on_loss: bool,
+    /// How long to wait for a lost consumer to come back; `None`: as long as it takes.
+    pub reconnect_timeout: Option<Duration>,
 }
 
 impl FeedSettings {
@@ -89,8 +96,10 @@ pub struct FeedOutcome {
     pub rate_per_s: f64,
     /// Whether a monitor acknowledged the end of the stream (`None`: not asked).
     pub acknowledged: Option<bool>,
-    /// Warnings (e.g. `from_seq` inside an episode).
+    /// Warnings (e.g. `from_seq` inside an episode), and each resume.
     pub notes: Vec<String>,
+    /// Times the feed lost its consumer and resumed where a new one stood.
+    pub resumes: u64,
 }
 
 /// Spaces samples `1 / rate` apart: sleeps for long waits, yields the CPU for the last 100 µs.
@@ -222,19 +231,141 @@ pub(crate) fn feed_until_abort(
         interval_ns: 1e9 / r,
         n: 0,
     });
-    let mut seq = 0u64;
+    let mut positions = if settings.subscribers > 0 && settings.resume_on_loss {
+        Some(PositionSubscriber::new(&node, &settings.service)?)
+    } else {
+        None
+    };
+    let mut from_seq = settings.from_seq;
     let mut published_steps = 0u64;
+    let mut resumes = 0u64;
+    let finish = |end, publisher: &StreamPublisher, next_seq, notes, resumes| {
+        let mut o = outcome(settings, end, publisher, next_seq, total, start, notes);
+        o.resumes = resumes;
+        o
+    };
+    loop {
+        let run = publish_from(
+            dataset,
+            &labels,
+            settings,
+            &mut publisher,
+            from_seq,
+            &mut pacer,
+            &mut published_steps,
+            abort_after_steps,
+            shutdown,
+            &mut notes,
+        )?;
+        match run {
+            Run::Stopped(end, next_seq) => {
+                return Ok(finish(end, &publisher, next_seq, notes, resumes))
+            }
+            Run::Lost(next_seq) => {
+                let Some(pos) = positions.as_mut() else {
+                    return Ok(finish(
+                        FeedEnd::SubscriberLost,
+                        &publisher,
+                        next_seq,
+                        notes,
+                        resumes,
+                    ));
+                };
+                match wait_for_consumer(pos, &mut publisher, settings, shutdown) {
+                    Some(seq) if seq <= total => {
+                        notes.push(format!(
+                            "the consumer was lost after seq {}; a new one stands at seq {seq}: resumed there",
+                            next_seq.saturating_sub(1)
+                        ));
+                        resumes += 1;
+                        from_seq = seq;
+                        if let Some(ev) = &events {
+                            while ev.receive()?.is_some() {}
+                        }
+                    }
+                    Some(seq) => {
+                        return Err(Error::Transport(format!(
+                            "the consumer of '{}' asks for seq {seq}, past the end of the data ({total} steps): it was fed other data",
+                            settings.service
+                        )))
+                    }
+                    None => {
+                        let end = if shutdown.requested() {
+                            FeedEnd::Interrupted
+                        } else {
+                            notes.push(format!(
+                                "no consumer came back within {:.1} s",
+                                settings
+                                    .reconnect_timeout
+                                    .map_or(f64::INFINITY, |t| t.as_secs_f64())
+                            ));
+                            FeedEnd::SubscriberLost
+                        };
+                        return Ok(finish(end, &publisher, next_seq, notes, resumes));
+                    }
+                }
+            }
+            Run::Published => {
+                let mut o = finish(FeedEnd::Finished, &publisher, total, notes, resumes);
+                if settings.flow == FlowControl::Block && o.stats.dropped > 0 {
+                    o.notes.push(format!(
+                        "{} deliveries did not reach a subscriber that was registered but not connected (or gone): consumers report the gap",
+                        o.stats.dropped
+                    ));
+                }
+                if let Some(ev) = &events {
+                    let acked = wait_for_ack(ev, total, settings.ack_timeout, shutdown)?;
+                    if !acked {
+                        o.notes.push(format!(
+                            "no monitor acknowledged the end of the stream within {:.1} s: a consumer that had not connected yet may have missed samples",
+                            settings.ack_timeout.as_secs_f64()
+                        ));
+                    }
+                    o.acknowledged = Some(acked);
+                }
+                return Ok(o);
+            }
+        }
+    }
+}
+
+/// How one pass of publishing ended.
+enum Run {
+    /// Everything and the end-of-stream marker went out.
+    Published,
+    /// Interrupted, or a subscriber was lost with nobody to resume with: the end and the first
+    /// seq not published.
+    Stopped(FeedEnd, u64),
+    /// A subscriber disappeared; the first seq it may not have received.
+    Lost(u64),
+}
+
+/// Publishes the dataset from `from_seq` to its end-of-stream marker.
+#[allow(clippy::too_many_arguments)]
+fn publish_from(
+    dataset: &Dataset,
+    labels: &[[u8; LABEL_BYTES]],
+    settings: &FeedSettings,
+    publisher: &mut StreamPublisher,
+    from_seq: u64,
+    pacer: &mut Option<Pacer>,
+    published_steps: &mut u64,
+    abort_after_steps: Option<u64>,
+    shutdown: &Shutdown,
+    notes: &mut Vec<String>,
+) -> Result<Run> {
+    let total: u64 = dataset.n_steps() as u64;
+    let mut seq = 0u64;
     for (e, episode) in dataset.episodes.iter().enumerate() {
         let len = episode.len() as u64;
-        if seq + len <= settings.from_seq {
+        if seq + len <= from_seq {
             seq += len;
             continue;
         }
-        let first_t = settings.from_seq.saturating_sub(seq) as usize;
-        if first_t > 0 {
+        let first_t = from_seq.saturating_sub(seq) as usize;
+        if first_t > 0 && from_seq == settings.from_seq {
             notes.push(format!(
-                "seq {} is step {first_t} of episode {e} (which starts at seq {seq}): consumers drop that partial episode; starting from seq {seq} would resend it whole",
-                settings.from_seq
+                "seq {from_seq} is step {first_t} of episode {e} (which starts at seq {seq}): consumers drop that partial episode; starting from seq {seq} would resend it whole"
             ));
         }
         let chunks: Vec<std::ops::Range<usize>> = if settings.per_episode {
@@ -243,104 +374,68 @@ pub(crate) fn feed_until_abort(
             (first_t..episode.len()).map(|t| t..t + 1).collect()
         };
         for steps in chunks {
+            let first_seq = seq + steps.start as u64;
             if shutdown.requested() {
-                return Ok(outcome(
-                    settings,
-                    FeedEnd::Interrupted,
-                    &publisher,
-                    seq + steps.start as u64,
-                    total,
-                    start,
-                    notes,
-                ));
+                return Ok(Run::Stopped(FeedEnd::Interrupted, first_seq));
             }
-            if let Some(p) = &mut pacer {
+            if let Some(p) = pacer {
                 p.wait();
             }
-            let first_seq = seq + steps.start as u64;
             let ends = steps.end == episode.len();
             let n = steps.len() as u64;
             match publisher.publish(episode, e as u64, &labels[e], first_seq, steps, ends) {
                 Ok(()) => {}
                 Err(PublishError::Interrupted) => {
-                    return Ok(outcome(
-                        settings,
-                        FeedEnd::Interrupted,
-                        &publisher,
-                        first_seq,
-                        total,
-                        start,
-                        notes,
-                    ))
+                    return Ok(Run::Stopped(FeedEnd::Interrupted, first_seq))
                 }
-                Err(PublishError::SubscriberLost) => {
-                    return Ok(outcome(
-                        settings,
-                        FeedEnd::SubscriberLost,
-                        &publisher,
-                        first_seq + n,
-                        total,
-                        start,
-                        notes,
-                    ))
-                }
+                Err(PublishError::SubscriberLost) => return Ok(Run::Lost(first_seq + n)),
                 Err(PublishError::Failed(err)) => return Err(err),
             }
-            published_steps += n;
-            if abort_after_steps.is_some_and(|k| published_steps >= k) {
+            *published_steps += n;
+            if abort_after_steps.is_some_and(|k| *published_steps >= k) {
                 std::process::abort();
             }
         }
         seq += len;
     }
     match publisher.end_of_stream(total) {
-        Ok(()) => {
-            let mut o = outcome(
-                settings,
-                FeedEnd::Finished,
-                &publisher,
-                total,
-                total,
-                start,
-                notes,
-            );
-            if settings.flow == FlowControl::Block && o.stats.dropped > 0 {
-                o.notes.push(format!(
-                    "{} deliveries did not reach a subscriber that was registered but not connected (or gone): consumers report the gap",
-                    o.stats.dropped
-                ));
-            }
-            if let Some(ev) = &events {
-                let acked = wait_for_ack(ev, total, settings.ack_timeout, shutdown)?;
-                if !acked {
-                    o.notes.push(format!(
-                        "no monitor acknowledged the end of the stream within {:.1} s: a consumer that had not connected yet may have missed samples",
-                        settings.ack_timeout.as_secs_f64()
-                    ));
-                }
-                o.acknowledged = Some(acked);
-            }
-            Ok(o)
-        }
-        Err(PublishError::Interrupted) => Ok(outcome(
-            settings,
-            FeedEnd::Interrupted,
-            &publisher,
-            total,
-            total,
-            start,
-            notes,
-        )),
-        Err(PublishError::SubscriberLost) => Ok(outcome(
-            settings,
-            FeedEnd::SubscriberLost,
-            &publisher,
-            total,
-            total,
-            start,
-            notes,
-        )),
+        Ok(()) => Ok(Run::Published),
+        Err(PublishError::Interrupted) => Ok(Run::Stopped(FeedEnd::Interrupted, total)),
+        Err(PublishError::SubscriberLost) => Ok(Run::Lost(total)),
         Err(PublishError::Failed(err)) => Err(err),
+    }
+}
+
+/// After a subscriber was lost: waits (cleaning up dead nodes meanwhile) for a consumer of a new
+/// run to publish its position, then for the subscribers to be back, and returns the seq the
+/// consumer needs. `None`: timed out or interrupted.
+fn wait_for_consumer(
+    pos: &mut PositionSubscriber,
+    publisher: &mut StreamPublisher,
+    settings: &FeedSettings,
+    shutdown: &Shutdown,
+) -> Option<u64> {
+    let lost = pos.latest().map(|p| p.instance);
+    let limit = settings.reconnect_timeout.unwrap_or(Duration::MAX);
+    let start = Instant::now();
+    let mut last_cleanup = Instant::now();
+    loop {
+        if let Some(p) = pos.wait_for(lost, Duration::from_millis(100), || shutdown.requested()) {
+            let left = limit.saturating_sub(start.elapsed());
+            if !publisher.wait_for_subscribers(settings.subscribers, left) {
+                return None;
+            }
+            // the position may have moved while the subscribers connected
+            return Some(pos.latest().map_or(p.next_seq, |q| q.next_seq));
+        }
+        if shutdown.requested() || start.elapsed() >= limit {
+            return None;
+        }
+        // a consumer that died leaves its port registered until someone cleans it up
+        if last_cleanup.elapsed() > Duration::from_millis(500) {
+            let _ = cleanup_dead_nodes();
+            last_cleanup = Instant::now();
+        }
     }
 }
 
@@ -387,6 +482,7 @@ fn outcome(
         },
         acknowledged: None,
         notes,
+        resumes: 0,
     }
 }
 
@@ -404,6 +500,8 @@ mod tests {
             subscribers: 0,
             wait_timeout: Duration::from_secs(1),
             ack_timeout: Duration::from_secs(1),
+            resume_on_loss: false,
+            reconnect_timeout: None,
         }
     }
 

@@ -3,6 +3,7 @@
 //! | module | what it is |
 //! |---|---|
 //! | [`payload`] | the `#[repr(C)]` sample header and the wire layout of steps and episodes |
+//! | `bridge` | (feature `bridge`) streams across hosts over zenoh: `bridge out`, `bridge in` |
 //! | [`decl`] | a stream's declared dimensions (service attributes), checked on both sides |
 //! | [`node`] | iceoryx2 configuration, the process's node, dead-node cleanup |
 //! | [`service`] | creating/opening a stream's publish-subscribe service |
@@ -13,6 +14,7 @@
 //! | [`monitor`] | ingest thread → channel → solver thread; snapshots; records |
 //! | [`record`] | what the monitor prints (human or JSON) and republishes |
 //! | [`events`] | the `NAME/events` service |
+//! | [`position`] | the `NAME/position` service: where a consumer stands, for producers to resume |
 //! | [`state`] | atomic per-stream snapshots in `--state-dir` |
 //! | [`signal`] | Ctrl-C / SIGTERM as a flag |
 //! | [`latency`] | percentiles of hdrhistogram recordings |
@@ -20,6 +22,8 @@
 //! The transport never looks inside an episode beyond its dimensions: what an episode means is
 //! the sink's business.
 
+#[cfg(feature = "bridge")]
+pub mod bridge;
 pub mod decl;
 pub mod events;
 pub mod feeder;
@@ -27,6 +31,7 @@ pub mod latency;
 pub mod monitor;
 pub mod node;
 pub mod payload;
+pub mod position;
 pub mod publisher;
 pub mod reassembly;
 pub mod record;

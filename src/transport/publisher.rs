@@ -94,12 +94,57 @@ impl StreamPublisher {
         max_steps: usize,
         shutdown: Shutdown,
     ) -> Result<Self> {
+        let slots = (max_steps * decl.width()).max(1);
+        let strategy = AllocationStrategy::Static;
+        Self::build(
+            node,
+            name,
+            decl,
+            feature_names,
+            flow,
+            (slots, strategy),
+            shutdown,
+        )
+    }
+
+    /// A port that republishes samples made elsewhere ([`StreamPublisher::publish_sample`]):
+    /// their size is not known in advance, so its memory grows (powers of two) as needed.
+    pub fn relay(
+        node: &Node<Ipc>,
+        name: &str,
+        decl: StreamDecl,
+        feature_names: &[String],
+        shutdown: Shutdown,
+    ) -> Result<Self> {
+        let slots = (366 * decl.width()).max(1);
+        let strategy = AllocationStrategy::PowerOfTwo;
+        let flow = FlowControl::Block;
+        Self::build(
+            node,
+            name,
+            decl,
+            feature_names,
+            flow,
+            (slots, strategy),
+            shutdown,
+        )
+    }
+
+    fn build(
+        node: &Node<Ipc>,
+        name: &str,
+        decl: StreamDecl,
+        feature_names: &[String],
+        flow: FlowControl,
+        (slots, strategy): (usize, AllocationStrategy),
+        shutdown: Shutdown,
+    ) -> Result<Self> {
         let service = create_or_open(node, name, &decl, feature_names)?;
         let waited = Arc::new(AtomicBool::new(false));
         let mut builder = service
             .publisher_builder()
-            .initial_max_slice_len((max_steps * decl.width()).max(1))
-            .allocation_strategy(AllocationStrategy::Static)
+            .initial_max_slice_len(slots)
+            .allocation_strategy(strategy)
             .max_loaned_samples(2);
         builder = match flow {
             FlowControl::Drop => builder.backpressure_strategy(BackpressureStrategy::DiscardData),
@@ -233,6 +278,28 @@ impl StreamPublisher {
         let mut sample = unsafe { sample.assume_init() };
         sample.user_header_mut().source_ts_ns = now_ns();
         self.send(sample, n as u64)
+    }
+
+    /// Republishes a sample received from elsewhere (a bridge): `header` as it came, but with
+    /// this stream's id, and `values` copied once into loaned memory. The caller has checked
+    /// that the values fit the header (`n_steps × width`).
+    pub fn publish_sample(
+        &mut self,
+        header: &SampleHeader,
+        values: &[f64],
+    ) -> Result<(), PublishError> {
+        let sample = self
+            .publisher
+            .loan_slice_uninit(values.len())
+            .map_err(|e| {
+                Error::Transport(format!("cannot loan a sample on '{}': {e:?}", self.name))
+            })?;
+        let mut sample = sample.write_from_slice(values);
+        *sample.user_header_mut() = SampleHeader {
+            stream_id: self.stream_id,
+            ..*header
+        };
+        self.send(sample, u64::from(header.n_steps))
     }
 
     /// Tells consumers that everything was published; `next_seq` is the sequence number the

@@ -179,6 +179,18 @@ impl Reassembler {
         self.committed
     }
 
+    /// The next step this stream needs from its producer so that nothing is lost and nothing
+    /// duplicated: inside the episode in progress while its first steps are held, otherwise the
+    /// first step after the last finished episode (what [`crate::transport::position`]
+    /// publishes as `next_seq`).
+    pub fn next_needed_seq(&self) -> u64 {
+        match &self.partial {
+            Some(p) if p.broken.is_some() => self.committed,
+            _ if self.awaiting_rewind => self.committed,
+            _ => self.expected,
+        }
+    }
+
     /// Takes one sample: header `h` and its values.
     pub fn accept(&mut self, h: &SampleHeader, values: &[f64], out: &mut Vec<Reassembled>) {
         self.counters.samples += 1;

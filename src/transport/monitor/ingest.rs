@@ -11,10 +11,11 @@ use iceoryx2::node::Node;
 use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::prelude::PortFactory as _;
 
-use super::{histogram, MonitorSettings, Work};
+use super::{histogram, Decided, MonitorSettings, Work};
 use crate::error::{Error, Result};
 use crate::transport::node::Ipc;
 use crate::transport::payload::{now_ns, SampleHeader};
+use crate::transport::position::{PositionPublisher, DURABLE, ENDED};
 use crate::transport::reassembly::{Reassembled, Reassembler};
 use crate::transport::record::Record;
 use crate::transport::service::{self, StreamService};
@@ -26,6 +27,21 @@ pub(super) struct Port {
     service: StreamService,
     subscriber: Subscriber<Ipc, [f64], SampleHeader>,
     reassembler: Reassembler,
+    /// `NAME/position`: where this stream stands, for its producer to resume by itself.
+    position: PositionPublisher,
+}
+
+impl Port {
+    /// Publishes where the stream stands (when it changed, and at every heartbeat).
+    fn publish_position(&mut self, decided: &Decided, idx: usize, force: bool) {
+        let r = &self.reassembler;
+        let mut flags = if decided.durable { DURABLE } else { 0 };
+        if r.ended() {
+            flags |= ENDED;
+        }
+        self.position
+            .update(r.next_needed_seq(), decided.get(idx), flags, force);
+    }
 }
 
 pub(super) struct IngestStream {
@@ -102,6 +118,7 @@ pub(super) fn ingest(
     node: &Node<Ipc>,
     streams: &mut [IngestStream],
     tx: &Sender<Work>,
+    decided: &Decided,
     shutdown: &Shutdown,
 ) -> Result<(u64, u64, Histogram<u64>)> {
     let mut hist = histogram();
@@ -120,7 +137,7 @@ pub(super) fn ingest(
             }
             let Some(port) = &mut s.port else {
                 if Instant::now() >= s.next_try {
-                    open_stream(idx, s, node, tx)?;
+                    open_stream(idx, s, node, tx, decided)?;
                 }
                 continue;
             };
@@ -149,6 +166,7 @@ pub(super) fn ingest(
                     forward(idx, std::mem::take(&mut out), &port.reassembler, tx);
                 }
             }
+            port.publish_position(decided, idx, false);
         }
         if got {
             idle_since = Instant::now();
@@ -211,6 +229,7 @@ fn open_stream(
     s: &mut IngestStream,
     node: &Node<Ipc>,
     tx: &Sender<Work>,
+    decided: &Decided,
 ) -> Result<()> {
     let Some((service, decl)) = service::open(node, &s.name)? else {
         if !s.announced_wait {
@@ -255,7 +274,8 @@ fn open_stream(
         resume_seq,
         snapshot: s.snapshot.clone(),
     });
-    s.port = Some(Port {
+    decided.set(idx, resume_seq);
+    let mut port = Port {
         service,
         subscriber,
         reassembler: if s.snapshot.is_some() {
@@ -263,6 +283,9 @@ fn open_stream(
         } else {
             Reassembler::new(&s.name, decl, resume_seq, counters)
         },
-    });
+        position: PositionPublisher::new(node, &s.name, decided.instance)?,
+    };
+    port.publish_position(decided, idx, true);
+    s.port = Some(port);
     Ok(())
 }

@@ -15,12 +15,14 @@
 //! | `solver.rs` | the solver thread: sinks, snapshots in the state dir, records and events |
 //! | `mod.rs` | [`run`]: the two threads and the channel between them; what a run returns |
 
+use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::Arc;
 use std::thread;
 
 use hdrhistogram::Histogram;
 
 use super::node::{cleanup_dead_nodes, create_node};
+use super::position;
 use super::reassembly::{CompletedEpisode, StreamCounters, StreamReport};
 use super::record::{Output, Record};
 use super::signal::Shutdown;
@@ -69,6 +71,35 @@ pub struct MonitorOutcome {
     pub measurements: Option<Measurements>,
 }
 
+/// How far the solver has decided each stream (its `next_seq` after the last decided episode,
+/// on disk with a state dir): written by the solver thread, published by ingest on
+/// `NAME/position`.
+pub(super) struct Decided {
+    seqs: Vec<AtomicU64>,
+    /// Whether the decided positions are in a state dir.
+    durable: bool,
+    /// This monitor run ([`position::instance_id`]).
+    instance: u64,
+}
+
+impl Decided {
+    fn new(n: usize, durable: bool) -> Self {
+        Decided {
+            seqs: (0..n).map(|_| AtomicU64::new(0)).collect(),
+            durable,
+            instance: position::instance_id(),
+        }
+    }
+
+    fn get(&self, idx: usize) -> u64 {
+        self.seqs[idx].load(Ordering::Acquire)
+    }
+
+    fn set(&self, idx: usize, seq: u64) {
+        self.seqs[idx].store(seq, Ordering::Release);
+    }
+}
+
 fn histogram() -> Histogram<u64> {
     Histogram::new_with_bounds(1, 60_000_000_000, 3).expect("valid histogram bounds")
 }
@@ -111,6 +142,10 @@ pub fn run(
     let cleaned = cleanup_dead_nodes()?;
     let node = create_node("regimewatch-monitor")?;
     let (tx, rx) = crossbeam_channel::unbounded::<Work>();
+    let decided = Arc::new(Decided::new(
+        settings.services.len(),
+        settings.state_dir.is_some(),
+    ));
     if cleaned > 0 {
         let _ = tx.send(Work::Record(Record::cleaned(cleaned)));
     }
@@ -118,10 +153,11 @@ pub fn run(
         let settings = settings.clone();
         let factory = Arc::clone(&factory);
         let shutdown = shutdown.clone();
+        let decided = Arc::clone(&decided);
         thread::Builder::new()
             .name("regimewatch-solver".into())
             .spawn(move || {
-                let result = solver::solve(settings, factory, output, rx);
+                let result = solver::solve(settings, factory, output, rx, &decided);
                 if result.is_err() {
                     shutdown.request(); // stop ingest: nothing would decide its episodes
                 }
@@ -129,7 +165,7 @@ pub fn run(
             })
             .map_err(|e| Error::io("cannot start the solver thread", e))?
     };
-    let ingest = ingest::ingest(settings, &node, &mut streams, &tx, &shutdown);
+    let ingest = ingest::ingest(settings, &node, &mut streams, &tx, &decided, &shutdown);
     if ingest.is_err() {
         shutdown.request();
     }

@@ -9,7 +9,7 @@ use std::time::{Duration, Instant};
 use crossbeam_channel::Receiver;
 use hdrhistogram::Histogram;
 
-use super::{histogram, MonitorSettings, StreamOutcome, Work};
+use super::{histogram, Decided, MonitorSettings, StreamOutcome, Work};
 use crate::error::{Error, Result};
 use crate::transport::events::EventPublisher;
 use crate::transport::node::create_node;
@@ -37,6 +37,7 @@ pub(super) fn solve(
     factory: Arc<dyn SinkFactory>,
     mut output: Output,
     rx: Receiver<Work>,
+    decided: &Decided,
 ) -> SolverResult {
     let node = if settings.publish_events {
         Some(create_node("regimewatch-monitor-events")?)
@@ -143,9 +144,9 @@ pub(super) fn solve(
                 };
                 let steps = episode.len();
                 let started = Instant::now();
-                let decided = s.sink.on_episode(&meta, episode);
+                let result = s.sink.on_episode(&meta, episode);
                 let _ = sink_hist.record((started.elapsed().as_nanos() as u64).max(1));
-                let events = match decided {
+                let events = match result {
                     Ok(events) => events,
                     Err(e) => {
                         let r = Record::sink_failed(&s.info.service, &meta, &e.to_string());
@@ -169,6 +170,7 @@ pub(super) fn solve(
                     };
                     state::save(dir, &snap)?;
                 }
+                decided.set(idx, s.next_seq);
                 let decision_ns = now_ns().saturating_sub(end_ts_ns).max(1);
                 let _ = hist.record(decision_ns);
                 for e in &events {
