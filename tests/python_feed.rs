@@ -101,7 +101,15 @@ struct Monitor {
 }
 
 impl Monitor {
+    /// A new monitor, once it says it waits for the stream.
     fn start(service: &str, extra: &[&str]) -> Self {
+        let mut m = Self::spawn(service, extra);
+        m.wait_for("waiting", |v| v["event"] == "waiting");
+        m
+    }
+
+    /// A monitor (which may open the stream at once: no `waiting` record).
+    fn spawn(service: &str, extra: &[&str]) -> Self {
         let mut child = Command::new(BIN)
             .args(["monitor", "--json", "--until-end", "--service", service])
             .args(extra)
@@ -120,13 +128,11 @@ impl Monitor {
                 }
             }
         });
-        let mut m = Monitor {
+        Monitor {
             child,
             lines,
             seen: Vec::new(),
-        };
-        m.wait_for("waiting", |v| v["event"] == "waiting");
-        m
+        }
     }
 
     fn wait_for(&mut self, what: &str, pred: impl Fn(&Value) -> bool) -> Value {
@@ -376,5 +382,51 @@ fn the_python_producer_refuses_other_dimensions_and_bad_folders() {
         err.contains("missing states.npy") && err.contains("regimewatch export"),
         "{err}"
     );
+    cleanup_dead_nodes().unwrap();
+}
+
+/// Unattended: the monitor is SIGKILLed mid-record and restarted from its state dir; feed.py
+/// (default `--on-loss wait`) learns from `NAME/position` where the new monitor stands and
+/// resumes there by itself: every water year once, in order, and no step sent twice.
+#[test]
+fn an_unattended_python_producer_resumes_where_the_restarted_monitor_stands() {
+    require_python!("an_unattended_python_producer_resumes_where_the_restarted_monitor_stands");
+    let dir = Scratch::new("py-unattended");
+    let state = dir.0.join("state");
+    let state_s = state.to_str().unwrap();
+    let s = unique("unattended");
+    let mut m1 = Monitor::start(&s, &["--sink", "count", "--state-dir", state_s]);
+    let mut child = Command::new("python3")
+        .arg(root().join("examples/python/feed.py"))
+        .arg("--data")
+        .arg(nimrod())
+        .args(["--service", &s, "--regimewatch", BIN, "--rate", "15000"])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    m1.wait_for("20 water years decided", |v| {
+        v["event"] == "episode" && v["episode"] == 19
+    });
+    drop(m1); // SIGKILL
+    let m2 = Monitor::spawn(&s, &["--sink", "count", "--state-dir", state_s]);
+    wait(&mut child, "feed.py");
+    let out = child.wait_with_output().unwrap();
+    assert!(out.status.success(), "feed.py: {}", text(&out.stderr));
+    let sum = feed_summary(&out);
+    assert_eq!(sum["resumes"], 1, "{sum}");
+    assert_eq!(sum["acknowledged"], true, "{sum}");
+    let (records, _) = m2.finish();
+    let c = &summary(&records, &s)["counters"];
+    assert_eq!(c["duplicate_steps"], 0, "{c}");
+    assert_eq!(c["gaps"], 0, "{c}");
+    assert_eq!(c["incomplete_episodes"], 0, "{c}");
+    let seen = seen(&records, &s);
+    let labels: Vec<String> = seen
+        .iter()
+        .map(|v| v["label"].as_str().unwrap().to_string())
+        .collect();
+    let years: Vec<String> = (1945..=2019).map(|y| y.to_string()).collect();
+    assert_eq!(labels, years, "every kept water year once, in order");
     cleanup_dead_nodes().unwrap();
 }

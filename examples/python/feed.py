@@ -49,6 +49,8 @@ KEYS = (
     "regimewatch.gamma",
 )
 KEY_FEATURE_NAMES = "regimewatch.feature_names"
+# position.rs: NAME/position, where the consumer stands (for resuming by itself)
+POSITION_TYPE_NAME = "regimewatch::Position/1"
 EXPORT_FILES = ("states.npy", "actions.npy", "reward_features.npy", "episodes.npy", "stream.json")
 
 
@@ -71,6 +73,23 @@ class SampleHeader(ctypes.Structure):
     def type_name():
         """The name iceoryx2 compares with the Rust `#[type_name(...)]`."""
         return HEADER_TYPE_NAME
+
+
+class Position(ctypes.Structure):
+    """`Position` of src/transport/position.rs: #[repr(C)], 40 bytes, aligned to 8."""
+
+    _fields_ = [
+        ("stream_id", ctypes.c_uint64),
+        ("instance", ctypes.c_uint64),
+        ("next_seq", ctypes.c_uint64),
+        ("decided_seq", ctypes.c_uint64),
+        ("flags", ctypes.c_uint32),
+        ("reserved", ctypes.c_uint32),
+    ]
+
+    @staticmethod
+    def type_name():
+        return POSITION_TYPE_NAME
 
 
 def stream_id(service):
@@ -319,6 +338,37 @@ def events_subscriber(iox2, node, service):
     return ev, ev.subscriber_builder().history_request(EVENT_HISTORY).create()
 
 
+def position_subscriber(iox2, node, service):
+    """position.rs: NAME/position, one `Position`, safe overflow, history 1."""
+    pos = (
+        node.service_builder(iox2.ServiceName.new(service + "/position"))
+        .publish_subscribe(Position)
+        .enable_safe_overflow(True)
+        .subscriber_max_buffer_size(4)
+        .history_size(1)
+        .max_publishers(4)
+        .max_subscribers(8)
+        .open_or_create()
+    )
+    return pos, pos.subscriber_builder().history_request(1).create()
+
+
+class Positions:
+    """The newest position of this stream's consumer seen so far."""
+
+    def __init__(self, sub, sid):
+        self.sub, self.sid, self.latest = sub, sid, None
+
+    def read(self):
+        while True:
+            sample = self.sub.receive()
+            if sample is None:
+                return self.latest
+            p = sample.payload().contents
+            if p.stream_id == self.sid:
+                self.latest = (p.instance, p.next_seq)
+
+
 def receive_event(sub):
     sample = sub.receive()
     if sample is None:
@@ -349,6 +399,11 @@ def parse_args(argv):
     p.add_argument("--wait-timeout", type=float, default=60.0, help="seconds to wait for them")
     p.add_argument("--ack-timeout", type=float, default=5.0,
                    help="seconds to wait for a monitor to acknowledge the end of stream")
+    p.add_argument("--on-loss", choices=("wait", "stop"), default="wait",
+                   help="when the monitor disappears: wait for it to come back and resume where "
+                        "it stands (default), or stop")
+    p.add_argument("--reconnect-timeout", type=float,
+                   help="with --on-loss wait: give up after this many seconds (default: never)")
     p.add_argument("--regimewatch", help="the regimewatch binary (to export a CSV file)")
     a = p.parse_args(argv)
     if a.rate is not None and not (a.rate > 0 and a.rate != float("inf")):
@@ -357,6 +412,8 @@ def parse_args(argv):
         p.error("--from-seq and --subscribers must be non-negative")
     if not (a.wait_timeout >= 0 and a.ack_timeout >= 0):
         p.error("--wait-timeout and --ack-timeout must be non-negative seconds")
+    if a.reconnect_timeout is not None and not a.reconnect_timeout >= 0:
+        p.error("--reconnect-timeout must be non-negative seconds")
     return a
 
 
@@ -414,6 +471,7 @@ def feed(a):
     )
     sid = stream_id(a.service)
     stats = {"samples": 0, "steps": 0, "dropped": 0}
+    resumes = 0
     start = time.monotonic()
 
     def outcome(end, next_seq, acknowledged=None):
@@ -422,7 +480,7 @@ def feed(a):
             "service": a.service, "end": end, "stats": dict(stats), "next_seq": next_seq,
             "total_steps": total, "elapsed_s": elapsed,
             "rate_per_s": stats["samples"] / elapsed if elapsed > 0 else 0.0,
-            "acknowledged": acknowledged, "notes": notes,
+            "acknowledged": acknowledged, "notes": notes, "resumes": resumes,
         }
 
     def subscribers():
@@ -448,6 +506,27 @@ def feed(a):
             time.sleep(0.001)
         while receive_event(events) is not None:  # earlier runs' history
             pass
+    positions = None
+    if a.subscribers > 0 and a.on_loss == "wait":
+        _pos_service, sub = position_subscriber(iox2, node, a.service)
+        positions = Positions(sub, sid)
+        positions.read()
+
+    def wait_for_consumer():
+        """After a loss: the seq a consumer of a new run stands at, or None (timed out)."""
+        lost = (positions.read() or (None, None))[0]
+        limit = a.reconnect_timeout
+        began = last_cleanup = time.monotonic()
+        while limit is None or time.monotonic() - began < limit:
+            p = positions.read()
+            if p is not None and p[0] != lost and subscribers() >= a.subscribers:
+                time.sleep(0.02)  # let the new subscriber connect to this publisher
+                return positions.read()[1]
+            if time.monotonic() - last_cleanup > 0.5:
+                node.try_cleanup_dead_nodes()  # the dead consumer's port, if nobody did
+                last_cleanup = time.monotonic()
+            time.sleep(0.002)
+        return None
 
     def send(header_fields, lo, hi):
         n = hi - lo
@@ -470,14 +549,17 @@ def feed(a):
 
     interval = 1.0 / a.rate if a.rate else None
     sent = 0
-    try:
+
+    def publish_from(from_seq):
+        """Publishes from `from_seq` to the end of stream; None, or the seq after a loss."""
+        nonlocal sent
         for e, (s, t) in enumerate(ranges):
-            if t <= a.from_seq:
+            if t <= from_seq:
                 continue
-            first_t = max(a.from_seq - s, 0)
-            if first_t > 0:
+            first_t = max(from_seq - s, 0)
+            if first_t > 0 and from_seq == a.from_seq:
                 notes.append(
-                    f"seq {a.from_seq} is step {first_t} of episode {e} (which starts at seq "
+                    f"seq {from_seq} is step {first_t} of episode {e} (which starts at seq "
                     f"{s}): consumers drop that partial episode; starting from seq {s} would "
                     f"resend it whole"
                 )
@@ -494,10 +576,32 @@ def feed(a):
                     "flags": END_OF_EPISODE if hi == t else 0, "label": labels[e],
                 }, lo, hi)
                 if watched and count < watched:
-                    return outcome("subscriber_lost", hi), 1
-        send({"seq": total, "flags": END_OF_STREAM}, 0, 0)
+                    return hi
+        if send({"seq": total, "flags": END_OF_STREAM}, 0, 0) < watched:
+            return total
+        return None
+
+    from_seq = a.from_seq
+    try:
+        while (lost_at := publish_from(from_seq)) is not None:
+            if positions is None:
+                return outcome("subscriber_lost", lost_at), 1
+            seq = wait_for_consumer()
+            if seq is None:
+                notes.append(f"no consumer came back within {a.reconnect_timeout:.1f} s")
+                return outcome("subscriber_lost", lost_at), 1
+            if seq > total:
+                raise Failure(f"the consumer of '{a.service}' asks for seq {seq}, past the end "
+                              f"of the data ({total} steps): it was fed other data")
+            notes.append(f"the consumer was lost after seq {max(lost_at - 1, 0)}; a new one "
+                         f"stands at seq {seq}: resumed there")
+            resumes += 1
+            from_seq = seq
+            watched = subscribers()
+            while events is not None and receive_event(events) is not None:
+                pass
     except KeyboardInterrupt:
-        return outcome("interrupted", a.from_seq + stats["steps"]), 130
+        return outcome("interrupted", from_seq + stats["steps"]), 130
     if stats["dropped"] > 0:
         notes.append(
             f"{stats['dropped']} deliveries did not reach a subscriber that was registered but "
