@@ -7,7 +7,8 @@
 //! ```
 //!
 //! The monitor's final segmentation must equal the batch search on the same table, with every
-//! year processed once, even though each bridge is SIGKILLed and restarted mid-stream.
+//! year processed once, even though each bridge, and then the monitor, is SIGKILLed and
+//! restarted mid-stream (the monitor from its state dir; the feed is never touched).
 //!
 //! Mount namespaces need root (CAP_SYS_ADMIN): elsewhere the test prints `SKIPPED` and
 //! asserts nothing.
@@ -211,7 +212,7 @@ fn batch(table: &Path) -> (Vec<String>, Value) {
 }
 
 #[test]
-fn a_stream_crosses_two_hosts_and_survives_killing_either_bridge() {
+fn a_stream_crosses_two_hosts_and_survives_killing_either_bridge_and_the_monitor() {
     let (a, b) = match (Host::new("A"), Host::new("B")) {
         (Ok(a), Ok(b)) => (a, b),
         (Err(e), _) | (_, Err(e)) => {
@@ -265,9 +266,11 @@ fn a_stream_crosses_two_hosts_and_survives_killing_either_bridge() {
     ]);
     let mut records = Lines::of(&mut monitor);
     records.wait_for("the monitor waiting", |v| v["event"] == "waiting");
-    let mut bin = bridge_in();
-    // host A: bridge out and an unattended feed, one step (one day) per sample
+    // host A: bridge out, started before bridge in listens (it must keep trying), and an
+    // unattended feed, one step (one day) per sample
     let mut bout = bridge_out();
+    std::thread::sleep(Duration::from_secs(1));
+    let mut bin = bridge_in();
     let feed = a.spawn(&[
         "feed",
         "--data",
@@ -293,6 +296,24 @@ fn a_stream_crosses_two_hosts_and_survives_killing_either_bridge() {
     let err = kill9(bin);
     eprintln!("bridge in (killed) said:\n{err}");
     bin = bridge_in();
+    // and the monitor during episode 10: restarted from its state dir, nobody touches host A
+    records.wait_for("episode 9 decided", |v| {
+        v["event"] == "episode" && v["episode"] == 9
+    });
+    let err = kill9(monitor);
+    eprintln!("the monitor (killed) said:\n{err}");
+    let mut monitor = b.spawn(&[
+        "monitor",
+        "--json",
+        "--service",
+        s,
+        "--state-dir",
+        state_s,
+        "--until-end",
+    ]);
+    let mut records = Lines::of(&mut monitor);
+    let open = records.wait_for("the stream reopened", |v| v["event"] == "stream_open");
+    assert!(open["episodes_processed"].as_u64().unwrap() >= 10, "{open}");
 
     let (ok, out, err) = wait_output(feed, "the feed", LONG);
     assert!(ok, "feed: {out} / {err}");

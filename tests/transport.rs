@@ -188,6 +188,7 @@ fn counting_monitor(
         publish_events: true,
         measure: false,
         spin,
+        ingest_cpu: None,
     };
     thread::spawn(move || {
         monitor::run(

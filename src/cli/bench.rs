@@ -38,7 +38,7 @@ pub struct BenchArgs {
 #[derive(Debug, clap::Subcommand)]
 enum BenchCommand {
     /// Publish → ingest and end-of-episode → decision latency between two processes.
-    Latency(LatencyArgs),
+    Latency(Box<LatencyArgs>),
     /// Confirmed alarms and weight intervals on seeded histories with a known truth
     /// (docs/detection.md).
     Detection(DetectionArgs),
@@ -71,6 +71,9 @@ struct Workload {
     /// history (`--samples` and `--episode-len` are then ignored).
     #[arg(long, value_name = "FILE.csv")]
     como: Option<PathBuf>,
+    /// Pin the producer to this CPU (0-based).
+    #[arg(long, value_name = "CPU")]
+    producer_cpu: Option<usize>,
 }
 
 #[derive(Debug, clap::Args)]
@@ -89,6 +92,9 @@ struct LatencyArgs {
     /// The monitor's ingest busy-polls (`monitor --spin`).
     #[arg(long)]
     spin: bool,
+    /// Pin the monitor's ingest thread to this CPU (`monitor --ingest-cpu`).
+    #[arg(long, value_name = "CPU")]
+    ingest_cpu: Option<usize>,
     /// The path measured: `shm` (producer → monitor over iceoryx2) or `zenoh` (producer →
     /// `bridge out` → zenoh over TCP on loopback → `bridge in` → monitor, three processes
     /// besides the monitor).
@@ -216,7 +222,7 @@ struct ProducerArgs {
 /// Runs `regimewatch bench`.
 pub fn run(args: BenchArgs) -> anyhow::Result<()> {
     match args.command {
-        BenchCommand::Latency(a) => latency(a),
+        BenchCommand::Latency(a) => latency(*a),
         BenchCommand::Detection(a) => detection(a),
         BenchCommand::Dashboard(a) => super::bench_dashboard::run(a),
         BenchCommand::Producer(a) => producer(a),
@@ -274,6 +280,9 @@ fn como(path: &Path) -> anyhow::Result<Dataset> {
 
 fn producer(a: ProducerArgs) -> anyhow::Result<()> {
     let shutdown = Shutdown::on_signals()?;
+    if let Some(cpu) = a.work.producer_cpu {
+        regimewatch::transport::cpu::pin_current_thread(cpu)?;
+    }
     let dataset = match &a.work.como {
         Some(path) => como(path)?,
         None => synthetic(a.work.samples, a.work.episode_len)?,
@@ -380,6 +389,9 @@ fn latency(a: LatencyArgs) -> anyhow::Result<()> {
     if let Some(path) = &w.como {
         cmd.arg("--como").arg(path);
     }
+    if let Some(cpu) = w.producer_cpu {
+        cmd.args(["--producer-cpu", &cpu.to_string()]);
+    }
     let child = cmd.spawn().context("cannot start the producer process")?;
     // the producer runs on its own; if it fails, stop the monitor instead of waiting forever
     let watchdog = {
@@ -399,6 +411,7 @@ fn latency(a: LatencyArgs) -> anyhow::Result<()> {
         publish_events: true,
         measure: true,
         spin: a.spin,
+        ingest_cpu: a.ingest_cpu,
     };
     // The dashboard and its load, attached for the whole run when asked.
     let mut output = Output::discard();

@@ -127,10 +127,14 @@ pub struct MonitorArgs {
     no_events: bool,
     #[command(flatten)]
     http: super::args::HttpArgs,
-    /// Busy-poll the streams: ingest never yields or sleeps, for the lowest publish → ingest
-    /// latency, at the cost of one core at 100% even when idle (docs/monitor.md).
+    /// Busy-poll the streams: ingest never sleeps between polls (it only yields the core to
+    /// other runnable threads), so a sample after a pause is not delayed by a sleep, at the
+    /// cost of most of a core even when idle (docs/monitor.md).
     #[arg(long)]
     spin: bool,
+    /// Pin the ingest thread to this CPU (0-based): with `--spin`, a core kept for it.
+    #[arg(long, value_name = "CPU")]
+    ingest_cpu: Option<usize>,
 }
 
 /// Runs `regimewatch monitor`.
@@ -147,6 +151,7 @@ pub fn run(args: MonitorArgs) -> anyhow::Result<()> {
         publish_events: !args.no_events,
         measure: false,
         spin: args.spin,
+        ingest_cpu: args.ingest_cpu,
     };
     let format = if args.json {
         Format::Json

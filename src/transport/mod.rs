@@ -4,6 +4,7 @@
 //! |---|---|
 //! | [`payload`] | the `#[repr(C)]` sample header and the wire layout of steps and episodes |
 //! | `bridge` | (feature `bridge`) streams across hosts over zenoh: `bridge out`, `bridge in` |
+//! | [`cpu`] | pinning a thread to one CPU (busy-polling on a dedicated core) |
 //! | [`decl`] | a stream's declared dimensions (service attributes), checked on both sides |
 //! | [`node`] | iceoryx2 configuration, the process's node, dead-node cleanup |
 //! | [`service`] | creating/opening a stream's publish-subscribe service |
@@ -24,6 +25,7 @@
 
 #[cfg(feature = "bridge")]
 pub mod bridge;
+pub mod cpu;
 pub mod decl;
 pub mod events;
 pub mod feeder;

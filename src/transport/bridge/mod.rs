@@ -77,7 +77,11 @@ impl ZenohSettings {
                     ("mode", r#""peer""#),
                     ("scouting/multicast/enabled", "false"),
                     ("scouting/gossip/enabled", "false"),
-                    ("connect/timeout_ms", "0"),
+                    // no timeout and no exit on failure: zenoh then keeps trying the endpoints in
+                    // the background (a timeout of 0 would try once and never again, so a bridge
+                    // out started before its bridge in would never connect)
+                    ("connect/timeout_ms", "-1"),
+                    ("connect/exit_on_failure", "false"),
                     (
                         "connect/retry",
                         r#"{ period_init_ms: 200, period_max_ms: 1000, period_increase_factor: 2 }"#,

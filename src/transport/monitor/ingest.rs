@@ -184,7 +184,10 @@ pub(super) fn ingest(
             return Ok((first, last, hist));
         }
         if settings.spin {
-            std::hint::spin_loop();
+            // busy-poll, but hand the core at once to any other runnable thread (the solver,
+            // the producer): on a core of its own this returns at once; on a shared one a pure
+            // spin would hold the core until the scheduler preempts it, milliseconds later
+            thread::yield_now();
         } else if idle < Duration::from_millis(5) {
             thread::yield_now();
         } else {

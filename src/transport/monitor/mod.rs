@@ -165,7 +165,11 @@ pub fn run(
             })
             .map_err(|e| Error::io("cannot start the solver thread", e))?
     };
-    let ingest = ingest::ingest(settings, &node, &mut streams, &tx, &decided, &shutdown);
+    // after the solver thread started, so that only ingest is pinned
+    let ingest = match settings.ingest_cpu.map(super::cpu::pin_current_thread) {
+        Some(Err(e)) => Err(e),
+        _ => ingest::ingest(settings, &node, &mut streams, &tx, &decided, &shutdown),
+    };
     if ingest.is_err() {
         shutdown.request();
     }

@@ -17,9 +17,12 @@ pub struct MonitorSettings {
     pub publish_events: bool,
     /// Record latencies (for `bench latency`).
     pub measure: bool,
-    /// Busy-poll: ingest never yields or sleeps between samples, so it keeps a core to itself
-    /// (lower publish → ingest latency at the cost of 100% of one core, even when idle).
+    /// Busy-poll: ingest never sleeps between polls, it only yields the core to other
+    /// runnable threads (no sleep delays a sample after a pause; most of a core even when idle).
     pub spin: bool,
+    /// Pin the ingest thread (the one that calls [`super::run`]) to this CPU, e.g. a core kept
+    /// free for it (isolcpus); the solver thread is not pinned.
+    pub ingest_cpu: Option<usize>,
 }
 
 impl MonitorSettings {
