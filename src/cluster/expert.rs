@@ -48,7 +48,16 @@ pub struct Expert {
     /// [`MEMO_CAP`] entries.
     /// Behind a mutex so that EM's restarts can run on several threads (one memo shared by
     /// all: an entry is the same whichever thread computed it).
-    memo: Mutex<HashMap<MemoKey, (f64, Option<MemoGrad>)>>,
+    memo: Mutex<HashMap<MemoKey, MemoEntry>>,
+}
+
+/// One memoised evaluation: f_i, and ∇f_i (with ∇²f_i when the objective has it) once asked
+/// for.
+#[derive(Clone, Copy, Debug)]
+struct MemoEntry {
+    value: f64,
+    grad: Option<MemoGrad>,
+    hess: Option<MemoHess>,
 }
 
 /// Entries of an expert's evaluation memo before it is cleared (≈ 2.5 MB per expert).
@@ -57,6 +66,9 @@ pub const MEMO_CAP: usize = 1 << 14;
 /// The memo's key: the bits of ω (q ≤ 8; larger q is not memoised).
 type MemoKey = [u64; 8];
 type MemoGrad = [f64; 8];
+/// ∇²f_i, q×q row-major (memoised for q ≤ [`MEMO_HESS_Q`]).
+type MemoHess = [f64; MEMO_HESS_Q * MEMO_HESS_Q];
+const MEMO_HESS_Q: usize = 4;
 
 fn memo_key(w: &[f64]) -> Option<MemoKey> {
     if w.len() > 8 {
@@ -172,43 +184,101 @@ impl Expert {
         let Some(key) = memo_key(w) else {
             return self.objective.value(w);
         };
-        if let Some(&(v, _)) = self.memo_lock().get(&key) {
-            return v;
+        if let Some(e) = self.memo_lock().get(&key) {
+            return e.value;
         }
         let v = self.objective.value(w);
-        self.remember(key, v, None);
+        self.remember(
+            key,
+            MemoEntry {
+                value: v,
+                grad: None,
+                hess: None,
+            },
+        );
         v
     }
 
     /// f_i(ω) and ∇f_i(ω) into `grad` (memoised; the value is the one [`loss`](Self::loss)
-    /// gives: the objective computes it before, and independently of, the gradient).
+    /// gives: the objective computes it before, and independently of, the gradient). Where the
+    /// objective has an analytic Hessian (q ≤ 4), it is computed and memoised with the
+    /// gradient, for [`loss_hess`](Self::loss_hess): a projected Newton step asks for it at
+    /// the point its line search has just accepted, and it costs a fraction of an evaluation
+    /// there, against a whole one later.
     pub fn loss_grad(&self, w: &[f64], grad: &mut [f64]) -> f64 {
         let q = grad.len();
         let Some(key) = memo_key(w).filter(|_| q <= 8) else {
             return self.objective.value_grad(w, grad);
         };
-        if let Some(&(v, Some(g))) = self.memo_lock().get(&key) {
+        if let Some(&MemoEntry {
+            value,
+            grad: Some(g),
+            ..
+        }) = self.memo_lock().get(&key)
+        {
             grad.copy_from_slice(&g[..q]);
-            return v;
+            return value;
         }
-        let v = self.objective.value_grad(w, grad);
-        let mut g = [0.0; 8];
-        g[..q].copy_from_slice(grad);
-        self.remember(key, v, Some(g));
-        v
+        let e = self.evaluate(w, key, q);
+        grad.copy_from_slice(&e.grad.expect("evaluate fills the gradient")[..q]);
+        e.value
     }
 
-    fn memo_lock(&self) -> std::sync::MutexGuard<'_, HashMap<MemoKey, (f64, Option<MemoGrad>)>> {
+    /// ∇²f_i(ω) into `hess` (q×q row-major), memoised with [`loss_grad`](Self::loss_grad);
+    /// `false` (and `hess` untouched) when the objective has no analytic Hessian (its dense and
+    /// diagonal paths) or q > 4.
+    pub fn loss_hess(&self, w: &[f64], hess: &mut [f64]) -> bool {
+        let q = self.n_features();
+        if !self.objective.has_hessian() || q > MEMO_HESS_Q || hess.len() != q * q {
+            return false;
+        }
+        let Some(key) = memo_key(w) else {
+            return false;
+        };
+        let cached = self.memo_lock().get(&key).and_then(|e| e.hess);
+        let h = match cached {
+            Some(h) => h,
+            None => self
+                .evaluate(w, key, q)
+                .hess
+                .expect("the objective has a Hessian"),
+        };
+        hess.copy_from_slice(&h[..q * q]);
+        true
+    }
+
+    /// f_i, ∇f_i and (where available) ∇²f_i at ω, remembered under `key`.
+    fn evaluate(&self, w: &[f64], key: MemoKey, q: usize) -> MemoEntry {
+        let mut g = [0.0; 8];
+        let (value, hess) = if self.objective.has_hessian() && q <= MEMO_HESS_Q {
+            let mut h = [0.0; MEMO_HESS_Q * MEMO_HESS_Q];
+            let v = self
+                .objective
+                .value_grad_hess(w, &mut g[..q], &mut h[..q * q]);
+            (v, Some(h))
+        } else {
+            (self.objective.value_grad(w, &mut g[..q]), None)
+        };
+        let e = MemoEntry {
+            value,
+            grad: Some(g),
+            hess,
+        };
+        self.remember(key, e);
+        e
+    }
+
+    fn memo_lock(&self) -> std::sync::MutexGuard<'_, HashMap<MemoKey, MemoEntry>> {
         // A poisoned memo still holds only correct entries (each inserted whole).
         self.memo.lock().unwrap_or_else(|e| e.into_inner())
     }
 
-    fn remember(&self, key: MemoKey, v: f64, g: Option<MemoGrad>) {
+    fn remember(&self, key: MemoKey, e: MemoEntry) {
         let mut memo = self.memo_lock();
         if memo.len() >= MEMO_CAP {
             memo.clear();
         }
-        memo.insert(key, (v, g));
+        memo.insert(key, e);
     }
 
     /// f_i at grid point `index` of the search grid, if `w` is that grid's resolution.

@@ -118,6 +118,21 @@ impl SimplexObjective for WeightedSum<'_> {
         }
         v
     }
+
+    fn hessian(&self, w: &[f64], hess: &mut [f64]) -> bool {
+        let q = self.q;
+        let mut hi = vec![0.0; q * q];
+        hess.iter_mut().for_each(|h| *h = 0.0);
+        for &(i, z) in &self.terms {
+            if !self.experts[i].loss_hess(w, &mut hi) {
+                return false;
+            }
+            for (h, x) in hess.iter_mut().zip(&hi) {
+                *h += z * x;
+            }
+        }
+        true
+    }
 }
 
 /// Rank of a composition of n into q parts in [`girl::simplex::grid_points`] order

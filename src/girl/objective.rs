@@ -311,7 +311,29 @@ impl SigmaGirlObjective {
         }
     }
 
+    /// True when [`value_grad_hess`](Self::value_grad_hess) computes the Hessian (the
+    /// low-rank path); elsewhere callers difference the gradient.
+    pub fn has_hessian(&self) -> bool {
+        matches!(self.path, Path::LowRank { .. })
+    }
+
+    /// f(ω), ∇f(ω) into `grad` and, on the low-rank path ([`has_hessian`](Self::has_hessian)),
+    /// ∇²f(ω) into `hess` (q×q row-major; left untouched on the other paths). The value and
+    /// the gradient are the bits [`SimplexObjective::value_grad`] gives: the Hessian is computed
+    /// after them, from their intermediates, and changes neither.
+    ///
+    /// With v_k = Ĵ̄_{:,k} − (∂A/∂ω_k)h (h = A⁻¹g):
+    /// ∂²f/∂ω_k∂ω_l = n [2 v_kᵀA⁻¹v_l − hᵀ(∂²A/∂ω_k∂ω_l)h], every inner product from the Gram
+    /// blocks (see the code), at ≈ 1/5 of an evaluation beyond the gradient.
+    pub fn value_grad_hess(&self, w: &[f64], grad: &mut [f64], hess: &mut [f64]) -> f64 {
+        self.eval_full(w, Some(grad), Some(hess))
+    }
+
     fn eval(&self, w: &[f64], grad: Option<&mut [f64]>) -> f64 {
+        self.eval_full(w, grad, None)
+    }
+
+    fn eval_full(&self, w: &[f64], grad: Option<&mut [f64]>, hess: Option<&mut [f64]>) -> f64 {
         let (n, d, q) = (self.n, self.d, self.q);
         let nf = n as f64;
         let s2: f64 = w.iter().map(|x| x * x).sum();
@@ -327,10 +349,17 @@ impl SigmaGirlObjective {
                     Some(v) => v,
                     None => &mut local,
                 };
-                scratch.resize(n * n + 2 * n, 0.0);
+                let want_hess = hess.is_some() && grad.is_some();
+                // K = ρI + M, factored in place; with a Hessian, M's lower triangle is kept.
+                let keep = if want_hess { n * n } else { 0 };
+                scratch.resize(n * n + 2 * n + keep, 0.0);
                 let (m, rest) = scratch.split_at_mut(n * n);
-                let (b, alpha) = rest.split_at_mut(n);
+                let (b, rest) = rest.split_at_mut(n);
+                let (alpha, m_copy) = rest.split_at_mut(n);
                 self.assemble_m(sym, w, m);
+                if want_hess {
+                    m_copy.copy_from_slice(m);
+                }
                 for i in 0..n {
                     m[i * n + i] += rho;
                 }
@@ -351,6 +380,9 @@ impl SigmaGirlObjective {
                     if let Some(g) = grad {
                         g.iter_mut().for_each(|x| *x = 0.0);
                     }
+                    if let Some(hs) = hess {
+                        hs.iter_mut().for_each(|x| *x = 0.0);
+                    }
                     return f64::INFINITY;
                 }
                 alpha.copy_from_slice(b);
@@ -362,6 +394,8 @@ impl SigmaGirlObjective {
                     // hᵀĴ̄ = [Pω − Σ_l ω_l H^{lk}·α]/c'.
                     let mut rows = vec![0.0; q * n];
                     let mut hj = pw.clone();
+                    // G^{kl}α, kept for the Hessian.
+                    let mut ga = vec![0.0; if want_hess { q * q * n } else { 0 }];
                     for k in 0..q {
                         let rk = &mut rows[k * n..(k + 1) * n];
                         for l in 0..q {
@@ -369,7 +403,11 @@ impl SigmaGirlObjective {
                             let g = &gram[(k * q + l) * n * n..(k * q + l + 1) * n * n];
                             let h = &cross[(k * q + l) * n..(k * q + l + 1) * n];
                             for i in 0..n {
-                                rk[i] += wl * (h[i] - dotp(&g[i * n..(i + 1) * n], alpha));
+                                let t = dotp(&g[i * n..(i + 1) * n], alpha);
+                                if want_hess {
+                                    ga[(k * q + l) * n + i] = t;
+                                }
+                                rk[i] += wl * (h[i] - t);
                             }
                             hj[k] -= wl * dotp(&cross[(l * q + k) * n..(l * q + k + 1) * n], alpha);
                         }
@@ -390,6 +428,19 @@ impl SigmaGirlObjective {
                     for k in 0..q {
                         let dak = 2.0 * self.c * w[k] * hh + 2.0 * self.w * lowrank[k];
                         grad[k] = nf * (2.0 * hj[k] - dak);
+                    }
+                    if let Some(hess) = hess {
+                        let lr = LowRankState {
+                            l: m,
+                            m_lower: m_copy,
+                            alpha,
+                            rows: &rows,
+                            hj: &hj,
+                            ga: &ga,
+                            hh,
+                            cp,
+                        };
+                        self.low_rank_hessian(w, cross, &lr, hess);
                     }
                 }
                 value
@@ -498,6 +549,103 @@ impl SigmaGirlObjective {
                     }
                 }
                 nf * value
+            }
+        }
+    }
+}
+
+/// The low-rank evaluation's intermediates the Hessian reuses.
+struct LowRankState<'a> {
+    /// Cholesky factor of K = ρI + M (lower triangle, n×n).
+    l: &'a [f64],
+    /// M's lower triangle (n×n).
+    m_lower: &'a [f64],
+    /// α = K⁻¹b.
+    alpha: &'a [f64],
+    /// c'·(hᵀY_i)_k, [k][i].
+    rows: &'a [f64],
+    /// hᵀĴ̄_{:,k}.
+    hj: &'a [f64],
+    /// G^{kl}α, [k][l][i].
+    ga: &'a [f64],
+    /// hᵀh.
+    hh: f64,
+    /// c' = c‖ω‖².
+    cp: f64,
+}
+
+impl SigmaGirlObjective {
+    /// ∇²f on the low-rank path. In the d-space of A = c'I + w UUᵀ (U = [Y_1ω … Y_nω],
+    /// Y^{(k)} = [Y_1e_k … Y_ne_k]): s = Uᵀh = α/w (from (ρI + M)α = b), R_k = Y^{(k)ᵀ}h,
+    /// (∂A/∂ω_k)h = 2cω_k h + w(Y^{(k)}s + U R_k), hᵀ(∂²A/∂ω_k∂ω_l)h = 2cδ_kl hᵀh + 2w R_k·R_l,
+    /// v_kᵀA⁻¹v_l = [v_kᵀv_l − t_kᵀK⁻¹t_l]/c' with t_k = Uᵀv_k (Woodbury). Every inner product
+    /// of Ĵ̄_{:,k}, h, Y^{(k)}s and U R_k is one of P, H^{kl}, G^{kl} applied to s or R:
+    /// UᵀY^{(k)}s = Σ_m ω_m G^{mk}s, UᵀĴ̄_{:,k} = Σ_m ω_m H^{mk}, UᵀU R_k = M R_k.
+    fn low_rank_hessian(&self, w: &[f64], cross: &[f64], st: &LowRankState, hess: &mut [f64]) {
+        let (n, q) = (self.n, self.q);
+        let (c, wt, cp, hh) = (self.c, self.w, st.cp, st.hh);
+        let s: Vec<f64> = st.alpha.iter().map(|a| a / wt).collect();
+        let r: Vec<f64> = st.rows.iter().map(|x| x / cp).collect();
+        let rk = |k: usize| &r[k * n..(k + 1) * n];
+        let hkl = |k: usize, l: usize| &cross[(k * q + l) * n..(k * q + l + 1) * n];
+        // G^{kl}s = G^{kl}α / w.
+        let gs = |k: usize, l: usize, i: usize| st.ga[(k * q + l) * n + i] / wt;
+        let mut uys = vec![0.0; q * n];
+        let mut uj = vec![0.0; q * n];
+        let mut mr = vec![0.0; q * n];
+        for k in 0..q {
+            for m in 0..q {
+                let h = hkl(m, k);
+                for i in 0..n {
+                    uys[k * n + i] += w[m] * gs(m, k, i);
+                    uj[k * n + i] += w[m] * h[i];
+                }
+            }
+            // M R_k from M's lower triangle.
+            let rv = rk(k);
+            let out = &mut mr[k * n..(k + 1) * n];
+            for i in 0..n {
+                let row = &st.m_lower[i * n..i * n + i + 1];
+                out[i] += dotp(row, &rv[..=i]);
+                for j in 0..i {
+                    out[j] += row[j] * rv[i];
+                }
+            }
+        }
+        // t_k = Uᵀv_k, then L⁻¹t_k (so t_kᵀK⁻¹t_l = (L⁻¹t_k)·(L⁻¹t_l)).
+        let mut lt = vec![0.0; q * n];
+        for k in 0..q {
+            let t = &mut lt[k * n..(k + 1) * n];
+            for i in 0..n {
+                t[i] = uj[k * n + i]
+                    - 2.0 * c * w[k] * s[i]
+                    - wt * uys[k * n + i]
+                    - wt * mr[k * n + i];
+            }
+            linalg::forward_solve(st.l, n, t);
+        }
+        let rs: Vec<f64> = (0..q).map(|k| dotp(rk(k), &s)).collect();
+        for k in 0..q {
+            for l in k..q {
+                let sgs: f64 = (0..n).map(|i| s[i] * gs(k, l, i)).sum();
+                let vv = self.mean_gram[k * q + l]
+                    - 2.0 * c * (w[l] * st.hj[k] + w[k] * st.hj[l])
+                    - wt * (dotp(&s, hkl(l, k)) + dotp(&s, hkl(k, l)))
+                    - wt * (dotp(rk(l), &uj[k * n..(k + 1) * n])
+                        + dotp(rk(k), &uj[l * n..(l + 1) * n]))
+                    + 4.0 * c * c * w[k] * w[l] * hh
+                    + 4.0 * c * wt * (w[k] * rs[l] + w[l] * rs[k])
+                    + wt * wt * sgs
+                    + wt * wt
+                        * (dotp(&uys[k * n..(k + 1) * n], rk(l))
+                            + dotp(&uys[l * n..(l + 1) * n], rk(k)))
+                    + wt * wt * dotp(rk(k), &mr[l * n..(l + 1) * n]);
+                let tkt = dotp(&lt[k * n..(k + 1) * n], &lt[l * n..(l + 1) * n]);
+                let second =
+                    if k == l { 2.0 * c * hh } else { 0.0 } + 2.0 * wt * dotp(rk(k), rk(l));
+                let h = self.n as f64 * (2.0 * (vv - tkt) / cp - second);
+                hess[k * q + l] = h;
+                hess[l * q + k] = h;
             }
         }
     }
@@ -622,6 +770,60 @@ mod tests {
                         "{kind:?} n={n} d={d} {} f={f} naive={r}",
                         obj.path_name()
                     );
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn hessian_matches_central_differences_of_the_gradient() {
+        // n < d: the low-rank path, the one with an analytic Hessian.
+        for (n, d, q, seed) in [(6usize, 10usize, 3usize, 3u64), (8, 20, 4, 5), (5, 9, 2, 9)] {
+            let jac = random_jacobians(n, d, q, seed);
+            let cen = covariance::centre(&jac);
+            for kind in [CovarianceKind::LedoitWolf, CovarianceKind::Authors] {
+                let cov = covariance::estimate(&jac, &cen, kind, "t").unwrap();
+                let obj = SigmaGirlObjective::new(n, d, q, &cen, &cov);
+                assert!(obj.has_hessian(), "{}", obj.path_name());
+                let mut r = rng::seeded(seed + 100);
+                for _ in 0..4 {
+                    let mut w: Vec<f64> = (0..q).map(|_| 0.05 + rng::uniform(&mut r)).collect();
+                    let sum: f64 = w.iter().sum();
+                    w.iter_mut().for_each(|x| *x /= sum);
+                    let mut g = vec![0.0; q];
+                    let mut hs = vec![f64::NAN; q * q];
+                    let v = obj.value_grad_hess(&w, &mut g, &mut hs);
+                    // Value and gradient: the bits of value_grad.
+                    let mut g2 = vec![0.0; q];
+                    assert_eq!(v.to_bits(), obj.value_grad(&w, &mut g2).to_bits());
+                    assert_eq!(g, g2);
+                    let scale = hs.iter().map(|x| x.abs()).fold(0.0, f64::max).max(1e-12);
+                    for l in 0..q {
+                        let h = 1e-6;
+                        let (mut wp, mut wm) = (w.clone(), w.clone());
+                        wp[l] += h;
+                        wm[l] -= h;
+                        let (mut gp, mut gm) = (vec![0.0; q], vec![0.0; q]);
+                        obj.value_grad(&wp, &mut gp);
+                        obj.value_grad(&wm, &mut gm);
+                        for k in 0..q {
+                            let fd = (gp[k] - gm[k]) / (2.0 * h);
+                            assert!(
+                                (fd - hs[k * q + l]).abs() <= 1e-5 * scale,
+                                "{kind:?} n={n} d={d} q={q} ({k},{l}): analytic {} vs fd {fd}",
+                                hs[k * q + l]
+                            );
+                        }
+                    }
+                    // ∇f is homogeneous of degree −1: ∇²f ω = −∇f.
+                    for k in 0..q {
+                        let hw: f64 = (0..q).map(|l| hs[k * q + l] * w[l]).sum();
+                        assert!(
+                            (hw + g[k]).abs() <= 1e-7 * scale,
+                            "{kind:?} k={k}: {hw} vs {}",
+                            -g[k]
+                        );
+                    }
                 }
             }
         }

@@ -16,7 +16,8 @@
 //!
 //! Projected Newton on the face F = {k : ω_k > 0}: the multiplier of Σω = 1 is λ = mean_F ∇f,
 //! the reduced gradient r_k = ∇f_k − λ (k ∈ F). The Newton step solves H_r p = −r in the
-//! coordinates e_k − e_last (k ∈ F), H_r from central differences of the analytic gradient;
+//! coordinates e_k − e_last (k ∈ F), H_r from the objective's Hessian where it has one
+//! ([`SimplexObjective::hessian`]), else from central differences of the analytic gradient;
 //! a non-positive-definite H_r falls back to steepest descent. A step that reaches the boundary
 //! stops there and drops that coordinate from F. At a stationary point of the face, a zero
 //! coordinate with ∇f_k − λ < 0 (a violated KKT condition) is released into F. The KKT
@@ -34,6 +35,11 @@ pub trait SimplexObjective {
     fn value(&self, w: &[f64]) -> f64;
     /// f(ω), writing ∇f(ω) into `grad`.
     fn value_grad(&self, w: &[f64], grad: &mut [f64]) -> f64;
+    /// ∇²f(ω) into `hess` (q×q row-major), when f has it analytically; `false` (the default)
+    /// makes the refinement difference the gradient instead.
+    fn hessian(&self, _w: &[f64], _hess: &mut [f64]) -> bool {
+        false
+    }
 }
 
 /// Settings of the simplex search.
@@ -354,6 +360,7 @@ fn refine<F: SimplexObjective + ?Sized>(f: &F, w0: &[f64], settings: &SimplexSet
     let mut g = vec![0.0; q];
     let mut gp = vec![0.0; q];
     let mut gm = vec![0.0; q];
+    let mut full_hess = vec![0.0; q * q];
     let mut evaluations = 0;
     let mut fv = f.value_grad(&w, &mut g);
     evaluations += 1;
@@ -414,22 +421,33 @@ fn refine<F: SimplexObjective + ?Sized>(f: &F, w0: &[f64], settings: &SimplexSet
         if r > 0 && !released {
             let h = 1e-6;
             let mut hess = vec![0.0; r * r];
-            let mut wp = w.clone();
-            let mut wm = w.clone();
-            for j in 0..r {
-                wp.copy_from_slice(&w);
-                wm.copy_from_slice(&w);
-                wp[idx[j]] += h;
-                wp[last] -= h;
-                wm[idx[j]] -= h;
-                wm[last] += h;
-                f.value_grad(&wp, &mut gp);
-                f.value_grad(&wm, &mut gm);
-                evaluations += 2;
+            if f.hessian(&w, &mut full_hess) {
+                // b_iᵀ∇²f b_j, b_i = e_{idx[i]} − e_last.
+                let at = |a: usize, b: usize| full_hess[a * q + b];
                 for i in 0..r {
-                    let dp = gp[idx[i]] - gp[last];
-                    let dm = gm[idx[i]] - gm[last];
-                    hess[i * r + j] = (dp - dm) / (2.0 * h);
+                    for j in 0..r {
+                        let (a, b) = (idx[i], idx[j]);
+                        hess[i * r + j] = at(a, b) - at(a, last) - at(last, b) + at(last, last);
+                    }
+                }
+            } else {
+                let mut wp = w.clone();
+                let mut wm = w.clone();
+                for j in 0..r {
+                    wp.copy_from_slice(&w);
+                    wm.copy_from_slice(&w);
+                    wp[idx[j]] += h;
+                    wp[last] -= h;
+                    wm[idx[j]] -= h;
+                    wm[last] += h;
+                    f.value_grad(&wp, &mut gp);
+                    f.value_grad(&wm, &mut gm);
+                    evaluations += 2;
+                    for i in 0..r {
+                        let dp = gp[idx[i]] - gp[last];
+                        let dm = gm[idx[i]] - gm[last];
+                        hess[i * r + j] = (dp - dm) / (2.0 * h);
+                    }
                 }
             }
             // Symmetrise.
