@@ -584,21 +584,28 @@ impl SigmaGirlObjective {
     fn low_rank_hessian(&self, w: &[f64], cross: &[f64], st: &LowRankState, hess: &mut [f64]) {
         let (n, q) = (self.n, self.q);
         let (c, wt, cp, hh) = (self.c, self.w, st.cp, st.hh);
-        let s: Vec<f64> = st.alpha.iter().map(|a| a / wt).collect();
-        let r: Vec<f64> = st.rows.iter().map(|x| x / cp).collect();
+        let alpha = st.alpha;
+        let inv_cp = 1.0 / cp;
+        let r: Vec<f64> = st.rows.iter().map(|x| x * inv_cp).collect();
         let rk = |k: usize| &r[k * n..(k + 1) * n];
         let hkl = |k: usize, l: usize| &cross[(k * q + l) * n..(k * q + l + 1) * n];
-        // G^{kl}s = G^{kl}α / w.
-        let gs = |k: usize, l: usize, i: usize| st.ga[(k * q + l) * n + i] / wt;
-        let mut uys = vec![0.0; q * n];
+        let gakl = |k: usize, l: usize| &st.ga[(k * q + l) * n..(k * q + l + 1) * n];
+        // With s = α/w every w·s is α: a_k = w UᵀY^{(k)}s = Σ_m ω_m G^{mk}α,
+        // uj_k = UᵀĴ̄_{:,k} = Σ_m ω_m H^{mk}, mr_k = M R_k.
+        let mut ak = vec![0.0; q * n];
         let mut uj = vec![0.0; q * n];
         let mut mr = vec![0.0; q * n];
         for k in 0..q {
+            let (a_out, u_out) = (&mut ak[k * n..(k + 1) * n], &mut uj[k * n..(k + 1) * n]);
             for m in 0..q {
-                let h = hkl(m, k);
-                for i in 0..n {
-                    uys[k * n + i] += w[m] * gs(m, k, i);
-                    uj[k * n + i] += w[m] * h[i];
+                let wm = w[m];
+                for ((a, u), (g, h)) in a_out
+                    .iter_mut()
+                    .zip(u_out.iter_mut())
+                    .zip(gakl(m, k).iter().zip(hkl(m, k)))
+                {
+                    *a += wm * g;
+                    *u += wm * h;
                 }
             }
             // M R_k from M's lower triangle.
@@ -607,43 +614,40 @@ impl SigmaGirlObjective {
             for i in 0..n {
                 let row = &st.m_lower[i * n..i * n + i + 1];
                 out[i] += dotp(row, &rv[..=i]);
-                for j in 0..i {
-                    out[j] += row[j] * rv[i];
+                let ri = rv[i];
+                for (o, x) in out[..i].iter_mut().zip(&row[..i]) {
+                    *o += x * ri;
                 }
             }
         }
-        // t_k = Uᵀv_k, then L⁻¹t_k (so t_kᵀK⁻¹t_l = (L⁻¹t_k)·(L⁻¹t_l)).
+        // t_k = Uᵀv_k = uj_k − 2cω_k s − a_k − w mr_k, then L⁻¹t_k (t_kᵀK⁻¹t_l is
+        // (L⁻¹t_k)·(L⁻¹t_l)).
         let mut lt = vec![0.0; q * n];
         for k in 0..q {
             let t = &mut lt[k * n..(k + 1) * n];
+            let f = 2.0 * c * w[k] / wt;
             for i in 0..n {
-                t[i] = uj[k * n + i]
-                    - 2.0 * c * w[k] * s[i]
-                    - wt * uys[k * n + i]
-                    - wt * mr[k * n + i];
+                t[i] = uj[k * n + i] - f * alpha[i] - ak[k * n + i] - wt * mr[k * n + i];
             }
             linalg::forward_solve(st.l, n, t);
         }
-        let rs: Vec<f64> = (0..q).map(|k| dotp(rk(k), &s)).collect();
+        let ra: Vec<f64> = (0..q).map(|k| dotp(rk(k), alpha)).collect();
         for k in 0..q {
             for l in k..q {
-                let sgs: f64 = (0..n).map(|i| s[i] * gs(k, l, i)).sum();
+                // v_kᵀv_l, v_k = Ĵ̄_{:,k} − 2cω_k h − w Y^{(k)}s − w U R_k, term by term.
                 let vv = self.mean_gram[k * q + l]
                     - 2.0 * c * (w[l] * st.hj[k] + w[k] * st.hj[l])
-                    - wt * (dotp(&s, hkl(l, k)) + dotp(&s, hkl(k, l)))
-                    - wt * (dotp(rk(l), &uj[k * n..(k + 1) * n])
-                        + dotp(rk(k), &uj[l * n..(l + 1) * n]))
+                    - (dotp(alpha, hkl(l, k)) + dotp(alpha, hkl(k, l)))
+                    - wt * (dotp(rk(l), part(&uj, k, n)) + dotp(rk(k), part(&uj, l, n)))
                     + 4.0 * c * c * w[k] * w[l] * hh
-                    + 4.0 * c * wt * (w[k] * rs[l] + w[l] * rs[k])
-                    + wt * wt * sgs
-                    + wt * wt
-                        * (dotp(&uys[k * n..(k + 1) * n], rk(l))
-                            + dotp(&uys[l * n..(l + 1) * n], rk(k)))
-                    + wt * wt * dotp(rk(k), &mr[l * n..(l + 1) * n]);
-                let tkt = dotp(&lt[k * n..(k + 1) * n], &lt[l * n..(l + 1) * n]);
+                    + 4.0 * c * (w[k] * ra[l] + w[l] * ra[k])
+                    + dotp(alpha, gakl(k, l))
+                    + wt * (dotp(part(&ak, k, n), rk(l)) + dotp(part(&ak, l, n), rk(k)))
+                    + wt * wt * dotp(rk(k), part(&mr, l, n));
+                let tkt = dotp(part(&lt, k, n), part(&lt, l, n));
                 let second =
                     if k == l { 2.0 * c * hh } else { 0.0 } + 2.0 * wt * dotp(rk(k), rk(l));
-                let h = self.n as f64 * (2.0 * (vv - tkt) / cp - second);
+                let h = self.n as f64 * (2.0 * (vv - tkt) * inv_cp - second);
                 hess[k * q + l] = h;
                 hess[l * q + k] = h;
             }
@@ -668,6 +672,12 @@ impl SimplexObjective for SigmaGirlObjective {
 #[inline]
 fn dotp(a: &[f64], b: &[f64]) -> f64 {
     linalg::dot(a, b)
+}
+
+/// Block k (length n) of a [k][i] array.
+#[inline]
+fn part(v: &[f64], k: usize, n: usize) -> &[f64] {
+    &v[k * n..(k + 1) * n]
 }
 
 /// B ω for q×q B.
