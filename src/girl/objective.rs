@@ -260,24 +260,37 @@ impl SigmaGirlObjective {
     }
 
     /// The lower triangle (diagonal included) of M(ω) = Σ_{k≤l} ω_k ω_l C^{kl} into `m` (n×n
-    /// row-major; the strict upper part is left as zeros — Cholesky reads only the lower
+    /// row-major; the strict upper part is not written — Cholesky reads only the lower
     /// triangle, and `condition_at` mirrors it).
+    #[inline(always)]
     fn assemble_m(&self, sym: &[f64], w: &[f64], m: &mut [f64]) {
         let q = self.q;
         let n = self.n;
-        m.iter_mut().for_each(|x| *x = 0.0);
+        let mut f = [0.0f64; 36];
+        let mut fv;
+        let f: &mut [f64] = if q <= 8 {
+            &mut f[..q * (q + 1) / 2]
+        } else {
+            fv = vec![0.0; q * (q + 1) / 2];
+            &mut fv
+        };
         let mut pk = 0;
         for k in 0..q {
             for l in k..q {
-                let f = w[k] * w[l];
-                let c = &sym[pk * n * n..(pk + 1) * n * n];
-                for i in 0..n {
-                    let row = &mut m[i * n..i * n + i + 1];
-                    for (o, x) in row.iter_mut().zip(&c[i * n..i * n + i + 1]) {
-                        *o += f * x;
-                    }
-                }
+                f[pk] = w[k] * w[l];
                 pk += 1;
+            }
+        }
+        // Row by row, each entry 0 + f_0 c_0 + f_1 c_1 + … in pair order (the order of the
+        // pair-by-pair sweep this replaces, so the same bits); the row stays in L1 meanwhile.
+        for i in 0..n {
+            let row = &mut m[i * n..i * n + i + 1];
+            row.iter_mut().for_each(|x| *x = 0.0);
+            for (p, &fp) in f.iter().enumerate() {
+                let c = &sym[p * n * n + i * n..p * n * n + i * n + i + 1];
+                for (o, x) in row.iter_mut().zip(c) {
+                    *o += fp * x;
+                }
             }
         }
     }
@@ -334,6 +347,24 @@ impl SigmaGirlObjective {
     }
 
     fn eval_full(&self, w: &[f64], grad: Option<&mut [f64]>, hess: Option<&mut [f64]>) -> f64 {
+        #[cfg(target_arch = "x86_64")]
+        if linalg::avx2() {
+            // SAFETY: the CPU has AVX2 (checked just above).
+            return unsafe { self.eval_avx2(w, grad, hess) };
+        }
+        self.eval_portable(w, grad, hess)
+    }
+
+    /// The evaluation compiled with AVX2: the same operations in the same order, so the same
+    /// bits (see [`crate::linalg`]).
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    fn eval_avx2(&self, w: &[f64], grad: Option<&mut [f64]>, hess: Option<&mut [f64]>) -> f64 {
+        self.eval_portable(w, grad, hess)
+    }
+
+    #[inline(always)]
+    fn eval_portable(&self, w: &[f64], grad: Option<&mut [f64]>, hess: Option<&mut [f64]>) -> f64 {
         let (n, d, q) = (self.n, self.d, self.q);
         let nf = n as f64;
         let s2: f64 = w.iter().map(|x| x * x).sum();
@@ -394,20 +425,19 @@ impl SigmaGirlObjective {
                     // hᵀĴ̄ = [Pω − Σ_l ω_l H^{lk}·α]/c'.
                     let mut rows = vec![0.0; q * n];
                     let mut hj = pw.clone();
-                    // G^{kl}α, kept for the Hessian.
-                    let mut ga = vec![0.0; if want_hess { q * q * n } else { 0 }];
+                    // G^{kl}α, [k][l][i] (the Hessian reuses them).
+                    let mut ga = vec![0.0; q * q * n];
                     for k in 0..q {
                         let rk = &mut rows[k * n..(k + 1) * n];
                         for l in 0..q {
                             let wl = w[l];
                             let g = &gram[(k * q + l) * n * n..(k * q + l + 1) * n * n];
                             let h = &cross[(k * q + l) * n..(k * q + l + 1) * n];
+                            // G^{kl}α (each entry the same `dot`).
+                            let t = &mut ga[(k * q + l) * n..(k * q + l + 1) * n];
+                            linalg::gemv(g, alpha, t);
                             for i in 0..n {
-                                let t = dotp(&g[i * n..(i + 1) * n], alpha);
-                                if want_hess {
-                                    ga[(k * q + l) * n + i] = t;
-                                }
-                                rk[i] += wl * (h[i] - t);
+                                rk[i] += wl * (h[i] - t[i]);
                             }
                             hj[k] -= wl * dotp(&cross[(l * q + k) * n..(l * q + k + 1) * n], alpha);
                         }
@@ -581,6 +611,7 @@ impl SigmaGirlObjective {
     /// v_kᵀA⁻¹v_l = [v_kᵀv_l − t_kᵀK⁻¹t_l]/c' with t_k = Uᵀv_k (Woodbury). Every inner product
     /// of Ĵ̄_{:,k}, h, Y^{(k)}s and U R_k is one of P, H^{kl}, G^{kl} applied to s or R:
     /// UᵀY^{(k)}s = Σ_m ω_m G^{mk}s, UᵀĴ̄_{:,k} = Σ_m ω_m H^{mk}, UᵀU R_k = M R_k.
+    #[inline(always)]
     fn low_rank_hessian(&self, w: &[f64], cross: &[f64], st: &LowRankState, hess: &mut [f64]) {
         let (n, q) = (self.n, self.q);
         let (c, wt, cp, hh) = (self.c, self.w, st.cp, st.hh);
@@ -835,6 +866,26 @@ mod tests {
                         );
                     }
                 }
+            }
+        }
+    }
+
+    #[test]
+    fn avx2_and_portable_evaluations_are_the_same_bits() {
+        for &(n, d) in &[(6usize, 10usize), (25, 3)] {
+            let jac = random_jacobians(n, d, 3, 40 + n as u64);
+            let cen = covariance::centre(&jac);
+            for kind in [CovarianceKind::LedoitWolf, CovarianceKind::Diag] {
+                let cov = covariance::estimate(&jac, &cen, kind, "t").unwrap();
+                let obj = SigmaGirlObjective::new(n, d, 3, &cen, &cov);
+                let w = [0.3, 0.45, 0.25];
+                let (mut g1, mut h1) = ([0.0; 3], [0.0; 9]);
+                let (mut g2, mut h2) = ([0.0; 3], [0.0; 9]);
+                let v1 = obj.eval_portable(&w, Some(&mut g1), Some(&mut h1));
+                let v2 = obj.eval_full(&w, Some(&mut g2), Some(&mut h2));
+                assert_eq!(v1.to_bits(), v2.to_bits());
+                assert_eq!(g1.map(f64::to_bits), g2.map(f64::to_bits));
+                assert_eq!(h1.map(f64::to_bits), h2.map(f64::to_bits));
             }
         }
     }
