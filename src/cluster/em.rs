@@ -51,6 +51,19 @@ use crate::rng::{self, Rng};
 /// iterations letting a dead cluster fade.
 pub const MIN_MASS: f64 = 0.05;
 
+/// A soft restart whose intentions and priors come within this (the largest |Δω_jv| and |Δα_j|,
+/// clusters matched greedily) of the end point of a converged restart of an earlier batch
+/// ([`JOIN_BATCH`]) stops and takes that restart's outcome: from there it would only converge
+/// to the same fixed point, to EM's tolerance. On highway (k = 4, 100 restarts) 67 distinct
+/// restarts end at 19 fixed points, and a third of their iterations are spent converging again
+/// to one found before.
+pub const JOIN_TOL: f64 = 1e-4;
+
+/// Soft restarts run in batches of this many, in restart order; a restart may join the end
+/// point of any converged restart of an earlier batch. Fixed (not the thread count), so the
+/// outcome is the same for any number of threads.
+pub const JOIN_BATCH: usize = 8;
+
 /// Which E-step.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
 #[serde(rename_all = "kebab-case")]
@@ -181,6 +194,8 @@ pub struct EmRun {
     pub reseeds: usize,
     /// The experts whose ω̂_i started this restart (empty for random assignments).
     pub start: Vec<usize>,
+    /// The restart whose end point this one reached ([`JOIN_TOL`]) and whose outcome it took.
+    pub joined: Option<usize>,
 }
 
 /// All restarts and the best.
@@ -196,6 +211,8 @@ pub struct EmResult {
     pub converged_restarts: usize,
     /// Restarts answered from an identical earlier start.
     pub repeated_restarts: usize,
+    /// Restarts stopped at the end point of an earlier one ([`JOIN_TOL`]).
+    pub joined_restarts: usize,
     /// M-step solves run and answered from the memo.
     pub mstep_solves: usize,
     pub mstep_hits: usize,
@@ -245,33 +262,35 @@ pub fn em(
         }
         plans.push(Plan::Run(start, Box::new(rng)));
     }
-    let run_one = |start: Vec<usize>, mut rng: Rng, memo: &mut MStep| -> EmRun {
-        if start.is_empty() {
-            let mut z = vec![0.0; m * k];
-            for i in 0..m {
-                let row = &mut z[i * k..(i + 1) * k];
-                row.iter_mut().for_each(|x| *x = rng::uniform(&mut rng));
-                let sum: f64 = row.iter().sum();
-                if sum > 0.0 {
-                    row.iter_mut().for_each(|x| *x /= sum);
-                } else {
-                    row.iter_mut().for_each(|x| *x = 1.0 / k as f64);
+    let run_one =
+        |start: Vec<usize>, mut rng: Rng, memo: &mut MStep, known: &[(usize, EmRun)]| -> EmRun {
+            if start.is_empty() {
+                let mut z = vec![0.0; m * k];
+                for i in 0..m {
+                    let row = &mut z[i * k..(i + 1) * k];
+                    row.iter_mut().for_each(|x| *x = rng::uniform(&mut rng));
+                    let sum: f64 = row.iter().sum();
+                    if sum > 0.0 {
+                        row.iter_mut().for_each(|x| *x /= sum);
+                    } else {
+                        row.iter_mut().for_each(|x| *x = 1.0 / k as f64);
+                    }
                 }
+                let (weights, alpha) = memo.step(experts, &z, k, s, None);
+                run_from(experts, weights, alpha, Vec::new(), s, memo, known)
+            } else {
+                let weights = start
+                    .iter()
+                    .map(|&i| experts[i].individual_weights.clone())
+                    .collect();
+                let alpha = vec![1.0 / k as f64; k];
+                run_from(experts, weights, alpha, start, s, memo, known)
             }
-            let (weights, alpha) = memo.step(experts, &z, k, s, None);
-            run_from(experts, weights, alpha, Vec::new(), s, memo)
-        } else {
-            let weights = start
-                .iter()
-                .map(|&i| experts[i].individual_weights.clone())
-                .collect();
-            let alpha = vec![1.0 / k as f64; k];
-            run_from(experts, weights, alpha, start, s, memo)
-        }
-    };
+        };
     // The distinct restarts. Soft restarts share nothing but the experts' memos (a pure
-    // function's), so they run in parallel and give the same runs for any thread count; hard
-    // M-steps go through the shared group cache, so hard EM runs them in order.
+    // function's) and the end points of earlier batches, so each batch runs in parallel and
+    // gives the same runs for any thread count; hard M-steps go through the shared group
+    // cache, so hard EM runs them in order (and never joins).
     let todo: Vec<(usize, Vec<usize>, Rng)> = plans
         .iter_mut()
         .enumerate()
@@ -282,7 +301,7 @@ pub fn em(
         .collect();
     let (mut solves, mut hits) = (0, 0);
     let mut done: Vec<Option<EmRun>> = (0..s.restarts).map(|_| None).collect();
-    if s.hard || crate::parallel::resolve_threads(s.threads).min(todo.len()) <= 1 {
+    if s.hard {
         let mut memo = MStep {
             simplex,
             cache,
@@ -290,27 +309,34 @@ pub fn em(
             hits: 0,
         };
         for (r, start, rng) in todo {
-            done[r] = Some(run_one(start, rng, &mut memo));
+            done[r] = Some(run_one(start, rng, &mut memo, &[]));
         }
         solves += memo.solves;
         hits += memo.hits;
     } else {
-        let out = crate::parallel::map(todo.len(), s.threads, |t| {
-            let (_, start, rng) = &todo[t];
-            let mut local = GroupCache::new();
-            let mut memo = MStep {
-                simplex,
-                cache: &mut local,
-                solves: 0,
-                hits: 0,
-            };
-            let run = run_one(start.clone(), rng.clone(), &mut memo);
-            (run, memo.solves, memo.hits)
-        });
-        for ((r, _, _), (run, sv, h)) in todo.iter().zip(out) {
-            solves += sv;
-            hits += h;
-            done[*r] = Some(run);
+        // Converged end points so far, in restart order.
+        let mut known: Vec<(usize, EmRun)> = Vec::new();
+        for batch in todo.chunks(JOIN_BATCH) {
+            let out = crate::parallel::map(batch.len(), s.threads, |t| {
+                let (_, start, rng) = &batch[t];
+                let mut local = GroupCache::new();
+                let mut memo = MStep {
+                    simplex,
+                    cache: &mut local,
+                    solves: 0,
+                    hits: 0,
+                };
+                let run = run_one(start.clone(), rng.clone(), &mut memo, &known);
+                (run, memo.solves, memo.hits)
+            });
+            for ((r, _, _), (run, sv, h)) in batch.iter().zip(out) {
+                solves += sv;
+                hits += h;
+                if run.converged && run.joined.is_none() {
+                    known.push((*r, run.clone()));
+                }
+                done[*r] = Some(run);
+            }
         }
     }
     let mut runs: Vec<EmRun> = Vec::with_capacity(s.restarts);
@@ -336,6 +362,7 @@ pub fn em(
         scores: runs.iter().map(|r| r.score).collect(),
         converged_restarts: runs.iter().filter(|r| r.converged).count(),
         repeated_restarts: repeated,
+        joined_restarts: runs.iter().filter(|r| r.joined.is_some()).count(),
         mstep_solves: solves,
         mstep_hits: hits,
         best_restart: best,
@@ -351,6 +378,7 @@ fn run_from(
     start: Vec<usize>,
     s: &EmSettings,
     memo: &mut MStep,
+    known: &[(usize, EmRun)],
 ) -> EmRun {
     let (m, k) = (experts.len(), weights.len());
     let mut prev: Option<Vec<f64>> = None;
@@ -407,6 +435,16 @@ fn run_from(
         prev = Some(z);
         losses = loss_matrix(experts, &weights);
         z = e_step(&losses, &alpha, m, k, s);
+        if let Some((r, end)) = known
+            .iter()
+            .find(|(_, e)| e.converged && near(&weights, &alpha, &e.weights, &e.alpha))
+        {
+            return EmRun {
+                start,
+                joined: Some(*r),
+                ..end.clone()
+            };
+        }
     }
     let log_r = log_r(&losses, &alpha, m, k, s);
     let hard_loss: f64 = (0..m).map(|i| row_min(&losses, i, k)).sum();
@@ -442,7 +480,31 @@ fn run_from(
         converged,
         reseeds,
         start,
+        joined: None,
     }
+}
+
+/// Whether the intentions (ω, α) are within [`JOIN_TOL`] of (ω', α'), each cluster matched to
+/// the nearest unmatched one (greedy: a match found is a true bound; a miss only costs time).
+fn near(w: &[Vec<f64>], a: &[f64], w2: &[Vec<f64>], a2: &[f64]) -> bool {
+    let mut used = vec![false; w2.len()];
+    for (wj, aj) in w.iter().zip(a) {
+        let dist = |h: usize| {
+            w2[h]
+                .iter()
+                .zip(wj)
+                .map(|(x, y)| (x - y).abs())
+                .fold((a2[h] - aj).abs(), f64::max)
+        };
+        let best = (0..w2.len())
+            .filter(|&h| !used[h])
+            .min_by(|&x, &y| dist(x).total_cmp(&dist(y)));
+        match best {
+            Some(h) if dist(h) <= JOIN_TOL => used[h] = true,
+            _ => return false,
+        }
+    }
+    true
 }
 
 fn row_min(l: &[f64], i: usize, k: usize) -> f64 {

@@ -134,6 +134,8 @@ pub struct EmDiagnostics {
     pub converged: bool,
     pub converged_restarts: usize,
     pub repeated_restarts: usize,
+    /// Soft restarts stopped at the end point of an earlier one (`em::JOIN_TOL`).
+    pub joined_restarts: usize,
     pub reseeds: usize,
     pub mstep_solves: usize,
     pub mstep_hits: usize,
@@ -374,6 +376,7 @@ pub fn cluster_with_cache(
         converged: best.converged,
         converged_restarts: run.converged_restarts,
         repeated_restarts: run.repeated_restarts,
+        joined_restarts: run.joined_restarts,
         reseeds: best.reseeds,
         mstep_solves: run.mstep_solves,
         mstep_hits: run.mstep_hits,
