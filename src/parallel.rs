@@ -3,11 +3,13 @@
 //!
 //! [`map`] runs `f(0), …, f(n − 1)` on scoped threads and returns the results in index order.
 //! Every `f(i)` is computed exactly once and independently of the others, so the results do not
-//! depend on the thread count. Indices are interleaved over the workers (worker k takes
-//! k, k + T, k + 2T, …) so that a loop whose cost grows or shrinks with i is shared evenly.
+//! depend on the thread count. Each worker takes the next index not yet taken (one shared
+//! counter), so items of uneven cost are shared evenly: a fixed interleave (worker k takes
+//! k, k + T, …) gave one worker every even EM restart (all k-means++ starts under `mixed`
+//! initialisation) and left the other idle half the time.
 //!
 //! Why not rayon: these loops have tens to hundreds of coarse items, where a work-stealing pool
-//! buys nothing over interleaving, and a few lines on `std::thread::scope` keep the dependency
+//! buys nothing over one shared counter, and a few lines on `std::thread::scope` keep the dependency
 //! tree (and the build on small machines) lean.
 
 /// The worker count for a `threads` setting: `0` means all cores (at least 1).
@@ -27,15 +29,21 @@ pub fn map<T: Send>(n: usize, threads: usize, f: impl Fn(usize) -> T + Sync) -> 
         return (0..n).map(f).collect();
     }
     let f = &f;
+    let next = std::sync::atomic::AtomicUsize::new(0);
+    let next = &next;
     let mut out: Vec<Option<T>> = (0..n).map(|_| None).collect();
     std::thread::scope(|s| {
         let handles: Vec<_> = (0..threads)
-            .map(|k| {
+            .map(|_| {
                 s.spawn(move || {
-                    (k..n)
-                        .step_by(threads)
-                        .map(|i| (i, f(i)))
-                        .collect::<Vec<_>>()
+                    let mut part = Vec::new();
+                    loop {
+                        let i = next.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+                        if i >= n {
+                            break part;
+                        }
+                        part.push((i, f(i)));
+                    }
                 })
             })
             .collect();

@@ -288,6 +288,7 @@ fn parallel_restarts_equal_one_thread_exactly() {
     // Soft restarts run on several threads; the clustering (and every restart's score) must be
     // the one `threads = 1` gives, bit for bit, whatever the thread count. Fresh experts for
     // each run, so that no run is answered from another's evaluation memo.
+    let mut joins = 0;
     for (init, likelihood) in [
         (cluster::Init::Mixed, cluster::Likelihood::Eq11),
         (cluster::Init::RandomAssignment, cluster::Likelihood::Eq11),
@@ -297,7 +298,7 @@ fn parallel_restarts_equal_one_thread_exactly() {
             let (experts, _) = synthetic_experts(3, 3, 0.3, 5);
             let settings = ClusterSettings {
                 em: EmSettings {
-                    restarts: 12,
+                    restarts: 24,
                     init,
                     likelihood,
                     seed: 7,
@@ -306,17 +307,25 @@ fn parallel_restarts_equal_one_thread_exactly() {
                 },
                 ..ClusterSettings::default()
             };
-            serde_json::to_string(&cluster::cluster(&experts, 3, &settings).unwrap()).unwrap()
+            let c = cluster::cluster(&experts, 3, &settings).unwrap();
+            (serde_json::to_string(&c).unwrap(), c.em.joined_restarts)
         };
-        let serial = run(1);
-        for threads in [0, 2, 3, 5] {
+        let (serial, joined) = run(1);
+        joins += joined;
+        // 5 and 8 threads exceed JOIN_LAG: workers wait for the restarts they may join.
+        for threads in [0, 2, 3, 5, 8] {
             assert_eq!(
-                run(threads),
+                run(threads).0,
                 serial,
                 "{init:?} {likelihood:?}, {threads} threads"
             );
         }
     }
+    // The comparison covers restarts that joined an earlier one's end point.
+    assert!(
+        joins > 0,
+        "no restart joined: the test does not cover joining"
+    );
 }
 
 #[test]

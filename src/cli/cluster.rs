@@ -93,6 +93,10 @@ pub struct ClusterArgs {
     json: bool,
 }
 
+/// One expert as loaded: its objective, the warnings of its data, the feature names its data
+/// give.
+type Built = (Expert, Vec<resops::Warning>, Option<Vec<String>>);
+
 fn parse_expert(spec: &str) -> anyhow::Result<(String, PathBuf)> {
     let Some((name, path)) = spec.split_once('=') else {
         bail!("--expert `{spec}`: expected NAME=PATH");
@@ -162,8 +166,11 @@ pub fn run(a: ClusterArgs) -> anyhow::Result<()> {
     if !resops_given && (a.grand.is_some() || a.strict) {
         bail!("--grand and --strict apply to ResOpsUS experts, and no --expert file is one");
     }
-    for (name, path) in &specs {
-        let expert = if a.jacobians {
+    // Each expert loads and builds its objective (own fit, search grid) independently: in
+    // parallel, collected in the order given (the first error in that order is reported).
+    let built = regimewatch::parallel::map(specs.len(), 0, |i| -> anyhow::Result<Built> {
+        let (name, path) = &specs[i];
+        if a.jacobians {
             let file = if path.is_dir() {
                 path.join("jacobians.npy")
             } else {
@@ -174,31 +181,35 @@ pub fn run(a: ClusterArgs) -> anyhow::Result<()> {
                 .filter_zero_params(a.filter_tol)
                 .with_context(|| format!("expert `{name}` ({})", file.display()))?;
             let mut e = Expert::from_jacobians(name, &jac, irl.girl.covariance, &settings.simplex)?;
+            let mut names = None;
             // Feature expectations for the k-means baseline, when the folder also holds the
             // demonstrations and their episode length is known.
             if path.is_dir() && a.episode_len.is_some() && has_dataset(path) {
                 let d = data::load(path, &load)?;
-                feature_names.get_or_insert_with(|| d.feature_names.clone());
+                names = Some(d.feature_names.clone());
                 e.feature_expectations = Some(d.feature_expectations());
             }
-            e
+            Ok((e, Vec::new(), names))
         } else if resops::is_resops_file(path) {
             let r = super::args::load_resops(path, a.grand.clone(), a.strict, a.gamma)
                 .with_context(|| format!("expert `{name}`"))?;
-            feature_names.get_or_insert_with(|| r.dataset.feature_names.clone());
             let e = Expert::from_demonstrations(name, &r.dataset, &irl)
                 .with_context(|| format!("expert `{name}` ({})", path.display()))?;
-            warnings.push((name.clone(), r.warnings));
-            experts.push(e);
-            continue;
+            Ok((e, r.warnings, Some(r.dataset.feature_names.clone())))
         } else {
             let d = data::load(path, &load)?;
-            feature_names.get_or_insert_with(|| d.feature_names.clone());
-            Expert::from_demonstrations(name, &d, &irl)
-                .with_context(|| format!("expert `{name}` ({})", path.display()))?
-        };
-        warnings.push((name.clone(), Vec::new()));
-        experts.push(expert);
+            let e = Expert::from_demonstrations(name, &d, &irl)
+                .with_context(|| format!("expert `{name}` ({})", path.display()))?;
+            Ok((e, Vec::new(), Some(d.feature_names.clone())))
+        }
+    });
+    for ((name, _), b) in specs.iter().zip(built) {
+        let (e, w, names) = b?;
+        if let Some(n) = names {
+            feature_names.get_or_insert(n);
+        }
+        warnings.push((name.clone(), w));
+        experts.push(e);
     }
     let q = experts[0].n_features();
     let feature_names = match &a.feature_names {

@@ -32,10 +32,13 @@
 //! below [`MIN_MASS`] = 0.05 experts while no expert has it as its most likely cluster (in the
 //! hard variant: an empty cluster) is re-seeded at the ω̂_i of the expert worst explained
 //! by the current intentions (largest min_j L_ij) and counted in `reseeds`; terms with
-//! z_ij < 1e-12 · max_i z_ij are dropped from the M-step sum (their share of F_j is below
-//! double precision); M-steps are memoised on the exact bits of z_·j.
+//! z_ij < 1e-8 · max_i z_ij are dropped from the M-step sum (a responsibility EM cannot tell
+//! from 0: it stops at max |Δz| ≤ 1e-7; on highway this drops 16 % of the terms, which were
+//! evaluated at every Newton point); M-steps are memoised on the exact bits of z_·j.
 
 use std::collections::HashMap;
+use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::{Condvar, Mutex};
 
 use serde::{Deserialize, Serialize};
 
@@ -52,17 +55,43 @@ use crate::rng::{self, Rng};
 pub const MIN_MASS: f64 = 0.05;
 
 /// A soft restart whose intentions and priors come within this (the largest |Δω_jv| and |Δα_j|,
-/// clusters matched greedily) of the end point of a converged restart of an earlier batch
-/// ([`JOIN_BATCH`]) stops and takes that restart's outcome: from there it would only converge
+/// clusters matched greedily) of the end point of a converged restart at least
+/// [`JOIN_LAG`] distinct restarts earlier stops and takes that restart's outcome: from there it would only converge
 /// to the same fixed point, to EM's tolerance. On highway (k = 4, 100 restarts) 67 distinct
 /// restarts end at 19 fixed points, and a third of their iterations are spent converging again
 /// to one found before.
 pub const JOIN_TOL: f64 = 1e-4;
 
-/// Soft restarts run in batches of this many, in restart order; a restart may join the end
-/// point of any converged restart of an earlier batch. Fixed (not the thread count), so the
-/// outcome is the same for any number of threads.
-pub const JOIN_BATCH: usize = 8;
+/// A soft restart may join the end point of a converged restart more than this many distinct
+/// restarts before it (in restart order), never a nearer one: the nearer ones may still be
+/// running on other threads. Fixed (not the thread count), so the outcome is the same for any
+/// number of threads; with more threads than this, a worker waits for the restarts it may
+/// join to finish.
+pub const JOIN_LAG: usize = 4;
+
+/// The outcomes of the distinct soft restarts so far (with their M-step counts), and how many
+/// of them, from the first, are all done.
+struct Finished {
+    runs: Vec<Option<(EmRun, usize, usize)>>,
+    done_prefix: usize,
+    /// A worker panicked: nobody waits any more.
+    failed: bool,
+}
+
+/// Marks [`Finished::failed`] and wakes the waiting workers when dropped during a panic.
+struct PanicAlarm<'a> {
+    state: &'a Mutex<Finished>,
+    ready: &'a Condvar,
+}
+
+impl Drop for PanicAlarm<'_> {
+    fn drop(&mut self) {
+        if std::thread::panicking() {
+            self.state.lock().unwrap_or_else(|e| e.into_inner()).failed = true;
+            self.ready.notify_all();
+        }
+    }
+}
 
 /// Which E-step.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
@@ -314,29 +343,81 @@ pub fn em(
         solves += memo.solves;
         hits += memo.hits;
     } else {
-        // Converged end points so far, in restart order.
-        let mut known: Vec<(usize, EmRun)> = Vec::new();
-        for batch in todo.chunks(JOIN_BATCH) {
-            let out = crate::parallel::map(batch.len(), s.threads, |t| {
-                let (_, start, rng) = &batch[t];
-                let mut local = GroupCache::new();
-                let mut memo = MStep {
-                    simplex,
-                    cache: &mut local,
-                    solves: 0,
-                    hits: 0,
-                };
-                let run = run_one(start.clone(), rng.clone(), &mut memo, &known);
-                (run, memo.solves, memo.hits)
-            });
-            for ((r, _, _), (run, sv, h)) in batch.iter().zip(out) {
-                solves += sv;
-                hits += h;
-                if run.converged && run.joined.is_none() {
-                    known.push((*r, run.clone()));
-                }
-                done[*r] = Some(run);
+        // Distinct restart t may join the converged end points of distinct restarts before
+        // t − JOIN_LAG (in restart order), whatever thread ran them: a worker that takes t
+        // waits until those are done (on two threads they always are), so every run, and the
+        // outcome, is the same for any thread count, with no barrier between batches.
+        let n = todo.len();
+        let next = AtomicUsize::new(0);
+        let state = Mutex::new(Finished {
+            runs: (0..n).map(|_| None).collect(),
+            done_prefix: 0,
+            failed: false,
+        });
+        let ready = Condvar::new();
+        let workers = crate::parallel::resolve_threads(s.threads).clamp(1, n.max(1));
+        let work = || loop {
+            let t = next.fetch_add(1, Ordering::Relaxed);
+            if t >= n {
+                break;
             }
+            let need = t.saturating_sub(JOIN_LAG);
+            let known: Vec<(usize, EmRun)> = {
+                let mut st = state.lock().unwrap_or_else(|e| e.into_inner());
+                while st.done_prefix < need && !st.failed {
+                    st = ready.wait(st).unwrap_or_else(|e| e.into_inner());
+                }
+                if st.failed {
+                    // Another worker panicked; the scope re-raises its panic.
+                    break;
+                }
+                st.runs[..need]
+                    .iter()
+                    .zip(&todo)
+                    .filter_map(|(out, (r, _, _))| match out {
+                        Some((run, _, _)) if run.converged && run.joined.is_none() => {
+                            Some((*r, run.clone()))
+                        }
+                        _ => None,
+                    })
+                    .collect()
+            };
+            // A panicking run must not leave the workers that wait for it waiting forever.
+            let alarm = PanicAlarm {
+                state: &state,
+                ready: &ready,
+            };
+            let (_, start, rng) = &todo[t];
+            let mut local = GroupCache::new();
+            let mut memo = MStep {
+                simplex,
+                cache: &mut local,
+                solves: 0,
+                hits: 0,
+            };
+            let run = run_one(start.clone(), rng.clone(), &mut memo, &known);
+            let mut st = state.lock().unwrap_or_else(|e| e.into_inner());
+            st.runs[t] = Some((run, memo.solves, memo.hits));
+            while st.done_prefix < n && st.runs[st.done_prefix].is_some() {
+                st.done_prefix += 1;
+            }
+            drop(st);
+            drop(alarm);
+            ready.notify_all();
+        };
+        std::thread::scope(|sc| {
+            let handles: Vec<_> = (1..workers).map(|_| sc.spawn(work)).collect();
+            work();
+            for h in handles {
+                h.join().unwrap_or_else(|e| std::panic::resume_unwind(e));
+            }
+        });
+        let finished = state.into_inner().unwrap_or_else(|e| e.into_inner());
+        for ((r, _, _), out) in todo.iter().zip(finished.runs) {
+            let (run, sv, h) = out.expect("every distinct restart ran");
+            solves += sv;
+            hits += h;
+            done[*r] = Some(run);
         }
     }
     let mut runs: Vec<EmRun> = Vec::with_capacity(s.restarts);
@@ -613,7 +694,7 @@ impl MStep<'_> {
             let terms: Vec<(usize, f64)> = col
                 .iter()
                 .enumerate()
-                .filter(|&(_, &x)| x > 0.0 && x >= 1e-12 * zmax)
+                .filter(|&(_, &x)| x > 0.0 && x >= 1e-8 * zmax)
                 .map(|(i, &x)| (i, x))
                 .collect();
             if terms.is_empty() {
