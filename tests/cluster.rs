@@ -557,6 +557,91 @@ fn highway_experts(root: &std::path::Path, cov: CovarianceKind) -> Vec<Expert> {
 }
 
 #[test]
+fn highway_soft_em_keeps_the_results_it_had_before_the_speed_ups() {
+    // Soft EM (100 restarts, eq. 11 and the authors' E-step) against the figures the binary
+    // before the analytic Hessian, the AVX2 kernels, joining end points and the 1e-8 term
+    // threshold gave (the speed-ups may move EM's own figures by no more than its tolerance,
+    // max |Δz| ≤ 1e-7, and must leave the reported clustering as it was).
+    let Some(root) = reference_or_skip("highway") else {
+        return;
+    };
+    let experts = highway_experts(&root, CovarianceKind::Authors);
+    let want_groups = [
+        vec!["Alice", "Eve", "Grace"],
+        vec!["Bob", "Carol", "Chuck", "Dan", "Erin"],
+        vec!["Craig"],
+        vec!["Judy"],
+    ];
+    let cases = [
+        (
+            Likelihood::Eq11,
+            -106.61232354901126,
+            [
+                [0.7583534685563538, 0.0, 0.24164653144364617],
+                [0.09115539721863467, 0.0, 0.9088446027813654],
+                [1.0, 0.0, 0.0],
+                [0.19099536261769184, 0.8090046373823082, 0.0],
+            ],
+        ),
+        (
+            Likelihood::Authors,
+            -190.0339704975374,
+            [
+                [0.758142024077795, 0.0, 0.24185797592220504],
+                [0.09116803624366371, 0.0, 0.9088319637563363],
+                [1.0, 0.0, 0.0],
+                [0.18850346819841846, 0.8114965318015815, 0.0],
+            ],
+        ),
+    ];
+    for (likelihood, score, soft_weights) in cases {
+        let settings = ClusterSettings {
+            search: Search::Em,
+            em: EmSettings {
+                restarts: 100,
+                likelihood,
+                ..EmSettings::default()
+            },
+            ..ClusterSettings::default()
+        };
+        let c = cluster::cluster(&experts, 4, &settings).unwrap();
+        let mut groups: Vec<Vec<&str>> = c
+            .clusters
+            .iter()
+            .map(|cl| {
+                let mut m: Vec<&str> = cl.members.iter().map(String::as_str).collect();
+                m.sort();
+                m
+            })
+            .collect();
+        groups.sort();
+        assert_eq!(groups, want_groups, "{likelihood:?}");
+        assert!(
+            (c.total_loss - 190.03085084291533).abs() < 1e-9 * 190.0,
+            "{likelihood:?}: total loss {}",
+            c.total_loss
+        );
+        assert!(
+            (c.em.score - score).abs() < 1e-8 * score.abs(),
+            "{likelihood:?}: EM score {} vs {score}",
+            c.em.score
+        );
+        for w in &soft_weights {
+            let nearest =
+                c.em.weights
+                    .iter()
+                    .map(|v| l1(v, w))
+                    .fold(f64::INFINITY, f64::min);
+            assert!(
+                nearest < 1e-6,
+                "{likelihood:?}: EM ω {w:?} moved by {nearest}"
+            );
+        }
+        assert!(c.em.joined_restarts > 0, "{likelihood:?}: nothing joined");
+    }
+}
+
+#[test]
 fn highway_exact_search_matches_the_published_clusters_with_a_lower_loss() {
     let Some(root) = reference_or_skip("highway") else {
         return;

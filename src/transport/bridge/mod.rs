@@ -13,7 +13,7 @@
 //!   congestion): samples as they came ([`wire`]), and two control frames: *tip* (every
 //!   [`HEARTBEAT`]: the stream's declaration and how far bridge out has sent) and *rewound*
 //!   (the answer to a resume request: from which seq the frames that follow start);
-//! - `position`, bridge in → bridge out: the monitor's [`Position`](super::position::Position)
+//! - `position`, bridge in → bridge out: the monitor's [`Position`]
 //!   and bridge in's resume request (a new `epoch` and `from_seq`), every [`HEARTBEAT`] and
 //!   whenever they change.
 //!
