@@ -317,9 +317,9 @@ pub fn em(
             }
         };
     // The distinct restarts. Soft restarts share nothing but the experts' memos (a pure
-    // function's) and the end points of earlier batches, so each batch runs in parallel and
-    // gives the same runs for any thread count; hard M-steps go through the shared group
-    // cache, so hard EM runs them in order (and never joins).
+    // function's) and the end points of restarts at least JOIN_LAG earlier, so they run in
+    // parallel and give the same runs for any thread count; hard M-steps go through the shared
+    // group cache, so hard EM runs them in order (and never joins).
     let todo: Vec<(usize, Vec<usize>, Rng)> = plans
         .iter_mut()
         .enumerate()
@@ -346,7 +346,7 @@ pub fn em(
         // Distinct restart t may join the converged end points of distinct restarts before
         // t − JOIN_LAG (in restart order), whatever thread ran them: a worker that takes t
         // waits until those are done (on two threads they always are), so every run, and the
-        // outcome, is the same for any thread count, with no barrier between batches.
+        // outcome, is the same for any thread count, with no barrier between groups of restarts.
         let n = todo.len();
         let next = AtomicUsize::new(0);
         let state = Mutex::new(Finished {
