@@ -256,7 +256,7 @@ impl IntervalCost for SigmaGirlCost {
 
     fn fit_column(&self, v: usize, min_len: usize) -> Result<Vec<IntervalFit<IntervalSolution>>> {
         let count = (v + 2).saturating_sub(min_len.max(1));
-        // Interleaved over the workers, so long and short intervals are shared evenly; the first
+        // Each worker takes the next interval, so long and short ones are shared evenly; the first
         // error in u order is returned, whatever the thread count.
         crate::parallel::map(count, self.settings.threads, |u| self.fit(u, v))
             .into_iter()

@@ -57,7 +57,7 @@ fn stencil_points(theta: &[f64; N_PARAMS], h: f64, hessian: bool) -> Vec<[f64; N
 }
 
 /// Per-run feature sums at every point, computed on `threads` workers (0 = all cores; points
-/// interleaved, see [`crate::parallel::map`]).
+/// taken one at a time by the workers, see [`crate::parallel::map`]).
 fn evaluate_points(
     world: &World,
     sigma: f64,
