@@ -82,6 +82,10 @@ pub(crate) trait Dots {
     fn dot4(a: [&[f64]; 4], b: &[f64]) -> [f64; 4];
     /// (x_r − d_r) / y for r = 0..4, each the IEEE subtraction and division.
     fn sub_div4(x: [f64; 4], d: [f64; 4], y: f64) -> [f64; 4];
+    /// [`cholesky`] with these kernels.
+    fn cholesky(a: &mut [f64], n: usize) -> Result<(), usize>;
+    /// [`gemv`] with these kernels.
+    fn gemv(a: &[f64], x: &[f64], out: &mut [f64]);
 }
 
 /// [`dot`] and [`dot4`] as written.
@@ -99,6 +103,12 @@ impl Dots for Portable {
     #[inline(always)]
     fn sub_div4(x: [f64; 4], d: [f64; 4], y: f64) -> [f64; 4] {
         [0, 1, 2, 3].map(|r| (x[r] - d[r]) / y)
+    }
+    fn cholesky(a: &mut [f64], n: usize) -> Result<(), usize> {
+        cholesky_with::<Portable>(a, n)
+    }
+    fn gemv(a: &[f64], x: &[f64], out: &mut [f64]) {
+        gemv_with::<Portable>(a, x, out)
     }
 }
 
@@ -124,6 +134,16 @@ impl Dots for Avx2 {
     fn sub_div4(x: [f64; 4], d: [f64; 4], y: f64) -> [f64; 4] {
         // SAFETY: as for `dot`.
         unsafe { avx::sub_div4(x, d, y) }
+    }
+    #[inline(always)]
+    fn cholesky(a: &mut [f64], n: usize) -> Result<(), usize> {
+        // SAFETY: as for `dot`.
+        unsafe { cholesky_avx2(a, n) }
+    }
+    #[inline(always)]
+    fn gemv(a: &[f64], x: &[f64], out: &mut [f64]) {
+        // SAFETY: as for `dot`.
+        unsafe { gemv_avx2(a, x, out) }
     }
 }
 

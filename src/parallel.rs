@@ -21,7 +21,7 @@ pub fn resolve_threads(threads: usize) -> usize {
 }
 
 /// `[f(0), f(1), …, f(n − 1)]`, computed on `threads` scoped workers (`0` = all cores; never
-/// more workers than items; one worker runs on the calling thread without spawning). The result
+/// more workers than items; a single worker runs on the calling thread, spawning none). The result
 /// is in index order and independent of `threads`. A panic in `f` is propagated.
 pub fn map<T: Send>(n: usize, threads: usize, f: impl Fn(usize) -> T + Sync) -> Vec<T> {
     let threads = resolve_threads(threads).clamp(1, n.max(1));

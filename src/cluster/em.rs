@@ -37,8 +37,7 @@
 //! evaluated at every Newton point); M-steps are memoised on the exact bits of z_·j.
 
 use std::collections::HashMap;
-use std::sync::atomic::{AtomicUsize, Ordering};
-use std::sync::{Condvar, Mutex};
+use std::sync::{Arc, Condvar, Mutex};
 
 use serde::{Deserialize, Serialize};
 
@@ -55,9 +54,9 @@ use crate::rng::{self, Rng};
 pub const MIN_MASS: f64 = 0.05;
 
 /// A soft restart whose intentions and priors come within this (the largest |Δω_jv| and |Δα_j|,
-/// clusters matched greedily) of the end point of a converged restart at least
-/// [`JOIN_LAG`] distinct restarts earlier stops and takes that restart's outcome: from there it would only converge
-/// to the same fixed point, to EM's tolerance. On highway (k = 4, 100 restarts) 67 distinct
+/// clusters matched greedily) of the end point of a converged restart more than [`JOIN_LAG`]
+/// distinct restarts earlier stops and takes that restart's outcome: from there it would only
+/// converge to the same fixed point, to EM's tolerance. On highway (k = 4, 100 restarts) 67 distinct
 /// restarts end at 19 fixed points, and a third of their iterations are spent converging again
 /// to one found before.
 pub const JOIN_TOL: f64 = 1e-4;
@@ -65,14 +64,15 @@ pub const JOIN_TOL: f64 = 1e-4;
 /// A soft restart may join the end point of a converged restart more than this many distinct
 /// restarts before it (in restart order), never a nearer one: the nearer ones may still be
 /// running on other threads. Fixed (not the thread count), so the outcome is the same for any
-/// number of threads; with more threads than this, a worker waits for the restarts it may
-/// join to finish.
+/// number of threads; a worker waits for the restarts it may join to finish (on two threads,
+/// only behind a restart that runs longer than the JOIN_LAG after it together).
 pub const JOIN_LAG: usize = 4;
 
-/// The outcomes of the distinct soft restarts so far (with their M-step counts), and how many
-/// of them, from the first, are all done.
+/// Which distinct soft restarts are done (`Some`), with the end point of each that converged
+/// without joining (the ones a later restart may join), and how many, from the first, are all
+/// done.
 struct Finished {
-    runs: Vec<Option<(EmRun, usize, usize)>>,
+    ends: Vec<Option<Option<Arc<EmRun>>>>,
     done_prefix: usize,
     /// A worker panicked: nobody waits any more.
     failed: bool,
@@ -291,33 +291,36 @@ pub fn em(
         }
         plans.push(Plan::Run(start, Box::new(rng)));
     }
-    let run_one =
-        |start: Vec<usize>, mut rng: Rng, memo: &mut MStep, known: &[(usize, EmRun)]| -> EmRun {
-            if start.is_empty() {
-                let mut z = vec![0.0; m * k];
-                for i in 0..m {
-                    let row = &mut z[i * k..(i + 1) * k];
-                    row.iter_mut().for_each(|x| *x = rng::uniform(&mut rng));
-                    let sum: f64 = row.iter().sum();
-                    if sum > 0.0 {
-                        row.iter_mut().for_each(|x| *x /= sum);
-                    } else {
-                        row.iter_mut().for_each(|x| *x = 1.0 / k as f64);
-                    }
+    let run_one = |start: Vec<usize>,
+                   mut rng: Rng,
+                   memo: &mut MStep,
+                   known: &[(usize, Arc<EmRun>)]|
+     -> EmRun {
+        if start.is_empty() {
+            let mut z = vec![0.0; m * k];
+            for i in 0..m {
+                let row = &mut z[i * k..(i + 1) * k];
+                row.iter_mut().for_each(|x| *x = rng::uniform(&mut rng));
+                let sum: f64 = row.iter().sum();
+                if sum > 0.0 {
+                    row.iter_mut().for_each(|x| *x /= sum);
+                } else {
+                    row.iter_mut().for_each(|x| *x = 1.0 / k as f64);
                 }
-                let (weights, alpha) = memo.step(experts, &z, k, s, None);
-                run_from(experts, weights, alpha, Vec::new(), s, memo, known)
-            } else {
-                let weights = start
-                    .iter()
-                    .map(|&i| experts[i].individual_weights.clone())
-                    .collect();
-                let alpha = vec![1.0 / k as f64; k];
-                run_from(experts, weights, alpha, start, s, memo, known)
             }
-        };
+            let (weights, alpha) = memo.step(experts, &z, k, s, None);
+            run_from(experts, weights, alpha, Vec::new(), s, memo, known)
+        } else {
+            let weights = start
+                .iter()
+                .map(|&i| experts[i].individual_weights.clone())
+                .collect();
+            let alpha = vec![1.0 / k as f64; k];
+            run_from(experts, weights, alpha, start, s, memo, known)
+        }
+    };
     // The distinct restarts. Soft restarts share nothing but the experts' memos (a pure
-    // function's) and the end points of restarts at least JOIN_LAG earlier, so they run in
+    // function's) and the end points of restarts more than JOIN_LAG earlier, so they run in
     // parallel and give the same runs for any thread count; hard M-steps go through the shared
     // group cache, so hard EM runs them in order (and never joins).
     let todo: Vec<(usize, Vec<usize>, Rng)> = plans
@@ -345,47 +348,34 @@ pub fn em(
     } else {
         // Distinct restart t may join the converged end points of distinct restarts before
         // t − JOIN_LAG (in restart order), whatever thread ran them: a worker that takes t
-        // waits until those are done (on two threads they always are), so every run, and the
-        // outcome, is the same for any thread count, with no barrier between groups of restarts.
+        // waits until those are done (`parallel::map` hands the indices out in increasing
+        // order, so the least unfinished one never waits), so every run, and the outcome, is
+        // the same for any thread count, with no barrier between groups of restarts.
         let n = todo.len();
-        let next = AtomicUsize::new(0);
         let state = Mutex::new(Finished {
-            runs: (0..n).map(|_| None).collect(),
+            ends: (0..n).map(|_| None).collect(),
             done_prefix: 0,
             failed: false,
         });
         let ready = Condvar::new();
-        let workers = crate::parallel::resolve_threads(s.threads).clamp(1, n.max(1));
-        let work = || loop {
-            let t = next.fetch_add(1, Ordering::Relaxed);
-            if t >= n {
-                break;
-            }
-            let need = t.saturating_sub(JOIN_LAG);
-            let known: Vec<(usize, EmRun)> = {
-                let mut st = state.lock().unwrap_or_else(|e| e.into_inner());
-                while st.done_prefix < need && !st.failed {
-                    st = ready.wait(st).unwrap_or_else(|e| e.into_inner());
-                }
-                if st.failed {
-                    // Another worker panicked; the scope re-raises its panic.
-                    break;
-                }
-                st.runs[..need]
-                    .iter()
-                    .zip(&todo)
-                    .filter_map(|(out, (r, _, _))| match out {
-                        Some((run, _, _)) if run.converged && run.joined.is_none() => {
-                            Some((*r, run.clone()))
-                        }
-                        _ => None,
-                    })
-                    .collect()
-            };
+        let out = crate::parallel::map(n, s.threads, |t| {
             // A panicking run must not leave the workers that wait for it waiting forever.
             let alarm = PanicAlarm {
                 state: &state,
                 ready: &ready,
+            };
+            let need = t.saturating_sub(JOIN_LAG);
+            let known: Vec<(usize, Arc<EmRun>)> = {
+                let mut st = state.lock().unwrap_or_else(|e| e.into_inner());
+                // After a panic elsewhere nothing waits (the panic is re-raised at the end).
+                while st.done_prefix < need && !st.failed {
+                    st = ready.wait(st).unwrap_or_else(|e| e.into_inner());
+                }
+                st.ends[..need]
+                    .iter()
+                    .zip(&todo)
+                    .filter_map(|(end, (r, _, _))| end.clone().flatten().map(|e| (*r, e)))
+                    .collect()
             };
             let (_, start, rng) = &todo[t];
             let mut local = GroupCache::new();
@@ -397,24 +387,17 @@ pub fn em(
             };
             let run = run_one(start.clone(), rng.clone(), &mut memo, &known);
             let mut st = state.lock().unwrap_or_else(|e| e.into_inner());
-            st.runs[t] = Some((run, memo.solves, memo.hits));
-            while st.done_prefix < n && st.runs[st.done_prefix].is_some() {
+            st.ends[t] =
+                Some((run.converged && run.joined.is_none()).then(|| Arc::new(run.clone())));
+            while st.done_prefix < n && st.ends[st.done_prefix].is_some() {
                 st.done_prefix += 1;
             }
             drop(st);
             drop(alarm);
             ready.notify_all();
-        };
-        std::thread::scope(|sc| {
-            let handles: Vec<_> = (1..workers).map(|_| sc.spawn(work)).collect();
-            work();
-            for h in handles {
-                h.join().unwrap_or_else(|e| std::panic::resume_unwind(e));
-            }
+            (run, memo.solves, memo.hits)
         });
-        let finished = state.into_inner().unwrap_or_else(|e| e.into_inner());
-        for ((r, _, _), out) in todo.iter().zip(finished.runs) {
-            let (run, sv, h) = out.expect("every distinct restart ran");
+        for ((r, _, _), (run, sv, h)) in todo.iter().zip(out) {
             solves += sv;
             hits += h;
             done[*r] = Some(run);
@@ -459,7 +442,7 @@ fn run_from(
     start: Vec<usize>,
     s: &EmSettings,
     memo: &mut MStep,
-    known: &[(usize, EmRun)],
+    known: &[(usize, Arc<EmRun>)],
 ) -> EmRun {
     let (m, k) = (experts.len(), weights.len());
     let mut prev: Option<Vec<f64>> = None;
@@ -518,12 +501,12 @@ fn run_from(
         z = e_step(&losses, &alpha, m, k, s);
         if let Some((r, end)) = known
             .iter()
-            .find(|(_, e)| e.converged && near(&weights, &alpha, &e.weights, &e.alpha))
+            .find(|(_, e)| near(&weights, &alpha, &e.weights, &e.alpha))
         {
             return EmRun {
                 start,
                 joined: Some(*r),
-                ..end.clone()
+                ..EmRun::clone(end)
             };
         }
     }

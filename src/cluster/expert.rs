@@ -60,7 +60,8 @@ struct MemoEntry {
     hess: Option<MemoHess>,
 }
 
-/// Entries of an expert's evaluation memo before it is cleared (≈ 2.5 MB per expert).
+/// Entries of an expert's evaluation memo before it is cleared (280 bytes an entry with its
+/// Hessian: ≈ 9 MB per expert when full, in a hash table of twice as many slots).
 pub const MEMO_CAP: usize = 1 << 14;
 
 /// The memo's key: the bits of ω (q ≤ 8; larger q is not memoised).
@@ -229,7 +230,7 @@ impl Expert {
     /// diagonal paths) or q > 4.
     pub fn loss_hess(&self, w: &[f64], hess: &mut [f64]) -> bool {
         let q = self.n_features();
-        if !self.objective.has_hessian() || q > MEMO_HESS_Q || hess.len() != q * q {
+        if !self.memoises_hessian(q) || hess.len() != q * q {
             return false;
         }
         let Some(key) = memo_key(w) else {
@@ -247,10 +248,15 @@ impl Expert {
         true
     }
 
+    /// Whether ∇²f_i is computed with ∇f_i and memoised (an analytic Hessian, q ≤ 4).
+    fn memoises_hessian(&self, q: usize) -> bool {
+        self.objective.has_hessian() && q <= MEMO_HESS_Q
+    }
+
     /// f_i, ∇f_i and (where available) ∇²f_i at ω, remembered under `key`.
     fn evaluate(&self, w: &[f64], key: MemoKey, q: usize) -> MemoEntry {
         let mut g = [0.0; 8];
-        let (value, hess) = if self.objective.has_hessian() && q <= MEMO_HESS_Q {
+        let (value, hess) = if self.memoises_hessian(q) {
             let mut h = [0.0; MEMO_HESS_Q * MEMO_HESS_Q];
             let v = self
                 .objective

@@ -352,19 +352,26 @@ impl SigmaGirlObjective {
             // SAFETY: the CPU has AVX2 (checked just above).
             return unsafe { self.eval_avx2(w, grad, hess) };
         }
-        self.eval_portable(w, grad, hess)
+        self.eval_with::<linalg::Portable>(w, grad, hess)
     }
 
-    /// The evaluation compiled with AVX2: the same operations in the same order, so the same
-    /// bits (see [`crate::linalg`]).
+    /// The evaluation compiled with AVX2 and its kernels (Cholesky, G^{kl}α): the same
+    /// operations in the same order, so the same bits (see [`crate::linalg`]).
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2")]
     fn eval_avx2(&self, w: &[f64], grad: Option<&mut [f64]>, hess: Option<&mut [f64]>) -> f64 {
-        self.eval_portable(w, grad, hess)
+        self.eval_with::<linalg::Avx2>(w, grad, hess)
     }
 
+    /// The evaluation with the dot kernels `D` (one CPU-feature check per evaluation, in
+    /// [`eval_full`](Self::eval_full), none inside).
     #[inline(always)]
-    fn eval_portable(&self, w: &[f64], grad: Option<&mut [f64]>, hess: Option<&mut [f64]>) -> f64 {
+    fn eval_with<D: linalg::Dots>(
+        &self,
+        w: &[f64],
+        grad: Option<&mut [f64]>,
+        hess: Option<&mut [f64]>,
+    ) -> f64 {
         let (n, d, q) = (self.n, self.d, self.q);
         let nf = n as f64;
         let s2: f64 = w.iter().map(|x| x * x).sum();
@@ -407,7 +414,7 @@ impl SigmaGirlObjective {
                         }
                     }
                 }
-                if linalg::cholesky(m, n).is_err() {
+                if D::cholesky(m, n).is_err() {
                     if let Some(g) = grad {
                         g.iter_mut().for_each(|x| *x = 0.0);
                     }
@@ -435,7 +442,7 @@ impl SigmaGirlObjective {
                             let h = &cross[(k * q + l) * n..(k * q + l + 1) * n];
                             // G^{kl}α (each entry the same `dot`).
                             let t = &mut ga[(k * q + l) * n..(k * q + l + 1) * n];
-                            linalg::gemv(g, alpha, t);
+                            D::gemv(g, alpha, t);
                             for i in 0..n {
                                 rk[i] += wl * (h[i] - t[i]);
                             }
@@ -489,7 +496,7 @@ impl SigmaGirlObjective {
                 for u in 0..d {
                     g[u] = dotp(&self.mean[u * q..(u + 1) * q], w);
                 }
-                if linalg::cholesky(a, d).is_err() {
+                if D::cholesky(a, d).is_err() {
                     if let Some(gr) = grad {
                         gr.iter_mut().for_each(|x| *x = 0.0);
                     }
@@ -881,7 +888,7 @@ mod tests {
                 let w = [0.3, 0.45, 0.25];
                 let (mut g1, mut h1) = ([0.0; 3], [0.0; 9]);
                 let (mut g2, mut h2) = ([0.0; 3], [0.0; 9]);
-                let v1 = obj.eval_portable(&w, Some(&mut g1), Some(&mut h1));
+                let v1 = obj.eval_with::<linalg::Portable>(&w, Some(&mut g1), Some(&mut h1));
                 let v2 = obj.eval_full(&w, Some(&mut g2), Some(&mut h2));
                 assert_eq!(v1.to_bits(), v2.to_bits());
                 assert_eq!(g1.map(f64::to_bits), g2.map(f64::to_bits));
