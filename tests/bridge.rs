@@ -216,7 +216,9 @@ fn a_stream_crosses_two_hosts_and_survives_killing_either_bridge_and_the_monitor
     let (a, b) = match (Host::new("A"), Host::new("B")) {
         (Ok(a), Ok(b)) => (a, b),
         (Err(e), _) | (_, Err(e)) => {
-            eprintln!("SKIPPED: the two-host bridge test needs mount namespaces: {e}");
+            regimewatch::testkit::skip_notice(format_args!(
+                "SKIPPED: the two-host bridge test needs mount namespaces: {e}"
+            ));
             return;
         }
     };
@@ -253,17 +255,20 @@ fn a_stream_crosses_two_hosts_and_survives_killing_either_bridge_and_the_monitor
             "--json",
         ])
     };
+    let start_monitor = || {
+        b.spawn(&[
+            "monitor",
+            "--json",
+            "--service",
+            s,
+            "--state-dir",
+            state_s,
+            "--until-end",
+        ])
+    };
 
     // host B: the monitor and bridge in
-    let mut monitor = b.spawn(&[
-        "monitor",
-        "--json",
-        "--service",
-        s,
-        "--state-dir",
-        state_s,
-        "--until-end",
-    ]);
+    let mut monitor = start_monitor();
     let mut records = Lines::of(&mut monitor);
     records.wait_for("the monitor waiting", |v| v["event"] == "waiting");
     // host A: bridge out, started before bridge in listens (it must keep trying), and an
@@ -302,15 +307,7 @@ fn a_stream_crosses_two_hosts_and_survives_killing_either_bridge_and_the_monitor
     });
     let err = kill9(monitor);
     eprintln!("the monitor (killed) said:\n{err}");
-    let mut monitor = b.spawn(&[
-        "monitor",
-        "--json",
-        "--service",
-        s,
-        "--state-dir",
-        state_s,
-        "--until-end",
-    ]);
+    let mut monitor = start_monitor();
     let mut records = Lines::of(&mut monitor);
     let open = records.wait_for("the stream reopened", |v| v["event"] == "stream_open");
     assert!(open["episodes_processed"].as_u64().unwrap() >= 10, "{open}");

@@ -54,11 +54,11 @@ macro_rules! need_chromium {
         match chromium() {
             Some(p) => p,
             None => {
-                eprintln!(
+                regimewatch::testkit::skip_notice(format_args!(
                     "SKIPPED {}: no Chromium (install Debian's `chromium`, as .ci/run does, or set \
                      REGIMEWATCH_CHROMIUM)",
                     module_path!()
-                );
+                ));
                 return;
             }
         }

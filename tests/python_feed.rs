@@ -70,7 +70,7 @@ fn python() -> Result<(), String> {
 macro_rules! require_python {
     ($test:expr) => {
         if let Err(why) = python() {
-            eprintln!("SKIPPED {}: {why}", $test);
+            regimewatch::testkit::skip_notice(format_args!("SKIPPED {}: {why}", $test));
             return;
         }
     };
@@ -387,7 +387,10 @@ fn the_python_producer_refuses_other_dimensions_and_bad_folders() {
 
 /// Unattended: the monitor is SIGKILLed mid-record and restarted from its state dir; feed.py
 /// (default `--on-loss wait`) learns from `NAME/position` where the new monitor stands and
-/// resumes there by itself: every water year once, in order, and no step sent twice.
+/// resumes there by itself: every water year once, in order, and no step received twice (the
+/// steps between that position and the loss are sent again, so none is even reported as a
+/// duplicate). The Python twin of `monitor_e2e`'s
+/// `an_unattended_feed_resumes_by_itself_where_the_restarted_monitor_stands`.
 #[test]
 fn an_unattended_python_producer_resumes_where_the_restarted_monitor_stands() {
     require_python!("an_unattended_python_producer_resumes_where_the_restarted_monitor_stands");
@@ -405,22 +408,41 @@ fn an_unattended_python_producer_resumes_where_the_restarted_monitor_stands() {
         .stderr(Stdio::piped())
         .spawn()
         .unwrap();
+    let killed_after = 19;
     m1.wait_for("20 water years decided", |v| {
-        v["event"] == "episode" && v["episode"] == 19
+        v["event"] == "episode" && v["episode"] == killed_after
     });
     drop(m1); // SIGKILL
-    let m2 = Monitor::spawn(&s, &["--sink", "count", "--state-dir", state_s]);
+              // the operator restarts the monitor; nobody touches the feed
+    let mut m2 = Monitor::spawn(&s, &["--sink", "count", "--state-dir", state_s]);
+    let open = m2.wait_for("resumed stream", |v| v["event"] == "stream_open");
+    let resume = open["resume_seq"].as_u64().unwrap();
+    let processed = open["episodes_processed"].as_u64().unwrap();
+    assert!(processed > killed_after, "killed mid-record: {open}");
     wait(&mut child, "feed.py");
     let out = child.wait_with_output().unwrap();
     assert!(out.status.success(), "feed.py: {}", text(&out.stderr));
     let sum = feed_summary(&out);
+    assert_eq!(sum["end"], "finished", "{sum}");
+    assert_eq!(sum["next_seq"], 27393, "{sum}");
     assert_eq!(sum["resumes"], 1, "{sum}");
     assert_eq!(sum["acknowledged"], true, "{sum}");
+    let resumed_there = format!("stands at seq {resume}: resumed there");
+    assert!(
+        sum["notes"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .any(|n| n.as_str().unwrap().contains(&resumed_there)),
+        "feed.py resumed elsewhere than the monitor's resume_seq {resume}: {sum}"
+    );
     let (records, _) = m2.finish();
     let c = &summary(&records, &s)["counters"];
     assert_eq!(c["duplicate_steps"], 0, "{c}");
     assert_eq!(c["gaps"], 0, "{c}");
     assert_eq!(c["incomplete_episodes"], 0, "{c}");
+    let duplicates = records.iter().filter(|v| v["event"] == "duplicates");
+    assert_eq!(duplicates.count(), 0, "{records:#?}");
     let seen = seen(&records, &s);
     let labels: Vec<String> = seen
         .iter()
@@ -428,5 +450,17 @@ fn an_unattended_python_producer_resumes_where_the_restarted_monitor_stands() {
         .collect();
     let years: Vec<String> = (1945..=2019).map(|y| y.to_string()).collect();
     assert_eq!(labels, years, "every kept water year once, in order");
+    // the monitor resumed at the first step of the first water year it had not processed
+    let first_unprocessed = seen
+        .get(processed as usize)
+        .map_or(27393, |v| v["first_seq"].as_u64().unwrap());
+    assert_eq!(resume, first_unprocessed, "{open}");
+    assert!(
+        resume
+            >= seen[killed_after as usize + 1]["first_seq"]
+                .as_u64()
+                .unwrap(),
+        "resumed at {resume}"
+    );
     cleanup_dead_nodes().unwrap();
 }

@@ -327,30 +327,36 @@ def create_or_open(iox2, node, service, meta, source):
 
 def events_subscriber(iox2, node, service):
     """events.rs: NAME/events, `[u8]` JSON records, safe overflow, history 64."""
-    ev = (
-        node.service_builder(iox2.ServiceName.new(service + "/events"))
-        .publish_subscribe(iox2.Slice[ctypes.c_uint8])
-        .enable_safe_overflow(True)
-        .subscriber_max_buffer_size(EVENT_BUFFER)
-        .history_size(EVENT_HISTORY)
-        .open_or_create()
-    )
-    return ev, ev.subscriber_builder().history_request(EVENT_HISTORY).create()
+    try:
+        ev = (
+            node.service_builder(iox2.ServiceName.new(service + "/events"))
+            .publish_subscribe(iox2.Slice[ctypes.c_uint8])
+            .enable_safe_overflow(True)
+            .subscriber_max_buffer_size(EVENT_BUFFER)
+            .history_size(EVENT_HISTORY)
+            .open_or_create()
+        )
+        return ev, ev.subscriber_builder().history_request(EVENT_HISTORY).create()
+    except (iox2.PublishSubscribeOpenOrCreateError, iox2.SubscriberCreateError) as e:
+        raise Failure(f"cannot open the events service '{service}/events': {e}")
 
 
 def position_subscriber(iox2, node, service):
     """position.rs: NAME/position, one `Position`, safe overflow, history 1."""
-    pos = (
-        node.service_builder(iox2.ServiceName.new(service + "/position"))
-        .publish_subscribe(Position)
-        .enable_safe_overflow(True)
-        .subscriber_max_buffer_size(4)
-        .history_size(1)
-        .max_publishers(4)
-        .max_subscribers(8)
-        .open_or_create()
-    )
-    return pos, pos.subscriber_builder().history_request(1).create()
+    try:
+        pos = (
+            node.service_builder(iox2.ServiceName.new(service + "/position"))
+            .publish_subscribe(Position)
+            .enable_safe_overflow(True)
+            .subscriber_max_buffer_size(4)
+            .history_size(1)
+            .max_publishers(4)
+            .max_subscribers(8)
+            .open_or_create()
+        )
+        return pos, pos.subscriber_builder().history_request(1).create()
+    except (iox2.PublishSubscribeOpenOrCreateError, iox2.SubscriberCreateError) as e:
+        raise Failure(f"cannot open the position service '{service}/position': {e}")
 
 
 class Positions:
@@ -499,9 +505,9 @@ def feed(a):
     events = None
     if a.subscribers > 0:
         time.sleep(0.02)  # a subscriber connects to a new publisher when it next polls
-        _ev_service, events = events_subscriber(iox2, node, a.service)
+        ev_service, events = events_subscriber(iox2, node, a.service)
         wait = time.monotonic()
-        while (_ev_service.dynamic_config.number_of_publishers == 0
+        while (ev_service.dynamic_config.number_of_publishers == 0
                and time.monotonic() - wait < min(a.ack_timeout, 2.0)):
             time.sleep(0.001)
         while receive_event(events) is not None:  # earlier runs' history
@@ -528,7 +534,11 @@ def feed(a):
             time.sleep(0.002)
         return None
 
+    # the first seq not published yet (an interrupted feed reports it, as feeder.rs does)
+    next_seq = a.from_seq
+
     def send(header_fields, lo, hi):
+        nonlocal next_seq
         n = hi - lo
         sample = publisher.loan_slice_uninit(n * width)
         h = sample.user_header().contents
@@ -541,6 +551,7 @@ def feed(a):
         sample = sample.assume_init()
         sample.user_header().contents.source_ts_ns = time.time_ns()
         reached = sample.send()
+        next_seq = header_fields["seq"] + n
         stats["samples"] += 1
         stats["steps"] += n
         count = subscribers()
@@ -596,12 +607,12 @@ def feed(a):
             notes.append(f"the consumer was lost after seq {max(lost_at - 1, 0)}; a new one "
                          f"stands at seq {seq}: resumed there")
             resumes += 1
-            from_seq = seq
+            from_seq = next_seq = seq
             watched = subscribers()
-            while events is not None and receive_event(events) is not None:
+            while receive_event(events) is not None:  # positions is set only with events
                 pass
     except KeyboardInterrupt:
-        return outcome("interrupted", from_seq + stats["steps"]), 130
+        return outcome("interrupted", next_seq), 130
     if stats["dropped"] > 0:
         notes.append(
             f"{stats['dropped']} deliveries did not reach a subscriber that was registered but "

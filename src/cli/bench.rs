@@ -544,17 +544,26 @@ fn latency(a: LatencyArgs) -> anyhow::Result<()> {
 
 /// `bridge out` and `bridge in` as child processes on loopback, for `bench latency --via zenoh`.
 struct Bridges {
-    /// `out` and `in`; killed if the benchmark fails before they end.
-    children: Vec<(&'static str, std::process::Child)>,
+    /// `out` and `in`, each until it has been waited for; the ones still here are killed when
+    /// the benchmark fails before they end.
+    children: Vec<BridgeChild>,
     /// The local service bridge in publishes into (what the monitor watches).
     local: String,
 }
 
+struct BridgeChild {
+    name: &'static str,
+    child: std::process::Child,
+    /// What the bridge says on stderr, read as it comes (a pipe nobody reads would stop the
+    /// bridge once full); joined when the bridge has ended.
+    stderr: Option<std::thread::JoinHandle<String>>,
+}
+
 impl Drop for Bridges {
     fn drop(&mut self) {
-        for (_, c) in &mut self.children {
-            let _ = c.kill();
-            let _ = c.wait();
+        for c in &mut self.children {
+            let _ = c.child.kill();
+            let _ = c.child.wait();
         }
     }
 }
@@ -569,54 +578,90 @@ impl Bridges {
         };
         let endpoint = format!("tcp/127.0.0.1:{port}");
         let local = format!("{service}-in");
-        let spawn = |args: &[&str]| {
-            Command::new(exe)
+        let spawn = |name: &'static str, args: &[&str]| -> anyhow::Result<BridgeChild> {
+            let mut child = Command::new(exe)
                 .args(args)
                 .stdout(Stdio::piped())
-                .stderr(Stdio::null())
+                .stderr(Stdio::piped())
                 .spawn()
-                .context("cannot start a bridge process")
+                .context("cannot start a bridge process")?;
+            let stderr = child.stderr.take().map(|mut e| {
+                std::thread::spawn(move || {
+                    let mut bytes = Vec::new();
+                    let _ = std::io::Read::read_to_end(&mut e, &mut bytes);
+                    String::from_utf8_lossy(&bytes).into_owned()
+                })
+            });
+            Ok(BridgeChild {
+                name,
+                child,
+                stderr,
+            })
         };
-        let inbound = spawn(&[
-            "bridge",
-            "in",
-            "--service",
-            service,
-            "--local-service",
-            &local,
-            "--listen",
-            &endpoint,
-            "--until-end",
-            "--json",
-        ])?;
-        let out = spawn(&[
-            "bridge",
-            "out",
-            "--service",
-            service,
-            "--connect",
-            &endpoint,
-            "--until-end",
-            "--json",
-        ])?;
-        Ok(Bridges {
-            children: vec![("out", out), ("in", inbound)],
+        let mut bridges = Bridges {
+            children: Vec::new(),
             local,
-        })
+        };
+        let inbound = spawn(
+            "in",
+            &[
+                "bridge",
+                "in",
+                "--service",
+                service,
+                "--local-service",
+                &bridges.local,
+                "--listen",
+                &endpoint,
+                "--until-end",
+                "--json",
+            ],
+        )?;
+        bridges.children.push(inbound);
+        let out = spawn(
+            "out",
+            &[
+                "bridge",
+                "out",
+                "--service",
+                service,
+                "--connect",
+                &endpoint,
+                "--until-end",
+                "--json",
+            ],
+        )?;
+        bridges.children.insert(0, out);
+        Ok(bridges)
     }
 
     /// Waits for both to end (they do once the monitor has the end of the stream) and returns
-    /// their counters.
+    /// their counters. A bridge leaves `children` only once it has ended, so that on an error
+    /// the ones not waited for are killed (by `drop`).
     fn finish(mut self) -> anyhow::Result<serde_json::Value> {
         let mut stats = serde_json::Map::new();
-        for (name, child) in std::mem::take(&mut self.children) {
-            let out = child.wait_with_output()?;
+        while let Some(c) = self.children.first_mut() {
+            let name = c.name;
+            let mut stdout = Vec::new();
+            if let Some(mut o) = c.child.stdout.take() {
+                std::io::Read::read_to_end(&mut o, &mut stdout)
+                    .with_context(|| format!("reading bridge {name}'s output"))?;
+            }
+            let status = c
+                .child
+                .wait()
+                .with_context(|| format!("waiting for bridge {name}"))?;
+            let c = self.children.remove(0);
+            let stderr = c.stderr.and_then(|t| t.join().ok()).unwrap_or_default();
             anyhow::ensure!(
-                out.status.success(),
-                "bridge {name} failed ({})",
-                out.status
+                status.success(),
+                "bridge {name} failed ({status}){}",
+                match stderr.trim() {
+                    "" => String::new(),
+                    said => format!("; it said:\n{said}"),
+                }
             );
-            let v: serde_json::Value = serde_json::from_slice(&out.stdout)
+            let v: serde_json::Value = serde_json::from_slice(&stdout)
                 .with_context(|| format!("reading bridge {name}'s counters"))?;
             stats.insert(name.into(), v);
         }

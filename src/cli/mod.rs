@@ -131,6 +131,11 @@ pub fn flag_of(setting: &str) -> Option<&'static str> {
         "service" => "--service",
         // MonitorSettings::services (each `--service` adds one)
         "services" => "--service",
+        // bridge: OutSettings::buffer_bytes (only 0 is refused, the same in bytes and MB),
+        // ZenohSettings::connect / listen
+        "buffer_bytes" => "--buffer-mb",
+        "connect" => "--connect",
+        "listen" => "--listen",
         _ => return None,
     })
 }
@@ -187,12 +192,21 @@ mod tests {
     #[test]
     fn every_flag_of_the_table_is_a_flag_of_some_command() {
         use clap::CommandFactory as _;
-        let cli = Cli::command();
-        let flags: std::collections::HashSet<String> = cli
-            .get_subcommands()
-            .flat_map(|c| c.get_arguments().filter_map(|a| a.get_long()))
-            .map(|l| format!("--{l}"))
-            .collect();
+        // the flags of every command, nested ones (`bridge out`, `bench latency`) included
+        fn collect(c: &clap::Command, flags: &mut std::collections::HashSet<String>) {
+            flags.extend(
+                c.get_arguments()
+                    .filter_map(|a| a.get_long())
+                    .map(|l| format!("--{l}")),
+            );
+            for sub in c.get_subcommands() {
+                collect(sub, flags);
+            }
+        }
+        let mut flags = std::collections::HashSet::new();
+        for c in Cli::command().get_subcommands() {
+            collect(c, &mut flags);
+        }
         let names = [
             "max_regimes",
             "min_len",
@@ -226,6 +240,9 @@ mod tests {
             "rate",
             "service",
             "services",
+            "buffer_bytes",
+            "connect",
+            "listen",
         ];
         for name in names {
             let flag = flag_of(name).unwrap_or_else(|| panic!("{name} has no flag"));

@@ -6,20 +6,28 @@ use crate::error::{Error, Result};
 
 /// Pins the calling thread to CPU `cpu` (0-based). Threads it starts afterwards inherit the pin;
 /// threads started before keep theirs.
+///
+/// Any CPU the kernel lets this process run on is accepted, also one beyond
+/// `available_parallelism()` (a core kept free with `isolcpus`, a cgroup-limited machine); a CPU
+/// that is absent, offline or outside the process's cpuset is refused by the kernel, and the error
+/// names it.
 pub fn pin_current_thread(cpu: usize) -> Result<()> {
-    let n = std::thread::available_parallelism().map_or(1, |n| n.get());
-    if cpu >= n {
-        return Err(Error::setting(
-            "cpu",
-            cpu,
-            format!("a CPU of this machine (0..{})", n - 1),
-        ));
-    }
     pin(cpu)
 }
 
 #[cfg(target_os = "linux")]
 fn pin(cpu: usize) -> Result<()> {
+    // `CPU_SET` indexes a fixed mask of CPU_SETSIZE bits (and panics beyond it)
+    let max = libc::CPU_SETSIZE as usize;
+    if cpu >= max {
+        return Err(Error::setting(
+            "cpu",
+            cpu,
+            format!(
+                "a CPU of this machine (a number below {max}, the most sched_setaffinity takes)"
+            ),
+        ));
+    }
     // SAFETY: `set` is a plain bit mask owned by this frame; sched_setaffinity(0, …) only reads
     // it and changes the calling thread's affinity.
     let rc = unsafe {
@@ -28,13 +36,17 @@ fn pin(cpu: usize) -> Result<()> {
         libc::sched_setaffinity(0, std::mem::size_of::<libc::cpu_set_t>(), &set)
     };
     if rc == 0 {
-        Ok(())
-    } else {
-        Err(Error::io(
-            format!("cannot pin the thread to CPU {cpu}"),
-            std::io::Error::last_os_error(),
-        ))
+        return Ok(());
     }
+    let e = std::io::Error::last_os_error();
+    let context = if e.raw_os_error() == Some(libc::EINVAL) {
+        format!(
+            "cannot pin the thread to CPU {cpu} (not a CPU this process may run on: absent, offline or outside its cpuset)"
+        )
+    } else {
+        format!("cannot pin the thread to CPU {cpu}")
+    };
+    Err(Error::io(context, e))
 }
 
 #[cfg(not(target_os = "linux"))]
@@ -66,5 +78,18 @@ mod tests {
         .unwrap();
         let e = pin_current_thread(100_000).unwrap_err().to_string();
         assert!(e.contains("a CPU of this machine"), "{e}");
+        // below CPU_SETSIZE the kernel decides, and the error names the CPU
+        let last = libc::CPU_SETSIZE as usize - 1;
+        // SAFETY: sysconf only reads a system setting.
+        let configured = unsafe { libc::sysconf(libc::_SC_NPROCESSORS_CONF) };
+        if (1..=last as libc::c_long).contains(&configured) {
+            let e = std::thread::spawn(move || pin_current_thread(last))
+                .join()
+                .unwrap()
+                .unwrap_err()
+                .to_string();
+            assert!(e.contains(&format!("CPU {last}")), "{e}");
+            assert!(e.contains("not a CPU this process may run on"), "{e}");
+        }
     }
 }

@@ -56,11 +56,6 @@ pub struct Position {
 }
 
 impl Position {
-    /// True when `decided_seq` survives a restart of the consumer.
-    pub fn durable(&self) -> bool {
-        self.flags & DURABLE != 0
-    }
-
     /// True when the consumer has received the end of the stream at `next_seq`.
     pub fn ended(&self) -> bool {
         self.flags & ENDED != 0
@@ -158,7 +153,7 @@ impl PositionPublisher {
 
 /// A producer's reader of `NAME/position`.
 pub struct PositionSubscriber {
-    service: PortFactory<Ipc, Position, ()>,
+    _service: PortFactory<Ipc, Position, ()>,
     subscriber: Subscriber<Ipc, Position, ()>,
     stream_id: u64,
     latest: Option<Position>,
@@ -178,17 +173,11 @@ impl PositionSubscriber {
                 ))
             })?;
         Ok(PositionSubscriber {
-            service,
+            _service: service,
             subscriber,
             stream_id: stream_id(stream),
             latest: None,
         })
-    }
-
-    /// Consumers publishing positions right now.
-    pub fn publishers(&self) -> usize {
-        use iceoryx2::prelude::PortFactory as _;
-        self.service.dynamic_config().number_of_publishers()
     }
 
     /// Reads what arrived; returns the newest position of this stream seen so far.

@@ -21,6 +21,11 @@ use super::signal::Shutdown;
 use crate::data::Episode;
 use crate::error::{Error, Result};
 
+/// Steps the samples of a relay port ([`StreamPublisher::relay`]) are first sized for: a year of
+/// daily steps, so that a Lake Como episode sent whole (`feed --per-episode`) fits without a
+/// reallocation; bigger samples grow the port's memory.
+const RELAY_INITIAL_STEPS: usize = 366;
+
 /// What a publisher does when a subscriber's buffer is full.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
@@ -116,7 +121,7 @@ impl StreamPublisher {
         feature_names: &[String],
         shutdown: Shutdown,
     ) -> Result<Self> {
-        let slots = (366 * decl.width()).max(1);
+        let slots = (RELAY_INITIAL_STEPS * decl.width()).max(1);
         let strategy = AllocationStrategy::PowerOfTwo;
         let flow = FlowControl::Block;
         Self::build(

@@ -8,11 +8,11 @@ use zenoh::handlers::FifoChannel;
 use zenoh::Wait;
 
 use super::wire::{self, Frame};
-use super::{key_prefix, MonitorPosition, Tip, Upstream, ZenohSettings, HEARTBEAT};
+use super::{key_prefix, put, MonitorPosition, Tip, Upstream, ZenohSettings, HEARTBEAT};
 use crate::error::{Error, Result};
 use crate::transport::node::{check_service, cleanup_dead_nodes, create_node};
 use crate::transport::payload::stream_id;
-use crate::transport::position::{instance_id, Position, PositionSubscriber, ENDED};
+use crate::transport::position::{instance_id, Position, PositionSubscriber};
 use crate::transport::publisher::{PublishError, StreamPublisher};
 use crate::transport::signal::Shutdown;
 
@@ -181,19 +181,13 @@ pub fn run(
                 }
             }
             Phase::Forwarding { instance } => {
-                if let Some(p) = monitor.filter(|p| p.instance != instance) {
-                    // a new monitor run while nothing was being sent: start over where it stands
-                    let _ = publisher.wait_for_subscribers(settings.subscribers, Duration::ZERO);
-                    stats.monitors += 1;
-                    log(format!(
-                        "a new monitor run stands at seq {}: resuming there",
-                        p.next_seq
-                    ));
-                    phase = Phase::Forwarding {
-                        instance: p.instance,
+                if monitor.is_some_and(|p| p.instance != instance) {
+                    // a new monitor run while nothing was being sent: the old one is gone, and
+                    // the next pass takes the new one as any monitor found (its subscribers
+                    // waited for and watched, then a resume from where it stands)
+                    phase = Phase::Monitor {
+                        lost: Some(instance),
                     };
-                    expected = p.next_seq;
-                    rewind_to = Some(expected);
                 }
             }
         }
@@ -331,15 +325,12 @@ pub fn run(
             };
             // serializing this plain struct cannot fail
             let bytes = serde_json::to_vec(&up).unwrap_or_default();
-            upstream
-                .put(bytes)
-                .wait()
-                .map_err(|e| Error::Transport(format!("cannot put on zenoh: {e}")))?;
+            put(&upstream, bytes)?;
             last_up = Some(Instant::now());
         }
         // 4. the end: the monitor has the end-of-stream marker, bridge out has been told
         if settings.until_end {
-            let received = |p: &Position| p.flags & ENDED != 0 && Some(p.next_seq) == forwarded_end;
+            let received = |p: &Position| p.ended() && Some(p.next_seq) == forwarded_end;
             if done_at.is_none() && monitor.as_ref().is_some_and(received) {
                 done_at = Some(Instant::now());
             }

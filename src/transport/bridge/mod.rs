@@ -34,16 +34,17 @@ pub mod out;
 pub mod wire;
 
 use std::path::PathBuf;
-use std::time::Duration;
 
 use serde::{Deserialize, Serialize};
+use zenoh::Wait;
 
 use super::decl::StreamDecl;
 use super::position::Position;
 use crate::error::{Error, Result};
 
-/// Control frames and upstream messages are sent at least this often.
-pub const HEARTBEAT: Duration = Duration::from_millis(100);
+/// Control frames and upstream messages are sent at least this often: the period at which a
+/// position is republished, since what goes upstream is the monitor's position.
+pub use super::position::HEARTBEAT;
 
 /// Where a bridge meets its peer, and how.
 #[derive(Clone, Debug, Default)]
@@ -116,12 +117,11 @@ impl ZenohSettings {
 
     /// Opens the zenoh session.
     pub fn open(&self) -> Result<zenoh::Session> {
-        use zenoh::Wait;
         if self.connect.is_empty() && self.listen.is_empty() && self.config.is_none() {
             return Err(Error::setting(
                 "connect",
                 "none",
-                "--connect ENDPOINT, --listen ENDPOINT or --config FILE",
+                "an endpoint to connect to (or one to listen on, or a zenoh config file)",
             ));
         }
         zenoh::open(self.config()?)
@@ -145,6 +145,17 @@ pub fn key_prefix(service: &str) -> Result<String> {
                 "a name that is also a zenoh key: no '*', '$', '#', '?', no empty '/'-chunks",
             )
         })
+}
+
+/// Puts `bytes` on zenoh through `publisher`.
+fn put(
+    publisher: &zenoh::pubsub::Publisher<'_>,
+    bytes: impl Into<zenoh::bytes::ZBytes>,
+) -> Result<()> {
+    publisher
+        .put(bytes)
+        .wait()
+        .map_err(|e| Error::Transport(format!("cannot put on zenoh: {e}")))
 }
 
 /// The `tip` control frame: what bridge out says every [`HEARTBEAT`].
@@ -233,7 +244,11 @@ mod tests {
             ..Default::default()
         };
         assert!(s.config().is_ok());
+        // named by the library's setting, which the CLI prints as its flag (`--connect none: …`)
         let e = ZenohSettings::default().open().err().unwrap().to_string();
-        assert!(e.contains("--connect"), "{e}");
+        assert_eq!(
+            e,
+            "setting connect = none: expected an endpoint to connect to (or one to listen on, or a zenoh config file)"
+        );
     }
 }

@@ -11,7 +11,7 @@ use zenoh::qos::CongestionControl;
 use zenoh::Wait;
 
 use super::wire::{self, REWOUND, TIP};
-use super::{key_prefix, Rewound, Tip, Upstream, ZenohSettings, HEARTBEAT};
+use super::{key_prefix, put, Rewound, Tip, Upstream, ZenohSettings, HEARTBEAT};
 use crate::error::{Error, Result};
 use crate::transport::events::EventPublisher;
 use crate::transport::node::{cleanup_dead_nodes, create_node, Ipc};
@@ -77,7 +77,7 @@ pub fn run(
 ) -> Result<OutStats> {
     let key = key_prefix(&settings.service)?;
     if settings.buffer_bytes == 0 {
-        return Err(Error::setting("buffer-mb", 0, "a positive size"));
+        return Err(Error::setting("buffer_bytes", 0, "a positive size"));
     }
     let session = settings.zenoh.open()?;
     let data = session
@@ -277,9 +277,7 @@ pub fn run(
         // 3. send what is not sent yet
         for _ in 0..256 {
             let Some(f) = held.get(cursor) else { break };
-            data.put(f.bytes.clone())
-                .wait()
-                .map_err(|e| Error::Transport(format!("cannot put on zenoh: {e}")))?;
+            put(&data, f.bytes.clone())?;
             sent_seq = Some(f.seq + f.steps);
             cursor += 1;
             stats.frames_sent += 1;
@@ -342,11 +340,4 @@ pub fn run(
     stats.buffered_frames = held.len() as u64;
     let _ = session.close().wait();
     Ok(stats)
-}
-
-fn put(publisher: &zenoh::pubsub::Publisher<'_>, bytes: Vec<u8>) -> Result<()> {
-    publisher
-        .put(bytes)
-        .wait()
-        .map_err(|e| Error::Transport(format!("cannot put on zenoh: {e}")))
 }

@@ -90,7 +90,22 @@ pub fn decode(bytes: &[u8]) -> Result<Frame> {
                 width: u32_at(3),
                 label,
             };
-            let expected = u64::from(h.n_steps) * u64::from(h.width) * 8;
+            // a header from the network may claim anything: no arithmetic on it may overflow
+            let Some(expected) = u64::from(h.n_steps)
+                .checked_mul(u64::from(h.width))
+                .and_then(|n| n.checked_mul(8))
+            else {
+                return Err(bad(format!(
+                    "seq {}: {} steps of width {} are more values than can be addressed",
+                    h.seq, h.n_steps, h.width
+                )));
+            };
+            if h.seq.checked_add(u64::from(h.n_steps)).is_none() {
+                return Err(bad(format!(
+                    "seq {} + {} steps is beyond the last sequence number",
+                    h.seq, h.n_steps
+                )));
+            }
             if body.len() as u64 != expected {
                 return Err(bad(format!(
                     "seq {}: {} value bytes for {} steps of width {} (expected {expected})",
@@ -174,5 +189,34 @@ mod tests {
             .to_string()
             .contains("unknown kind 9"));
         assert!(decode(b"\x01{").unwrap_err().to_string().contains("tip"));
+    }
+
+    #[test]
+    fn headers_whose_sizes_or_seqs_overflow_are_errors_not_panics() {
+        // n_steps × width × 8 overflows u64
+        let h = SampleHeader {
+            n_steps: u32::MAX,
+            width: u32::MAX,
+            ..Default::default()
+        };
+        let e = decode(&encode_sample(&h, &[])).unwrap_err().to_string();
+        assert!(e.contains("malformed"), "{e}");
+        assert!(e.contains("more values than can be addressed"), "{e}");
+        // seq + n_steps overflows u64
+        let h = SampleHeader {
+            seq: u64::MAX,
+            n_steps: 1,
+            width: 1,
+            ..Default::default()
+        };
+        let e = decode(&encode_sample(&h, &[0.0])).unwrap_err().to_string();
+        assert!(e.contains("malformed"), "{e}");
+        assert!(e.contains("beyond the last sequence number"), "{e}");
+        // the last seq itself is fine for the end-of-stream marker (no steps)
+        let h = SampleHeader {
+            seq: u64::MAX,
+            ..Default::default()
+        };
+        assert!(decode(&encode_sample(&h, &[])).is_ok());
     }
 }
