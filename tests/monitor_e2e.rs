@@ -665,8 +665,9 @@ fn a_sigkilled_monitor_resumes_from_its_snapshot_without_losing_or_repeating_an_
 
 /// Unattended: the monitor is SIGKILLed mid-history and restarted from its state dir. The feed
 /// (default `--on-loss wait`) keeps the stream open, learns from `NAME/position` where the new
-/// monitor stands and resumes there by itself: nothing lost, and nothing sent twice (no step is
-/// even reported as a duplicate).
+/// monitor stands and resumes there by itself: nothing lost, and the new monitor receives no
+/// step twice (the steps after the snapshot are resent; the killed monitor's copies died with
+/// it).
 fn an_unattended_feed_resumes_by_itself_where_the_restarted_monitor_stands(sink: Sink) {
     let dir = Scratch::new("unattended");
     let state = dir.0.join("state");
@@ -709,6 +710,61 @@ fn an_unattended_feed_resumes_by_itself_where_the_restarted_monitor_stands(sink:
     assert_eq!(sum["counters"]["gaps"], 0, "{sum}");
     assert_eq!(sum["counters"]["incomplete_episodes"], 0, "{sum}");
     assert_eq!(count(&records, "duplicates"), 0);
+    cleanup();
+}
+
+/// Unattended and slow (one episode a second, as a daily feed is slower still): the monitor is
+/// SIGKILLed and restarted between two samples, so the count of subscribers is as it was, and
+/// the new run's position is already there when the feed notices the loss at its next send.
+/// The feed must notice the loss at that send (not 16 samples later), recognise the new run as
+/// the consumer to resume with (not wait for yet another), and resume where it stands.
+#[test]
+fn a_slow_unattended_feed_resumes_with_a_monitor_restarted_between_two_samples() {
+    let dir = Scratch::new("slow-unattended");
+    let state = dir.0.join("state");
+    let state_s = state.to_str().unwrap();
+    let data = Sink::Count.data(&dir.0, 21, 5, 2);
+    let n = data.d.len();
+    let s = unique("slow-unattended");
+    let mut m1 = Sink::Count.monitor(&[&s], &["--state-dir", state_s]);
+    m1.wait_for("waiting", |v| v["event"] == "waiting");
+    let mut f = spawn_feed(
+        &data.path,
+        &s,
+        &["--per-episode", "--rate", "1", "--reconnect-timeout", "20"],
+    );
+    m1.wait_for("episode 1 decided", |v| {
+        v["event"] == "episode" && v["episode"] == 1
+    });
+    m1.kill9();
+    let mut m2 = Sink::Count.monitor(&[&s], &["--state-dir", state_s, "--until-end"]);
+    let open = m2.wait_for("resumed stream", |v| v["event"] == "stream_open");
+    let resume = open["resume_seq"].as_u64().unwrap();
+    assert_eq!(resume, data.seq(2), "resumed at {resume}");
+    let status = wait_child_for(&mut f, "the slow unattended feed", TIMEOUT);
+    let out = f.wait_with_output().unwrap();
+    assert!(status.success(), "feed: {}", text(&out.stderr));
+    // The feed notices the loss after sending episode 2 to the new monitor, and resumes where
+    // that one stands: before episode 2 (resent, the monitor drops the copy) or after it.
+    let err = text(&out.stderr);
+    let at: u64 = err
+        .split("stands at seq ")
+        .nth(1)
+        .and_then(|t| t.split(':').next())
+        .and_then(|t| t.parse().ok())
+        .unwrap_or_else(|| panic!("no resume note: {err}"));
+    assert!(
+        at == data.seq(2) || at == data.seq(3),
+        "resumed at {at}: {err}"
+    );
+    let (status, records, err) = m2.finish();
+    assert!(status.success(), "monitor 2: {err}");
+    Sink::Count.assert_result(&records, &s, &data, 0..n);
+    let sum = summary(&records, &s);
+    assert_eq!(sum["counters"]["gaps"], 0, "{sum}");
+    if at == data.seq(3) {
+        assert_eq!(count(&records, "duplicates"), 0);
+    }
     cleanup();
 }
 

@@ -464,3 +464,57 @@ fn an_unattended_python_producer_resumes_where_the_restarted_monitor_stands() {
     );
     cleanup_dead_nodes().unwrap();
 }
+
+/// Unattended and slow (a water year per 0.1 s, per episode): the monitor is SIGKILLed and
+/// restarted between two samples, so the subscriber count feed.py watches is the same before
+/// and after (the samples in between went to the dead monitor's queue). feed.py must notice the
+/// new run by its position and resume where it stands: every water year once, in order. The
+/// Python twin of `monitor_e2e`'s `a_slow_unattended_feed_resumes_…`.
+#[test]
+fn a_slow_python_producer_notices_a_monitor_restarted_between_two_samples() {
+    require_python!("a_slow_python_producer_notices_a_monitor_restarted_between_two_samples");
+    let dir = Scratch::new("py-slow");
+    let state = dir.0.join("state");
+    let state_s = state.to_str().unwrap();
+    let s = unique("slow");
+    let mut m1 = Monitor::start(&s, &["--sink", "count", "--state-dir", state_s]);
+    let mut child = Command::new("python3")
+        .arg(root().join("examples/python/feed.py"))
+        .arg("--data")
+        .arg(nimrod())
+        .args(["--service", &s, "--regimewatch", BIN])
+        .args(["--per-episode", "--rate", "10", "--reconnect-timeout", "20"])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    m1.wait_for("10 water years decided", |v| {
+        v["event"] == "episode" && v["episode"] == 9
+    });
+    drop(m1); // SIGKILL
+    let mut m2 = Monitor::spawn(&s, &["--sink", "count", "--state-dir", state_s]);
+    let open = m2.wait_for("resumed stream", |v| v["event"] == "stream_open");
+    let resume = open["resume_seq"].as_u64().unwrap();
+    wait(&mut child, "feed.py");
+    let out = child.wait_with_output().unwrap();
+    assert!(out.status.success(), "feed.py: {}", text(&out.stderr));
+    let sum = feed_summary(&out);
+    assert_eq!(sum["end"], "finished", "{sum}");
+    assert_eq!(sum["resumes"], 1, "{sum}");
+    assert_eq!(sum["acknowledged"], true, "{sum}");
+    let (records, _) = m2.finish();
+    let c = &summary(&records, &s)["counters"];
+    assert_eq!(c["gaps"], 0, "{c}");
+    assert_eq!(c["incomplete_episodes"], 0, "{c}");
+    let seen = seen(&records, &s);
+    let labels: Vec<String> = seen
+        .iter()
+        .map(|v| v["label"].as_str().unwrap().to_string())
+        .collect();
+    let years: Vec<String> = (1945..=2019).map(|y| y.to_string()).collect();
+    assert_eq!(
+        labels, years,
+        "every kept water year once, in order (resumed at {resume})"
+    );
+    cleanup_dead_nodes().unwrap();
+}

@@ -513,21 +513,45 @@ def feed(a):
         while receive_event(events) is not None:  # earlier runs' history
             pass
     positions = None
+    # The run of the consumer being fed (its `instance`), learnt as the feed starts: a monitor
+    # publishes its position as it subscribes, then every 0.1 s. A position of another run means
+    # the consumer was replaced, which the subscriber count alone misses when a monitor is
+    # restarted between two samples (a slow feed, a sample a day).
+    feeding = None
     if a.subscribers > 0 and a.on_loss == "wait":
         _pos_service, sub = position_subscriber(iox2, node, a.service)
         positions = Positions(sub, sid)
-        positions.read()
+        wait = time.monotonic()
+        while positions.read() is None and time.monotonic() - wait < 0.2:
+            time.sleep(0.002)
+        feeding = (positions.read() or (None, None))[0]
+    last_position_check = time.monotonic()
+
+    def consumer_replaced():
+        """Whether a position of a run other than the one fed has arrived (checked every 0.1 s)."""
+        nonlocal feeding, last_position_check
+        if positions is None or time.monotonic() - last_position_check < 0.1:
+            return False
+        last_position_check = time.monotonic()
+        p = positions.read()
+        if p is None:
+            return False
+        if feeding is None:
+            feeding = p[0]
+        return p[0] != feeding
 
     def wait_for_consumer():
-        """After a loss: the seq a consumer of a new run stands at, or None (timed out)."""
-        lost = (positions.read() or (None, None))[0]
+        """After a loss: (run, seq) of a consumer of a run other than the one fed, or None
+        (timed out)."""
+        lost = feeding if feeding is not None else (positions.read() or (None, None))[0]
         limit = a.reconnect_timeout
         began = last_cleanup = time.monotonic()
         while limit is None or time.monotonic() - began < limit:
             p = positions.read()
             if p is not None and p[0] != lost and subscribers() >= a.subscribers:
                 time.sleep(0.02)  # let the new subscriber connect to this publisher
-                return positions.read()[1]
+                q = positions.read()
+                return q if q[0] == p[0] else p
             if time.monotonic() - last_cleanup > 0.5:
                 node.try_cleanup_dead_nodes()  # the dead consumer's port, if nobody did
                 last_cleanup = time.monotonic()
@@ -586,7 +610,7 @@ def feed(a):
                     "seq": lo, "episode": e, "step": lo - s, "n_steps": hi - lo,
                     "flags": END_OF_EPISODE if hi == t else 0, "label": labels[e],
                 }, lo, hi)
-                if watched and count < watched:
+                if (watched and count < watched) or consumer_replaced():
                     return hi
         if send({"seq": total, "flags": END_OF_STREAM}, 0, 0) < watched:
             return total
@@ -597,10 +621,11 @@ def feed(a):
         while (lost_at := publish_from(from_seq)) is not None:
             if positions is None:
                 return outcome("subscriber_lost", lost_at), 1
-            seq = wait_for_consumer()
-            if seq is None:
+            found = wait_for_consumer()
+            if found is None:
                 notes.append(f"no consumer came back within {a.reconnect_timeout:.1f} s")
                 return outcome("subscriber_lost", lost_at), 1
+            feeding, seq = found
             if seq > total:
                 raise Failure(f"the consumer of '{a.service}' asks for seq {seq}, past the end "
                               f"of the data ({total} steps): it was fed other data")

@@ -14,7 +14,7 @@ use super::events::EventSubscriber;
 use super::node::check_service;
 use super::node::{cleanup_dead_nodes, create_node};
 use super::payload::{encode_label, LABEL_BYTES};
-use super::position::PositionSubscriber;
+use super::position::{PositionSubscriber, HEARTBEAT};
 use super::publisher::{FlowControl, PublishError, PublishStats, StreamPublisher};
 use super::signal::Shutdown;
 use crate::data::{Dataset, Episode};
@@ -236,6 +236,14 @@ pub(crate) fn feed_until_abort(
     } else {
         None
     };
+    // The run of the consumer being fed. A loss is recognised by a position of another run, and
+    // a slow feed (a sample a day) may hear of the restarted monitor before it notices the
+    // loss, so this is learnt now (a monitor publishes its position as it subscribes, then
+    // every HEARTBEAT), not from the newest position at the loss.
+    let mut feeding = positions
+        .as_mut()
+        .and_then(|p| p.wait_for(None, 2 * HEARTBEAT, || shutdown.requested()))
+        .map(|p| p.instance);
     let mut from_seq = settings.from_seq;
     let mut published_steps = 0u64;
     let mut resumes = 0u64;
@@ -271,8 +279,9 @@ pub(crate) fn feed_until_abort(
                         resumes,
                     ));
                 };
-                match wait_for_consumer(pos, &mut publisher, settings, shutdown) {
-                    Some(seq) if seq <= total => {
+                match wait_for_consumer(pos, feeding, &mut publisher, settings, shutdown) {
+                    Some((instance, seq)) if seq <= total => {
+                        feeding = Some(instance);
                         notes.push(format!(
                             "the consumer was lost after seq {}; a new one stands at seq {seq}: resumed there",
                             next_seq.saturating_sub(1)
@@ -283,7 +292,7 @@ pub(crate) fn feed_until_abort(
                             while ev.receive()?.is_some() {}
                         }
                     }
-                    Some(seq) => {
+                    Some((_, seq)) => {
                         return Err(Error::Transport(format!(
                             "the consumer of '{}' asks for seq {seq}, past the end of the data ({total} steps): it was fed other data",
                             settings.service
@@ -406,16 +415,18 @@ fn publish_from(
     }
 }
 
-/// After a subscriber was lost: waits (cleaning up dead nodes meanwhile) for a consumer of a new
-/// run to publish its position, then for the subscribers to be back, and returns the seq the
-/// consumer needs. `None`: timed out or interrupted.
+/// After a subscriber was lost: waits (cleaning up dead nodes meanwhile) for a consumer of a run
+/// other than `lost` (the one fed; `None`: unknown, then the newest heard of) to publish its
+/// position, then for the subscribers to be back, and returns that run and the seq it needs.
+/// `None`: timed out or interrupted.
 fn wait_for_consumer(
     pos: &mut PositionSubscriber,
+    lost: Option<u64>,
     publisher: &mut StreamPublisher,
     settings: &FeedSettings,
     shutdown: &Shutdown,
-) -> Option<u64> {
-    let lost = pos.latest().map(|p| p.instance);
+) -> Option<(u64, u64)> {
+    let lost = lost.or_else(|| pos.latest().map(|p| p.instance));
     let limit = settings.reconnect_timeout.unwrap_or(Duration::MAX);
     let start = Instant::now();
     let mut last_cleanup = Instant::now();
@@ -426,7 +437,11 @@ fn wait_for_consumer(
                 return None;
             }
             // the position may have moved while the subscribers connected
-            return Some(pos.latest().map_or(p.next_seq, |q| q.next_seq));
+            let q = pos
+                .latest()
+                .filter(|q| q.instance == p.instance)
+                .unwrap_or(p);
+            return Some((q.instance, q.next_seq));
         }
         if shutdown.requested() || start.elapsed() >= limit {
             return None;

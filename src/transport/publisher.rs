@@ -84,8 +84,13 @@ pub struct StreamPublisher {
     watched: Vec<UniqueSubscriberId>,
     /// Subscriber count at the last send; a change triggers a check of the watched ones.
     last_count: usize,
+    /// When the watched subscribers were last checked.
+    last_check: Instant,
     stats: PublishStats,
 }
+
+/// The longest a publisher goes without checking that the subscribers it watches are there.
+const CHECK_EVERY: Duration = Duration::from_millis(100);
 
 impl StreamPublisher {
     /// Opens (or creates) the stream `name` with declaration `decl` and a publisher able to send
@@ -180,6 +185,7 @@ impl StreamPublisher {
             waited,
             watched: Vec::new(),
             last_count: 0,
+            last_check: Instant::now(),
             stats: PublishStats::default(),
         })
     }
@@ -349,12 +355,16 @@ impl StreamPublisher {
         self.stats.dropped += count.saturating_sub(recipients) as u64;
         // A dead subscriber is removed by whoever cleans up dead nodes (a restarted monitor),
         // which also releases a send waiting on it. Check the watched subscribers after such a
-        // send, when the count changes, and every 16 samples.
+        // send, when the count changes, every 16 samples, and at least every CHECK_EVERY: a
+        // monitor restarted between two samples of a slow feed (a daily one) leaves the count
+        // as it was, and must be noticed at the next send, not 16 samples later.
         let changed = std::mem::replace(&mut self.last_count, count) != count;
         if self.waited.swap(false, Ordering::Relaxed)
             || changed
             || self.stats.samples.is_multiple_of(16)
+            || self.last_check.elapsed() >= CHECK_EVERY
         {
+            self.last_check = Instant::now();
             self.check_watched()?;
         }
         Ok(())
