@@ -98,8 +98,8 @@ struct LatencyArgs {
     /// The path measured: `shm` (producer → monitor over iceoryx2) or `zenoh` (producer →
     /// `bridge out` → zenoh over TCP on loopback → `bridge in` → monitor, three processes
     /// besides the monitor).
-    #[arg(long, value_parser = ["shm", "zenoh"], default_value = "shm")]
-    via: String,
+    #[arg(long, value_enum, default_value_t = Via::Shm)]
+    via: Via,
     /// With `--via zenoh`: the loopback TCP port the bridges meet on (0: a free one).
     #[arg(long, default_value_t = 0)]
     port: u16,
@@ -133,6 +133,16 @@ struct DetectionArgs {
     /// One JSON object instead of the table.
     #[arg(long)]
     json: bool,
+}
+
+/// The path `bench latency` measures.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum, Serialize)]
+#[serde(rename_all = "lowercase")]
+enum Via {
+    /// Producer → monitor over iceoryx2 shared memory.
+    Shm,
+    /// Producer → bridge out → zenoh (TCP loopback) → bridge in → monitor.
+    Zenoh,
 }
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
@@ -324,7 +334,7 @@ struct LatencyReport {
     /// With `--dashboard-clients`: what the browser-like load saw.
     dashboard: Option<super::bench_dashboard::LoadReport>,
     /// `shm` or `zenoh`.
-    via: String,
+    via: Via,
     /// With `--via zenoh`: the counters of `bridge out` and `bridge in`.
     bridges: Option<serde_json::Value>,
 }
@@ -359,7 +369,7 @@ fn latency(a: LatencyArgs) -> anyhow::Result<()> {
     );
     let exe = std::env::current_exe().context("cannot find the current executable")?;
     // With --via zenoh the monitor reads what bridge in republishes under another name.
-    let bridges = if a.via == "zenoh" {
+    let bridges = if a.via == Via::Zenoh {
         Some(Bridges::start(&exe, &service, a.port)?)
     } else {
         None
@@ -478,7 +488,7 @@ fn latency(a: LatencyArgs) -> anyhow::Result<()> {
         sink: factory_name(a.sink).into(),
         como: w.como.as_ref().map(|p| p.display().to_string()),
         dashboard,
-        via: a.via.clone(),
+        via: a.via,
         bridges,
     };
     if a.json {

@@ -14,6 +14,15 @@ use regimewatch::data::Dataset;
 use regimewatch::transport::feeder::{feed, FeedEnd, FeedOutcome, FeedSettings};
 use regimewatch::transport::{FlowControl, Shutdown};
 
+/// What a feed does when its consumer disappears (`--on-loss`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+enum OnLoss {
+    /// Keep the stream open and resume where a new consumer stands.
+    Wait,
+    /// Exit with an error naming the seq to resume from.
+    Stop,
+}
+
 /// Arguments of `regimewatch feed`.
 #[derive(Debug, clap::Args)]
 pub struct FeedArgs {
@@ -49,9 +58,10 @@ pub struct FeedArgs {
     ack_timeout: f64,
     /// When the monitor (or bridge) disappears mid-stream: `wait` keeps the stream open, waits
     /// for it to come back and resumes where it stands (learned from `NAME/position`), losing
-    /// and repeating nothing; `stop` exits with an error naming the seq to resume from.
-    #[arg(long, value_parser = ["wait", "stop"], default_value = "wait")]
-    on_loss: String,
+    /// nothing (the monitor receives no step twice); `stop` exits with an error naming the seq
+    /// to resume from.
+    #[arg(long, value_enum, default_value_t = OnLoss::Wait)]
+    on_loss: OnLoss,
     /// With `--on-loss wait`: give up after this many seconds without a consumer (default: wait
     /// as long as it takes).
     #[arg(long)]
@@ -86,7 +96,7 @@ pub fn run(args: FeedArgs) -> anyhow::Result<()> {
         subscribers: args.subscribers,
         wait_timeout: Duration::from_secs_f64(args.wait_timeout),
         ack_timeout: Duration::from_secs_f64(args.ack_timeout.max(0.0)),
-        resume_on_loss: args.on_loss == "wait",
+        resume_on_loss: args.on_loss == OnLoss::Wait,
         reconnect_timeout: args.reconnect_timeout.map(Duration::from_secs_f64),
     };
     // Checked before the data loads (errors name the flag through `cli::flag_of`).
