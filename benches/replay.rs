@@ -11,7 +11,6 @@ use std::time::Duration;
 use criterion::{criterion_group, criterion_main, Criterion};
 use regimewatch::como::build_dataset;
 use regimewatch::como::fixture::{fixture_table, FIXTURE_DAILY_CSV};
-use regimewatch::cost::sigma_girl::SigmaGirlCost;
 use regimewatch::replay::{replay, ReplaySettings};
 use regimewatch::search::run_segment;
 
@@ -29,11 +28,11 @@ fn bench(c: &mut Criterion) {
         b.iter(|| {
             let table = fixture_table().unwrap();
             let data = build_dataset(&table, "fixture", settings.pipeline).unwrap();
-            let cost = SigmaGirlCost::with_episodes(
-                settings.watcher.cost_settings(data.dataset.gamma),
-                data.dataset.episodes,
-            )
-            .unwrap();
+            let cost = settings
+                .watcher
+                .cost_settings(data.dataset.gamma)
+                .build(data.dataset.episodes)
+                .unwrap();
             black_box(run_segment(&cost, &settings.watcher.engine.segment).unwrap())
         })
     });

@@ -14,7 +14,7 @@ fn main() -> regimewatch::Result<()> {
     let names = como.dataset.feature_names.clone();
 
     // K = 10, regimes of ≥ 2 years, automatic penalty, Σ-GIRL under Ledoit–Wolf: the paper's.
-    let mut w = watcher::sigma_girl(&WatcherSettings::default(), como.dataset.gamma)?;
+    let mut w = watcher::build(&WatcherSettings::default(), como.dataset.gamma)?;
     let years = como.years.iter().map(i32::to_string);
     for (episode, year) in como.dataset.episodes.into_iter().zip(years) {
         let update = w.push(episode, year)?;

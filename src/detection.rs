@@ -35,7 +35,7 @@ use crate::como::operator::Operator;
 use crate::como::schedule::{Regime, Schedule};
 use crate::como::simulate::{simulate_history, SimulationSettings, Truth};
 use crate::como::{build_dataset, PipelineSettings};
-use crate::cost::behaviour::BehaviourCost;
+use crate::cost::registry::{CostKind, EpisodeCostSettings};
 use crate::data::Episode;
 use crate::error::{Error, Result};
 use crate::fit::IrlSettings;
@@ -90,6 +90,13 @@ pub struct DetectionSettings {
     pub seed: u64,
     /// The confirmation rule (K and the minimum length included).
     pub confirm: ConfirmSettings,
+    /// The interval cost the confirmer tests, by its registry name (default: the behaviour
+    /// cost, the monitor's); left out of the JSON when it is the default.
+    #[serde(
+        default = "CostKind::behaviour",
+        skip_serializing_if = "CostKind::is_behaviour"
+    )]
+    pub cost: CostKind,
     /// Weight intervals of the true regimes; `None`: no coverage figures.
     pub bootstrap: Option<BootstrapSettings>,
     /// A change point within ± `margin` episodes of a true change counts as found.
@@ -106,6 +113,7 @@ impl Default for DetectionSettings {
             histories: 10,
             seed: 80_000,
             confirm: ConfirmSettings::default(),
+            cost: CostKind::Behaviour,
             bootstrap: Some(BootstrapSettings::default()),
             margin: 2,
             resops: Vec::new(),
@@ -345,7 +353,8 @@ pub fn run(
             };
             r.episodes = hist.episodes.len();
             r.true_change_points = hist.change_points.clone();
-            let mut c = Confirmer::new(BehaviourCost::new(), settings.confirm.clone())?;
+            let cost = EpisodeCostSettings::new(settings.cost, hist.gamma, irl.clone(), 0);
+            let mut c = Confirmer::new(cost.empty()?, settings.confirm.clone())?;
             for (e, l) in hist.episodes.iter().zip(&hist.labels) {
                 c.push(e.clone(), l.clone())?;
             }

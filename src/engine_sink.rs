@@ -46,8 +46,7 @@ use std::path::Path;
 use serde::{Deserialize, Serialize};
 use serde_json::{json, Value};
 
-use crate::cost::behaviour::BehaviourCost;
-use crate::cost::sigma_girl::SigmaGirlCost;
+use crate::cost::registry::EpisodeCost;
 use crate::data::{ActionSpace, Episode};
 use crate::error::{Error, Result};
 use crate::report;
@@ -151,7 +150,7 @@ struct ConfirmWorker {
 
 impl ConfirmWorker {
     /// Starts the thread with `confirmer` (empty, or restored).
-    fn start(confirmer: Confirmer<BehaviourCost>) -> Result<Self> {
+    fn start(confirmer: Confirmer<EpisodeCost>) -> Result<Self> {
         let state = confirmer.to_json()?;
         let settings = confirmer.settings().clone();
         let alarms = confirmer.alarms().to_vec();
@@ -246,7 +245,7 @@ pub struct NsSink {
     service: String,
     settings: WatcherSettings,
     gamma: f64,
-    watcher: Watcher<SigmaGirlCost>,
+    watcher: Watcher<EpisodeCost>,
     confirmer: Option<ConfirmWorker>,
     /// Weight jobs started after alarms ([`NsSink::start_weights`]) and their results.
     weights_tx: WeightsSender,
@@ -269,12 +268,9 @@ impl NsSink {
         confirm: Option<ConfirmSettings>,
         gamma: f64,
     ) -> Result<Self> {
-        let watcher = watcher::sigma_girl(&settings, gamma)?;
+        let watcher = watcher::build(&settings, gamma)?;
         let confirmer = match confirm {
-            Some(c) => Some(ConfirmWorker::start(Confirmer::new(
-                BehaviourCost::new(),
-                settings.confirm_settings(&c),
-            )?)?),
+            Some(c) => Some(ConfirmWorker::start(settings.confirmer(&c, gamma)?)?),
             None => None,
         };
         let (weights_tx, weights_rx) = crossbeam_channel::unbounded();
@@ -365,7 +361,7 @@ impl NsSink {
     }
 
     /// The watcher (its result, events, labels, engine).
-    pub fn watcher(&self) -> &Watcher<SigmaGirlCost> {
+    pub fn watcher(&self) -> &Watcher<EpisodeCost> {
         &self.watcher
     }
 
@@ -374,10 +370,11 @@ impl NsSink {
     }
 }
 
-/// The regimes between the confirmed change points `positions`, each with the Σ-GIRL weights
-/// of its episodes and their 90% episode-bootstrap intervals (200 replicates, seed 1;
-/// resampled from the episodes the interval cost keeps), as JSON.
-fn confirmed_regimes_json(cost: &SigmaGirlCost, labels: &[String], positions: &[usize]) -> Value {
+/// The regimes between the confirmed change points `positions`, each with the weights the
+/// watched cost fits on its episodes (Σ-GIRL's ω by default) and their 90% episode-bootstrap
+/// intervals (200 replicates, seed 1; resampled from the episodes the interval cost keeps), as
+/// JSON.
+fn confirmed_regimes_json(cost: &EpisodeCost, labels: &[String], positions: &[usize]) -> Value {
     use crate::cost::{IntervalCost, RegimeSolution};
     let t = cost.episodes();
     if t == 0 {
@@ -564,9 +561,14 @@ impl EpisodeSink for NsSink {
                 ),
             });
         }
-        let watcher = Watcher::restore(Path::new(&name), &state.engine)?;
+        let watcher = Watcher::<EpisodeCost>::restore(Path::new(&name), &state.engine)?;
+        watcher
+            .engine()
+            .cost()
+            .check_kind(state.settings.cost, &name)?;
         if let Some(value) = state.confirmer {
-            let c = Confirmer::<BehaviourCost>::from_json(Path::new(&name), value)?;
+            let c = Confirmer::<EpisodeCost>::from_json(Path::new(&name), value)?;
+            c.cost().check_kind(state.settings.confirm_cost, &name)?;
             if c.episodes() + state.pending.len() != watcher.episodes() {
                 return Err(Error::Snapshot {
                     what: name,
@@ -685,7 +687,7 @@ mod tests {
             }
         }
         let batch = run_segment(
-            &SigmaGirlCost::with_episodes(settings.cost_settings(gamma), episodes).unwrap(),
+            &settings.cost_settings(gamma).build(episodes).unwrap(),
             &settings.engine.segment,
         )
         .unwrap();

@@ -29,15 +29,13 @@
 use serde::{Deserialize, Serialize};
 
 use crate::como::{build_dataset, ComoDataset, DailyTable, PipelineSettings};
-use crate::cost::behaviour::BehaviourCost;
-use crate::cost::sigma_girl::IntervalSolution;
-use crate::cost::sigma_girl::SigmaGirlCost;
+use crate::cost::registry::{EpisodeCost, EpisodeSolution};
 use crate::cost::{IntervalCost, RegimeSolution};
 use crate::data::Dataset;
 use crate::error::{Error, Result};
 use crate::search::{
     change_intervals, Alarm, ChangeIntervalSettings, ChangeIntervals, ChangeTest, ConfirmSettings,
-    ConfirmStatus, Confirmer, RegimeShift, SegmentResult, Watch,
+    ConfirmStatus, RegimeShift, SegmentResult, Watch,
 };
 use crate::uncertainty::{bootstrap_regimes, BootstrapSettings, WeightIntervals};
 use crate::watcher::{self, Status, WatcherSettings};
@@ -110,7 +108,7 @@ pub struct ReplayResult {
     /// Every regime-shift event, in the order they happened.
     pub events: Vec<RegimeShift>,
     /// The engine's result on the whole history (= the batch search's).
-    pub result: SegmentResult<IntervalSolution>,
+    pub result: SegmentResult<EpisodeSolution>,
     /// Weight intervals of each regime of the answer — the confirmed regimes with
     /// confirmation, the selected (penalized) segmentation without — in order (empty without
     /// `settings.bootstrap`).
@@ -205,13 +203,10 @@ pub fn replay_years(
     }
     let mut ws = settings.watcher.clone();
     ws.engine.watch = Watch::Penalized;
-    let mut w = watcher::sigma_girl(&ws, dataset.gamma)?;
+    let mut w = watcher::build(&ws, dataset.gamma)?;
     w.reserve(episodes.len());
     let mut confirmer = match &settings.confirm {
-        Some(c) => Some(Confirmer::new(
-            BehaviourCost::new(),
-            settings.watcher.confirm_settings(c),
-        )?),
+        Some(c) => Some(ws.confirmer(c, dataset.gamma)?),
         None => None,
     };
     let mut statuses = Vec::with_capacity(episodes.len());
@@ -250,9 +245,10 @@ pub fn replay_years(
         }
         _ => Vec::new(),
     };
-    // Change-year intervals of the answer: the confirmed changes (found by the behaviour cost,
-    // so resampled with it: all B replicates, milliseconds), or the selected Σ-GIRL
-    // segmentation's (at most CHANGE_INTERVAL_REPLICATES replicates).
+    // Change-year intervals of the answer: the confirmed changes (found by the confirmer's cost,
+    // the behaviour cost by default, so resampled with it: all B replicates, milliseconds), or
+    // the selected segmentation's under the watched cost (at most CHANGE_INTERVAL_REPLICATES
+    // replicates).
     let change = match (&settings.bootstrap, &confirmed, result.selected()) {
         (Some(b), Some(c), _) => {
             let ci = ChangeIntervalSettings {
@@ -261,9 +257,10 @@ pub fn replay_years(
                 seed: b.seed,
                 threads: b.threads,
             };
+            let confirm_cost = ws.confirm_cost_settings(dataset.gamma);
             Some(change_intervals(
                 episodes,
-                BehaviourCost::with_episodes,
+                |eps| confirm_cost.build(eps),
                 &c.change_points,
                 result.min_len,
                 &ci,
@@ -281,7 +278,7 @@ pub fn replay_years(
             };
             Some(change_intervals(
                 episodes,
-                |eps| SigmaGirlCost::with_episodes(cost_settings.clone(), eps),
+                |eps| cost_settings.build(eps),
                 &s.change_points,
                 result.min_len,
                 &ci,
@@ -318,11 +315,8 @@ pub fn replay_years(
     })
 }
 
-/// The regimes between `change_points` and their Σ-GIRL fits from the watcher's cost.
-fn confirmed_regimes(
-    cost: &crate::cost::sigma_girl::SigmaGirlCost,
-    change_points: Vec<usize>,
-) -> Result<ConfirmedRegimes> {
+/// The regimes between `change_points` and their fits from the watcher's cost.
+fn confirmed_regimes(cost: &EpisodeCost, change_points: Vec<usize>) -> Result<ConfirmedRegimes> {
     let regimes = crate::search::regime_spans(&change_points, cost.episodes());
     let fits = regimes
         .iter()
@@ -340,7 +334,7 @@ fn confirmed_regimes(
 }
 
 /// `(start, end)` of every regime of the selected (penalized) segmentation.
-fn selected_regimes(result: &SegmentResult<IntervalSolution>) -> Option<Vec<(usize, usize)>> {
+fn selected_regimes(result: &SegmentResult<EpisodeSolution>) -> Option<Vec<(usize, usize)>> {
     let s = result.selected()?;
     Some(s.regimes.iter().map(|r| (r.start, r.end)).collect())
 }

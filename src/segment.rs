@@ -16,7 +16,8 @@
 //! Every step is seeded and its parallel loops ([`crate::parallel::map`]) give the same numbers
 //! for any thread count, so a fleet run with one thread per reservoir reproduces `segment`.
 
-use crate::cost::behaviour::{BehaviourCost, BehaviourSolution};
+use crate::cost::behaviour::BehaviourCost;
+use crate::cost::registry::{CostKind, EpisodeCostSettings, EpisodeSolution};
 use crate::cost::IntervalCost;
 use crate::data::{Dataset, Episode};
 use crate::error::{Error, Result};
@@ -61,10 +62,10 @@ where
 
 /// The change-point intervals of `result` (settings `None`: turned off). Segmentations with
 /// the same change points share one computation.
-pub fn result_intervals<E: Clone + Sync, C: IntervalCost>(
+pub fn result_intervals<E: Clone + Sync, C: IntervalCost, S>(
     episodes: &[E],
     make_cost: impl Fn(Vec<E>) -> Result<C> + Sync,
-    result: &SegmentResult<C::Solution>,
+    result: &SegmentResult<S>,
     (settings, scope): (Option<&ChangeIntervalSettings>, IntervalScope),
 ) -> Result<ResultIntervals> {
     let Some(settings) = settings else {
@@ -110,9 +111,9 @@ pub fn result_intervals<E: Clone + Sync, C: IntervalCost>(
 /// The change-point intervals of a behaviour-cost result, for every segmentation: the
 /// replicates resample the episodes' least-squares statistics (the same costs as resampling
 /// the episodes, without a pass over their steps per replicate).
-pub fn behaviour_intervals(
+pub fn behaviour_intervals<S>(
     episodes: &[Episode],
-    result: &SegmentResult<BehaviourSolution>,
+    result: &SegmentResult<S>,
     settings: Option<&ChangeIntervalSettings>,
 ) -> Result<ResultIntervals> {
     let stats = episodes
@@ -145,11 +146,11 @@ pub struct RegimeWeight {
 
 /// Σ-GIRL on the episodes of each selected regime of `result` (the `fit` pipeline of `irl`),
 /// with episode-bootstrap intervals when `bootstrap` is given and every regime has a fit.
-pub fn regime_weights(
+pub fn regime_weights<S>(
     data: &Dataset,
     irl: &IrlSettings,
     bootstrap: Option<&BootstrapSettings>,
-    result: &SegmentResult<BehaviourSolution>,
+    result: &SegmentResult<S>,
 ) -> Result<Vec<RegimeWeight>> {
     let Some(s) = result.selected() else {
         return Ok(Vec::new());
@@ -209,9 +210,13 @@ pub fn regime_weights(
         .collect())
 }
 
-/// How a history is segmented under the behaviour cost.
+/// How a history of demonstrations is segmented: under which registered cost, with which
+/// penalty, intervals and regime weights.
 #[derive(Clone, Debug, PartialEq)]
-pub struct BehaviourSegmentSettings {
+pub struct SegmentDataSettings {
+    /// The interval cost searched, by its registry name ([`crate::cost::registry`]; default:
+    /// the behaviour cost).
+    pub cost: CostKind,
     /// K, the minimum length and (without `calibration`) the penalty.
     pub search: SegmentSettings,
     /// The calibrated penalty (`None`: the penalty of `search`).
@@ -220,11 +225,35 @@ pub struct BehaviourSegmentSettings {
     pub intervals: Option<ChangeIntervalSettings>,
     /// The bootstrap of each regime's weights (`None`: no weight intervals).
     pub bootstrap: Option<BootstrapSettings>,
-    /// Each regime's IRL pipeline.
+    /// Each Σ-GIRL interval's (and regime's) IRL pipeline.
     pub irl: IrlSettings,
+    /// Whether the selected regimes of a cost whose solutions carry no reward weights (the
+    /// behaviour cost) get Σ-GIRL's ω fitted on their episodes ([`regime_weights`]); a cost
+    /// whose solutions carry ω (Σ-GIRL's) shows those.
+    pub regime_weights: bool,
 }
 
-impl BehaviourSegmentSettings {
+/// The settings of the behaviour-cost segmentation, under their former name (kept for one
+/// release).
+pub type BehaviourSegmentSettings = SegmentDataSettings;
+
+impl Default for SegmentDataSettings {
+    /// The behaviour cost under the default search (no calibration, intervals or bootstrap),
+    /// with regime weights.
+    fn default() -> Self {
+        SegmentDataSettings {
+            cost: CostKind::Behaviour,
+            search: SegmentSettings::default(),
+            calibration: None,
+            intervals: None,
+            bootstrap: None,
+            irl: IrlSettings::default(),
+            regime_weights: true,
+        }
+    }
+}
+
+impl SegmentDataSettings {
     /// Checks every setting is in range: [`crate::Error::Setting`] names the first that is not.
     pub fn validate(&self) -> Result<()> {
         self.search.validate()?;
@@ -234,7 +263,16 @@ impl BehaviourSegmentSettings {
         if let Some(i) = &self.intervals {
             i.validate()?;
         }
-        self.irl.validate()
+        self.irl.validate()?;
+        self.cost_settings(0.99).validate()
+    }
+
+    /// The interval cost's settings on data of discount `gamma`. Under calibration the
+    /// permutations already run on every core, so each cost table computes its columns on one
+    /// thread.
+    pub fn cost_settings(&self, gamma: f64) -> EpisodeCostSettings {
+        let threads = usize::from(self.calibration.is_some());
+        EpisodeCostSettings::new(self.cost, gamma, self.irl.clone(), threads)
     }
 
     /// The same settings with every parallel loop on `threads` workers (no value changes).
@@ -252,34 +290,98 @@ impl BehaviourSegmentSettings {
     }
 }
 
-/// A behaviour segmentation and what each selected regime balances.
+/// A segmentation of demonstrations and what each selected regime balances.
 #[derive(Clone, Debug)]
-pub struct BehaviourSegment {
-    pub result: SegmentResult<BehaviourSolution>,
+pub struct DataSegment {
+    /// The cost searched.
+    pub cost: CostKind,
+    pub result: SegmentResult<EpisodeSolution>,
     /// The calibration, when the penalty was calibrated.
     pub calibration: Option<Calibration>,
     pub intervals: ResultIntervals,
-    /// One per regime of the selected segmentation.
+    /// One per regime of the selected segmentation, when the cost's solutions carry no weights
+    /// and [`SegmentDataSettings::regime_weights`] asks for them; else empty.
     pub weights: Vec<RegimeWeight>,
 }
 
-/// Segments `data` under the behaviour cost (module docs, steps 1–3).
-pub fn segment_behaviour(
-    data: &Dataset,
-    settings: &BehaviourSegmentSettings,
-) -> Result<BehaviourSegment> {
+/// The behaviour segmentation, under its former name (kept for one release).
+pub type BehaviourSegment = DataSegment;
+
+/// Segments `data` under the registered cost of `settings` (module docs, steps 1–3): the
+/// search, calibrated or not; the change-point intervals (for every segmentation under a cost
+/// of prefix sums, the behaviour cost's; for the selected one under the Σ-GIRL cost, whose
+/// replicates refit ~2·n intervals each); and each selected regime's Σ-GIRL weights when the
+/// cost fits none.
+pub fn segment_data(data: &Dataset, settings: &SegmentDataSettings) -> Result<DataSegment> {
+    let cost = settings.cost_settings(data.gamma);
+    cost.validate()?;
+    let make = |e: Vec<Episode>| cost.build(e);
     let (result, calibration) = search_data(
         &data.episodes,
-        BehaviourCost::with_episodes,
+        make,
         &settings.search,
         settings.calibration.as_ref(),
     )?;
-    let intervals = behaviour_intervals(&data.episodes, &result, settings.intervals.as_ref())?;
-    let weights = regime_weights(data, &settings.irl, settings.bootstrap.as_ref(), &result)?;
-    Ok(BehaviourSegment {
+    let intervals = match settings.cost {
+        // the behaviour cost's replicates resample the episodes' statistics (same values)
+        CostKind::Behaviour => {
+            behaviour_intervals(&data.episodes, &result, settings.intervals.as_ref())?
+        }
+        _ => result_intervals(
+            &data.episodes,
+            make,
+            &result,
+            (settings.intervals.as_ref(), IntervalScope::Selected),
+        )?,
+    };
+    let weights = if settings.regime_weights && !settings.cost.entry().weights {
+        regime_weights(data, &settings.irl, settings.bootstrap.as_ref(), &result)?
+    } else {
+        Vec::new()
+    };
+    Ok(DataSegment {
+        cost: settings.cost,
         result,
         calibration,
         intervals,
         weights,
     })
+}
+
+/// Segments `data` under the behaviour cost, whatever `settings.cost` says (kept for one
+/// release: [`segment_data`] chooses the cost by name).
+pub fn segment_behaviour(data: &Dataset, settings: &SegmentDataSettings) -> Result<DataSegment> {
+    segment_data(
+        data,
+        &SegmentDataSettings {
+            cost: CostKind::Behaviour,
+            ..settings.clone()
+        },
+    )
+}
+
+/// Both questions on one history (`segment --cost both`): did the behaviour change (the
+/// behaviour cost), did the priorities (the Σ-GIRL cost)? Each under its own calibrated
+/// penalty (`settings.calibration` is required), with its change-point intervals and without
+/// regime weights; the verdict says what the two tests found together.
+pub fn segment_both(
+    data: &Dataset,
+    settings: &SegmentDataSettings,
+) -> Result<(DataSegment, DataSegment)> {
+    if settings.calibration.is_none() {
+        return Err(Error::setting(
+            "penalty",
+            "not calibrated",
+            "calibrated (the two answers are two calibrated tests)",
+        ));
+    }
+    let with = |cost| SegmentDataSettings {
+        cost,
+        regime_weights: false,
+        ..settings.clone()
+    };
+    Ok((
+        segment_data(data, &with(CostKind::Behaviour))?,
+        segment_data(data, &with(CostKind::Paper))?,
+    ))
 }

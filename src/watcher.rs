@@ -23,17 +23,18 @@ use std::path::Path;
 
 use serde::{Deserialize, Serialize};
 
-use crate::cost::sigma_girl::{SigmaGirlCost, SigmaGirlCostSettings};
+use crate::cost::registry::{CostKind, EpisodeCost, EpisodeCostSettings};
 use crate::cost::{IncrementalCost, RegimeSolution};
 use crate::error::Result;
 use crate::fit::IrlSettings;
 use crate::search::events::watched;
 use crate::search::{Engine, EngineSettings, RegimeShift, SegmentResult, Segmentation};
 
-/// Everything a Σ-GIRL watcher is configured by, besides the discount γ of its data: the
-/// search (K, minimum regime length, penalty, watched segmentation), the IRL pipeline of every
-/// interval, and the worker threads. `replay` and the monitor share this type, so the same
-/// settings give them the same answer.
+/// Everything a watcher is configured by, besides the discount γ of its data: the search (K,
+/// minimum regime length, penalty, watched segmentation), the interval cost it watches and the
+/// one its confirmer tests (by name, [`crate::cost::registry`]), the IRL pipeline of every
+/// Σ-GIRL interval, and the worker threads. `replay` and the monitor share this type, so the
+/// same settings give them the same answer.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct WatcherSettings {
     /// K, the minimum regime length, the penalty, and the watched segmentation.
@@ -43,6 +44,18 @@ pub struct WatcherSettings {
     /// Worker threads per cost column (0 = all cores). Changes no value.
     #[serde(default)]
     pub threads: usize,
+    /// The interval cost the watcher searches (default: the paper's Σ-GIRL cost). Left out of
+    /// the JSON when it is the default, so records and snapshots written before costs were
+    /// chosen by name read the same.
+    #[serde(default, skip_serializing_if = "CostKind::is_paper")]
+    pub cost: CostKind,
+    /// The interval cost the confirmer's permutation test runs on (default: the behaviour
+    /// cost); left out of the JSON when it is the default.
+    #[serde(
+        default = "CostKind::behaviour",
+        skip_serializing_if = "CostKind::is_behaviour"
+    )]
+    pub confirm_cost: CostKind,
 }
 
 impl Default for WatcherSettings {
@@ -53,20 +66,41 @@ impl Default for WatcherSettings {
             engine: EngineSettings::default(),
             irl: IrlSettings::default(),
             threads: 0,
+            cost: CostKind::Paper,
+            confirm_cost: CostKind::Behaviour,
         }
     }
 }
 
 impl WatcherSettings {
-    /// The Σ-GIRL interval cost settings for data of discount `gamma`.
-    pub fn cost_settings(&self, gamma: f64) -> SigmaGirlCostSettings {
-        SigmaGirlCostSettings::with_irl(gamma, self.irl.clone(), self.threads)
+    /// The watched interval cost's settings for data of discount `gamma`.
+    pub fn cost_settings(&self, gamma: f64) -> EpisodeCostSettings {
+        EpisodeCostSettings::new(self.cost, gamma, self.irl.clone(), self.threads)
     }
 
-    /// Checks the search and the pipeline settings.
+    /// The confirmer's interval cost's settings for data of discount `gamma`.
+    pub fn confirm_cost_settings(&self, gamma: f64) -> EpisodeCostSettings {
+        EpisodeCostSettings::new(self.confirm_cost, gamma, self.irl.clone(), self.threads)
+    }
+
+    /// Checks the search, the two costs and the pipeline settings.
     pub fn validate(&self) -> Result<()> {
         self.engine.validate()?;
-        self.cost_settings(0.99).validate()
+        self.cost_settings(0.99).validate()?;
+        self.confirm_cost_settings(0.99).validate()
+    }
+
+    /// The confirmer beside a watcher of these settings on data of discount `gamma`, with the
+    /// confirmation settings `c` (K and the minimum length are the watcher's).
+    pub fn confirmer(
+        &self,
+        c: &crate::search::ConfirmSettings,
+        gamma: f64,
+    ) -> Result<crate::search::Confirmer<EpisodeCost>> {
+        crate::search::Confirmer::new(
+            self.confirm_cost_settings(gamma).empty()?,
+            self.confirm_settings(c),
+        )
     }
 
     /// The confirmation settings `c` with this watcher's K and minimum regime length, so the
@@ -84,7 +118,10 @@ impl WatcherSettings {
 
     /// Whether `other` gives the same results (every setting but `threads` equal).
     pub fn same_results_as(&self, other: &WatcherSettings) -> bool {
-        self.engine == other.engine && self.irl == other.irl
+        self.engine == other.engine
+            && self.irl == other.irl
+            && self.cost == other.cost
+            && self.confirm_cost == other.confirm_cost
     }
 }
 
@@ -133,7 +170,8 @@ pub struct Update {
     pub loss: Vec<Option<f64>>,
 }
 
-/// An incremental NS-Σ-GIRL engine with its episode labels, current regime and events.
+/// An incremental change-point engine with its episode labels, current regime and events:
+/// generic over the interval cost; [`build`] makes the watcher of a registered cost.
 #[derive(Clone, Debug)]
 pub struct Watcher<C: IncrementalCost> {
     engine: Engine<C>,
@@ -152,11 +190,11 @@ pub fn loss_curve<S>(result: &SegmentResult<S>) -> Vec<Option<f64>> {
         .collect()
 }
 
-/// The Σ-GIRL watcher of data with discount `gamma` (the cost and the engine check their
-/// settings).
-pub fn sigma_girl(settings: &WatcherSettings, gamma: f64) -> Result<Watcher<SigmaGirlCost>> {
+/// The watcher of `settings` (its registered cost, [`WatcherSettings::cost`]) on data with
+/// discount `gamma` (the cost and the engine check their settings).
+pub fn build(settings: &WatcherSettings, gamma: f64) -> Result<Watcher<EpisodeCost>> {
     Watcher::new(
-        SigmaGirlCost::new(settings.cost_settings(gamma))?,
+        settings.cost_settings(gamma).empty()?,
         settings.engine.clone(),
     )
 }

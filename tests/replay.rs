@@ -7,7 +7,7 @@ use std::sync::OnceLock;
 
 use regimewatch::como::build_dataset;
 use regimewatch::como::fixture_table;
-use regimewatch::cost::sigma_girl::SigmaGirlCost;
+use regimewatch::cost::RegimeSolution;
 use regimewatch::replay::{replay, ReplayResult, ReplaySettings};
 use regimewatch::report;
 use regimewatch::search::run_segment;
@@ -62,11 +62,11 @@ fn the_incremental_replay_equals_a_batch_segment_of_the_same_table_bit_for_bit()
     let settings = ReplaySettings::default();
     let table = fixture_table().unwrap();
     let data = build_dataset(&table, "fixture", settings.pipeline).unwrap();
-    let cost = SigmaGirlCost::with_episodes(
-        settings.watcher.cost_settings(data.dataset.gamma),
-        data.dataset.episodes.clone(),
-    )
-    .unwrap();
+    let cost = settings
+        .watcher
+        .cost_settings(data.dataset.gamma)
+        .build(data.dataset.episodes.clone())
+        .unwrap();
     let batch = run_segment(&cost, &settings.watcher.engine.segment).unwrap();
     assert_eq!(
         r.result, batch,
@@ -113,10 +113,7 @@ fn every_year_has_a_status_and_every_event_is_a_year_with_a_status() {
     let seg = r.result.selected().unwrap();
     let reg = seg.regimes.last().unwrap();
     assert_eq!(last.since_episode, reg.start);
-    assert_eq!(
-        last.weights.as_deref(),
-        Some(reg.solution.weights.as_slice())
-    );
+    assert_eq!(last.weights.as_deref(), reg.solution.weights());
     assert_eq!(Some(seg.k), r.result.selected_k);
 }
 
@@ -167,20 +164,14 @@ fn recovery_at_k5(r: &ReplayResult, truth: &Value) -> Vec<Criterion> {
                 (fb.min(b) - fa.max(a) + 1).max(0)
             })
             .unwrap();
-        let l1: f64 = best
-            .solution
-            .weights
-            .iter()
-            .zip(&w)
-            .map(|(x, y)| (x - y).abs())
-            .sum();
+        let found = best.solution.weights().unwrap_or_default();
+        let l1: f64 = found.iter().zip(&w).map(|(x, y)| (x - y).abs()).sum();
         out.push(Criterion {
             name: format!("weights {a}–{b}"),
             holds: l1 <= 0.15,
             measured: format!(
                 "truth {w:?}, found {:?} on {}–{}, L1 {l1:.2}",
-                best.solution
-                    .weights
+                found
                     .iter()
                     .map(|x| (x * 100.0).round() / 100.0)
                     .collect::<Vec<_>>(),

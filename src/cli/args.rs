@@ -4,6 +4,8 @@ use std::path::PathBuf;
 
 use anyhow::Context;
 use clap::builder::{PossibleValue, PossibleValuesParser, TypedValueParser};
+use regimewatch::cost::registry::CostKind;
+use regimewatch::watcher::WatcherSettings;
 use regimewatch::Choice;
 
 use regimewatch::como::pipeline::{FeatureScaling, DEFAULT_GAMMA as COMO_GAMMA};
@@ -26,6 +28,29 @@ pub fn choice<T: Choice + Send + Sync>() -> impl TypedValueParser<Value = T> {
         .map(|&(_, name, help)| PossibleValue::new(name).help(help));
     PossibleValuesParser::new(values)
         .map(|name| T::from_name(&name).expect("clap accepts only the listed names"))
+}
+
+/// The value parser of a registered interval cost over episodes
+/// ([`regimewatch::cost::registry`]): their names, with `extra` values of the command's own
+/// (e.g. `both`) after them.
+pub fn episode_cost(extra: &'static [(&'static str, &'static str)]) -> PossibleValuesParser {
+    let costs = CostKind::over_episodes().map(|k| {
+        let help = CostKind::CHOICES
+            .iter()
+            .find(|(v, _, _)| *v == k)
+            .map_or("", |(_, _, h)| *h);
+        PossibleValue::new(k.name()).help(help)
+    });
+    let extra = extra
+        .iter()
+        .map(|&(name, help)| PossibleValue::new(name).help(help));
+    PossibleValuesParser::new(costs.chain(extra).collect::<Vec<_>>())
+}
+
+/// [`episode_cost`] without extra values, as a [`CostKind`].
+pub fn episode_cost_kind() -> impl TypedValueParser<Value = CostKind> {
+    episode_cost(&[])
+        .map(|name| CostKind::from_name(&name).expect("clap accepts only the listed names"))
 }
 
 /// Where demonstrations come from and how to cut them into episodes.
@@ -429,6 +454,20 @@ impl BootstrapArgs {
         s.validate()?;
         Ok(Some(s))
     }
+}
+
+/// The interval costs of a watcher and its confirmer, by their registry names
+/// (`regimewatch::cost::registry`; `replay`, `monitor`, `bench latency`).
+#[derive(Clone, Debug, clap::Args)]
+pub struct WatchCostArgs {
+    /// The interval cost the watcher searches.
+    #[arg(long, value_name = "COST", value_parser = episode_cost_kind(),
+          default_value_t = WatcherSettings::default().cost)]
+    pub cost: CostKind,
+    /// With `--penalty calibrated`: the interval cost the confirmer's permutation test runs on.
+    #[arg(long, value_name = "COST", value_parser = episode_cost_kind(),
+          default_value_t = WatcherSettings::default().confirm_cost)]
+    pub confirm_cost: CostKind,
 }
 
 /// The confirmation of alarms (`replay`, `monitor`): the calibrated test after every episode

@@ -126,6 +126,10 @@ struct DetectionArgs {
     resops_dir: Option<PathBuf>,
     #[command(flatten)]
     confirm: super::args::ConfirmArgs,
+    /// The interval cost the confirmer tests (a name of the cost registry).
+    #[arg(long, value_name = "COST", value_parser = super::args::episode_cost_kind(),
+          default_value_t = regimewatch::detection::DetectionSettings::default().cost)]
+    cost: regimewatch::cost::registry::CostKind,
     /// Bootstrap replicates of the weight intervals of each true regime (0: no coverage).
     #[arg(long, value_name = "B", default_value_t = 200)]
     bootstrap: usize,
@@ -186,6 +190,7 @@ fn detection(a: DetectionArgs) -> anyhow::Result<()> {
         confirm: a
             .confirm
             .settings(1, defaults.max_regimes, defaults.min_len)?,
+        cost: a.cost,
         bootstrap: if a.bootstrap == 0 {
             None
         } else {

@@ -10,11 +10,12 @@ use anyhow::Context;
 
 use super::args::IrlArgs;
 use regimewatch::cluster::{ClusterSettings, EmSettings};
+use regimewatch::cost::registry::CostKind;
 use regimewatch::report;
 use regimewatch::resops::fleet::{self, FleetSettings};
 use regimewatch::resops::ResopsSettings;
 use regimewatch::search::{PenaltyMode, SegmentSettings};
-use regimewatch::segment::BehaviourSegmentSettings;
+use regimewatch::segment::SegmentDataSettings;
 
 /// Arguments of `regimewatch fleet`. The segmentation flags and their defaults are those of
 /// `segment --resops` (behaviour cost, calibrated penalty), so each reservoir's result is the
@@ -93,7 +94,10 @@ pub fn run(a: FleetArgs) -> anyhow::Result<()> {
         a.bootstrap,
         a.seed,
     );
-    let segment = BehaviourSegmentSettings {
+    let segment = SegmentDataSettings {
+        // the fleet's design: behaviour change points, then Σ-GIRL's ω of each regime
+        cost: CostKind::Behaviour,
+        regime_weights: true,
         search: SegmentSettings {
             max_regimes: a.max_regimes,
             min_len: a.min_len,

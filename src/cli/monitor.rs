@@ -37,6 +37,8 @@ pub struct EngineArgs {
     #[arg(long, default_value = "calibrated")]
     pub penalty: String,
     #[command(flatten)]
+    pub costs: super::args::WatchCostArgs,
+    #[command(flatten)]
     pub confirm: super::args::ConfirmArgs,
     /// With `--penalty calibrated`: the seed of the permutations.
     #[arg(long, default_value_t = 1)]
@@ -70,6 +72,8 @@ impl EngineArgs {
             },
             irl: self.irl.settings()?,
             threads: 0,
+            cost: self.costs.cost,
+            confirm_cost: self.costs.confirm_cost,
         };
         // Checked before any stream opens (errors name the flag through `cli::flag_of`).
         settings.validate()?;

@@ -70,6 +70,8 @@ pub struct ReplayArgs {
     #[arg(long, default_value = "calibrated")]
     penalty: String,
     #[command(flatten)]
+    costs: super::args::WatchCostArgs,
+    #[command(flatten)]
     confirm: ConfirmArgs,
     /// Discount factor γ.
     #[arg(long, default_value_t = regimewatch::como::pipeline::DEFAULT_GAMMA)]
@@ -119,6 +121,8 @@ pub fn run(args: ReplayArgs) -> anyhow::Result<()> {
             },
             irl: args.irl.settings()?,
             threads: 0,
+            cost: args.costs.cost,
+            confirm_cost: args.costs.confirm_cost,
         },
         bootstrap: args.bootstrap.settings()?,
         confirm: if calibrated {

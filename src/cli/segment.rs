@@ -21,35 +21,39 @@ use anyhow::Context;
 
 use super::args::{DataArgs, IrlArgs};
 use super::replay::ScalingArg;
-use regimewatch::cost::behaviour::BehaviourCost;
 use regimewatch::cost::matrix::MatrixCost;
-use regimewatch::cost::sigma_girl::{SigmaGirlCost, SigmaGirlCostSettings};
-use regimewatch::cost::{IntervalCost, RegimeSolution};
-use regimewatch::data::Episode;
+use regimewatch::cost::registry::CostKind;
+use regimewatch::cost::RegimeSolution;
 use regimewatch::report;
 use regimewatch::report::segment::ResultIntervals;
 use regimewatch::resops::Warning;
 use regimewatch::search::{
-    calibrated_segment, run_segment, Calibration, CalibrationSettings, ChangeIntervalSettings,
-    PenaltyMode, SegmentResult, SegmentSettings,
+    run_segment, Calibration, CalibrationSettings, ChangeIntervalSettings, PenaltyMode,
+    SegmentResult, SegmentSettings,
 };
-use regimewatch::segment::{
-    behaviour_intervals, result_intervals, search_data, segment_behaviour,
-    BehaviourSegmentSettings, IntervalScope,
-};
+use regimewatch::segment::{segment_both, segment_data, SegmentDataSettings};
 use regimewatch::uncertainty::BootstrapSettings;
 
-/// The interval cost of `--data`.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+/// The `--cost` value that is not one registered cost: both questions at once.
+const BOTH: (&str, &str) = (
+    "both",
+    "The behaviour and the paper cost, each under its own calibrated penalty (--penalty \
+     calibrated required): did the behaviour change, did the intention change?",
+);
+
+/// The interval cost of `--data`: a registered cost over episodes, or both.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum CostArg {
-    /// The authors' NS-Σ-GIRL cost n·f(ω*) (paper eq. 14): did the intention change?
-    Paper,
-    /// −log-likelihood of the actions under one linear-Gaussian policy per regime: did the
-    /// behaviour change?
-    Behaviour,
-    /// Both, each under its own calibrated penalty (`--penalty calibrated` required): did the
-    /// behaviour change, did the intention change?
+    One(CostKind),
     Both,
+}
+
+fn cost_arg() -> impl clap::builder::TypedValueParser<Value = CostArg> {
+    use clap::builder::TypedValueParser as _;
+    super::args::episode_cost(&[BOTH]).map(|name| match name.as_str() {
+        "both" => CostArg::Both,
+        n => CostArg::One(n.parse().expect("clap accepts only the listed names")),
+    })
 }
 
 /// Arguments of `regimewatch segment`.
@@ -62,8 +66,9 @@ pub struct SegmentArgs {
     data: DataArgs,
     #[command(flatten)]
     irl: IrlArgs,
-    /// The interval cost of `--data`.
-    #[arg(long, value_enum, default_value_t = CostArg::Behaviour)]
+    /// The interval cost of `--data` (a name of the cost registry, or `both`).
+    #[arg(long, value_name = "COST", value_parser = cost_arg(),
+          default_value = SegmentDataSettings::default().cost.name())]
     cost: CostArg,
     /// `--data` is a Lake Como daily table (detected from its header when not given).
     #[arg(long, conflicts_with = "resops")]
@@ -144,7 +149,9 @@ pub(crate) fn resampling_settings(
 pub fn run(args: SegmentArgs) -> anyhow::Result<()> {
     let penalty = match &args.penalty {
         Some(p) => p.clone(),
-        None if args.costs.is_none() && args.cost != CostArg::Paper => "calibrated".into(),
+        None if args.costs.is_none() && args.cost != CostArg::One(CostKind::Paper) => {
+            "calibrated".into()
+        }
         None => {
             eprintln!(
                 "note: the knee rule chooses k (--penalty knee); it is not a test of whether the \
@@ -224,95 +231,49 @@ pub fn run(args: SegmentArgs) -> anyhow::Result<()> {
             };
             let warnings = warnings.as_slice();
             let what = || format!("segmenting {}", path.display());
-            let labels = data.labels.clone();
-            // The Σ-GIRL cost of the IRL flags. Under calibration the permutations already run
-            // on every core, so each cost table computes its columns on one thread.
-            let threads = usize::from(calibration.is_some());
-            let sigma_girl = || -> anyhow::Result<SigmaGirlCostSettings> {
-                let s = SigmaGirlCostSettings::with_irl(data.gamma, args.irl.settings()?, threads);
-                s.validate()?;
-                Ok(s)
+            let labels = &data.labels;
+            let seg_settings = SegmentDataSettings {
+                cost: match args.cost {
+                    CostArg::One(kind) => kind,
+                    CostArg::Both => CostKind::Behaviour,
+                },
+                search: settings.clone(),
+                calibration: calibration.clone(),
+                intervals: intervals.cloned(),
+                bootstrap: bootstrap.clone(),
+                irl: args.irl.settings()?,
+                regime_weights: true,
             };
+            seg_settings.validate()?;
             match args.cost {
-                CostArg::Paper => {
-                    let cost_settings = sigma_girl()?;
-                    let make = |eps| SigmaGirlCost::with_episodes(cost_settings.clone(), eps);
-                    segment_data(
-                        &data.episodes,
-                        make,
-                        &settings,
-                        calibration.as_ref(),
-                        |r| {
-                            Ok(result_intervals(
-                                &data.episodes,
-                                make,
-                                r,
-                                (intervals, IntervalScope::Selected),
-                            )?)
-                        },
-                        (&labels, Some(warnings)),
-                        args.json,
-                    )
-                    .with_context(what)
-                }
-                CostArg::Behaviour => {
-                    let seg_settings = BehaviourSegmentSettings {
-                        search: settings.clone(),
-                        calibration: calibration.clone(),
-                        intervals: intervals.cloned(),
-                        bootstrap: bootstrap.clone(),
-                        irl: args.irl.settings()?,
-                    };
-                    let seg = segment_behaviour(&data, &seg_settings).with_context(what)?;
+                CostArg::One(_) => {
+                    let seg = segment_data(&data, &seg_settings).with_context(what)?;
                     if args.json {
-                        let v = report::segment::behaviour_json(&seg, &data.labels, warnings);
+                        let v = report::segment::behaviour_json(&seg, labels, warnings);
                         println!("{}", serde_json::to_string_pretty(&v)?);
                     } else {
                         print!(
                             "{}",
-                            report::segment::behaviour_text(
-                                &seg,
-                                &data.labels,
-                                &data.feature_names
-                            )
+                            report::segment::behaviour_text(&seg, labels, &data.feature_names)
                         );
                     }
                     Ok(())
                 }
                 CostArg::Both => {
-                    let c = calibration
-                        .as_ref()
-                        .context("--cost both compares two calibrated tests")?;
-                    let cost_settings = sigma_girl()?;
-                    let intention_cost =
-                        |eps| SigmaGirlCost::with_episodes(cost_settings.clone(), eps);
-                    let (rb, cb) = calibrated_segment(
-                        &data.episodes,
-                        BehaviourCost::with_episodes,
-                        &settings,
-                        c,
-                    )
-                    .with_context(what)?;
-                    let ib =
-                        behaviour_intervals(&data.episodes, &rb, intervals).with_context(what)?;
-                    let (ri, ci) = calibrated_segment(&data.episodes, intention_cost, &settings, c)
-                        .with_context(what)?;
-                    let ii = result_intervals(
-                        &data.episodes,
-                        intention_cost,
-                        &ri,
-                        (intervals, IntervalScope::Selected),
-                    )
-                    .with_context(what)?;
-                    let verdict = report::segment::behaviour_and_intention(&cb, &ci);
+                    let (b, i) = segment_both(&data, &seg_settings).with_context(what)?;
+                    let (cb, ci) = match (&b.calibration, &i.calibration) {
+                        (Some(cb), Some(ci)) => (cb, ci),
+                        _ => anyhow::bail!("--cost both compares two calibrated tests"),
+                    };
+                    let verdict = report::segment::behaviour_and_intention(cb, ci);
                     if args.json {
                         let with = |mut v: serde_json::Value, cal: &Calibration| {
                             v["calibration"] = serde_json::json!(cal);
                             v
                         };
                         let v = serde_json::json!({
-                            "behaviour": with(report::segment::to_json_with_intervals(&rb, &ib), &cb),
-                            "intention": with(report::segment::to_json_with_intervals(&ri, &ii), &ci),
+                            "behaviour": with(report::segment::to_json_with_intervals(&b.result, &b.intervals), cb),
+                            "intention": with(report::segment::to_json_with_intervals(&i.result, &i.intervals), ci),
                             "verdict": verdict,
                             "labels": labels,
                             "warnings": warnings,
@@ -322,12 +283,22 @@ pub fn run(args: SegmentArgs) -> anyhow::Result<()> {
                         println!("Behaviour (--cost behaviour):");
                         print!(
                             "{}",
-                            report::segment::to_table_with_intervals(&rb, &labels, Some(&cb), &ib)
+                            report::segment::to_table_with_intervals(
+                                &b.result,
+                                labels,
+                                Some(cb),
+                                &b.intervals
+                            )
                         );
                         println!("\nIntention (--cost paper, Σ-GIRL):");
                         print!(
                             "{}",
-                            report::segment::to_table_with_intervals(&ri, &labels, Some(&ci), &ii)
+                            report::segment::to_table_with_intervals(
+                                &i.result,
+                                labels,
+                                Some(ci),
+                                &i.intervals
+                            )
                         );
                         println!("\nVerdict: {verdict}");
                     }
@@ -340,33 +311,6 @@ pub fn run(args: SegmentArgs) -> anyhow::Result<()> {
              FILE.npy"
         ),
     }
-}
-
-/// Search the cost `make_cost` builds from the episodes (calibrated or not), add the
-/// change-point intervals `intervals` computes, then print.
-fn segment_data<C>(
-    episodes: &[Episode],
-    make_cost: impl Fn(Vec<Episode>) -> regimewatch::Result<C> + Sync,
-    settings: &SegmentSettings,
-    calibration: Option<&CalibrationSettings>,
-    intervals: impl FnOnce(&SegmentResult<C::Solution>) -> anyhow::Result<ResultIntervals>,
-    (labels, warnings): (&[String], Option<&[Warning]>),
-    json: bool,
-) -> anyhow::Result<()>
-where
-    C: IntervalCost,
-    C::Solution: RegimeSolution,
-{
-    let (result, calibration) = search_data(episodes, &make_cost, settings, calibration)?;
-    let intervals = intervals(&result)?;
-    print_result(
-        &result,
-        calibration.as_ref(),
-        &intervals,
-        labels,
-        warnings,
-        json,
-    )
 }
 
 /// The shared tail of every cost source: print the result (with its change-point intervals

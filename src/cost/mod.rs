@@ -31,6 +31,7 @@ use crate::error::Result;
 pub mod behaviour;
 pub mod l2;
 pub mod matrix;
+pub mod registry;
 pub mod sigma_girl;
 
 /// What a cost fits on an interval, as far as reports are concerned.

@@ -54,7 +54,7 @@ pub fn status_line_confirmed(
 
 fn regimes_lines(
     out: &mut String,
-    s: &Segmentation<crate::cost::sigma_girl::IntervalSolution>,
+    s: &Segmentation<crate::cost::registry::EpisodeSolution>,
     r: &ReplayResult,
     intervals: &[WeightIntervals],
 ) {

@@ -27,7 +27,7 @@ use serde_json::{json, Value};
 use crate::cost::RegimeSolution;
 use crate::resops::Warning;
 use crate::search::{Calibration, ChangeIntervals, KSegmentation, SegmentResult, Segmentation};
-use crate::segment::BehaviourSegment;
+use crate::segment::DataSegment;
 
 /// The change-point intervals of a segmentation result, as reports show them.
 #[derive(Clone, Debug, Default, PartialEq)]
@@ -398,11 +398,11 @@ pub fn to_json_full<S: RegimeSolution>(
     v
 }
 
-/// The JSON object of a behaviour segmentation ([`crate::segment::segment_behaviour`]):
+/// The JSON object of a behaviour segmentation ([`crate::segment::segment_data`]):
 /// [`to_json_full`], and in each regime of `penalized` its Σ-GIRL `weights` (or a
 /// `weights_note` saying why there are none), `weights_method`, and with the bootstrap
 /// `weights_ci` and `uncertainty`.
-pub fn behaviour_json(seg: &BehaviourSegment, labels: &[String], warnings: &[Warning]) -> Value {
+pub fn behaviour_json(seg: &DataSegment, labels: &[String], warnings: &[Warning]) -> Value {
     let mut v = to_json_full(
         &seg.result,
         seg.calibration.as_ref(),
@@ -431,7 +431,7 @@ pub fn behaviour_json(seg: &BehaviourSegment, labels: &[String], warnings: &[War
 
 /// The table of a behaviour segmentation: [`to_table_with_intervals`], then what each
 /// selected regime balances.
-pub fn behaviour_text(seg: &BehaviourSegment, labels: &[String], features: &[String]) -> String {
+pub fn behaviour_text(seg: &DataSegment, labels: &[String], features: &[String]) -> String {
     let mut s = to_table_with_intervals(
         &seg.result,
         labels,

@@ -5,7 +5,7 @@
 //! 1. Every `*.csv` file of the folder except the GRanD table is a reservoir, loaded by
 //!    [`super::load`] with its warnings; a file that fails to load or to segment is reported
 //!    with its error and the others go on (files that are not `.csv` are listed as ignored).
-//! 2. Each reservoir is segmented by [`crate::segment::segment_behaviour`] — the code path of
+//! 2. Each reservoir is segmented by [`crate::segment::segment_data`] (the behaviour cost) — the code path of
 //!    `segment --resops`, with the same settings, so its numbers are `segment`'s — and becomes
 //!    one MI-Σ-GIRL expert from its whole record ([`Expert::from_demonstrations`]), whose own
 //!    Σ-GIRL weights get episode-bootstrap intervals. The reservoirs run in parallel
@@ -35,7 +35,7 @@ use serde::{Deserialize, Serialize};
 use super::{ResopsSettings, Summary, Warning, FEATURE_NAMES};
 use crate::cluster::{self, ClusterSettings, Clustering, Expert, ExpertSummary};
 use crate::error::{Error, Result};
-use crate::segment::{segment_behaviour, BehaviourSegment, BehaviourSegmentSettings};
+use crate::segment::{segment_data, DataSegment, SegmentDataSettings};
 use crate::uncertainty::{bootstrap_regimes, WeightIntervals};
 
 /// A reservoir's row of the GRanD table (`reservoirs.csv`).
@@ -100,7 +100,7 @@ pub struct FleetSettings {
     /// folder's `reservoirs.csv` when there is one).
     pub resops: ResopsSettings,
     /// Each reservoir's segmentation (its bootstrap also gives the whole-record intervals).
-    pub segment: BehaviourSegmentSettings,
+    pub segment: SegmentDataSettings,
     /// The number of intentions k (`None`: the number of distinct main uses among the
     /// reservoirs that ran, at least 1 and at most their number).
     pub clusters: Option<usize>,
@@ -122,7 +122,7 @@ pub struct ReservoirRun {
     /// One label per episode (the water year).
     pub labels: Vec<String>,
     /// The segmentation and what each regime balances (as `segment --resops`).
-    pub segment: BehaviourSegment,
+    pub segment: DataSegment,
     /// The change points confirmed by the calibrated test (p ≤ α): the change points of the
     /// penalized segmentation when the calibration reports a change, else none (episodes).
     pub confirmed: Vec<usize>,
@@ -216,7 +216,7 @@ pub struct Fleet {
     /// The covariance estimate of every Σ-GIRL fit.
     pub covariance: crate::girl::CovarianceKind,
     /// The settings of each reservoir's segmentation and weight intervals.
-    pub segment: BehaviourSegmentSettings,
+    pub segment: SegmentDataSettings,
     /// Worker threads over reservoirs.
     pub threads: usize,
     /// Wall time of the whole report (s), and of the clustering.
@@ -279,7 +279,7 @@ fn same_file(a: &Path, b: &Path) -> bool {
 fn run_one(
     path: &Path,
     settings: &FleetSettings,
-    segment: &BehaviourSegmentSettings,
+    segment: &SegmentDataSettings,
 ) -> (
     Vec<Warning>,
     std::result::Result<(ReservoirRun, Expert), String>,
@@ -298,7 +298,7 @@ fn run_one(
             )));
         }
         let t = Instant::now();
-        let seg = segment_behaviour(data, segment)?;
+        let seg = segment_data(data, segment)?;
         let segment_seconds = t.elapsed().as_secs_f64();
         let t = Instant::now();
         let confirmed = match (&seg.calibration, seg.result.selected()) {
