@@ -5,12 +5,12 @@
 //! synthetic stand-in of the same shape otherwise.
 
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion};
+use regimewatch::base::rng;
 use regimewatch::cost::sigma_girl::{SigmaGirlCost, SigmaGirlCostSettings};
 use regimewatch::cost::IntervalCost;
 use regimewatch::data::{jacobians::load_jacobians, Actions, Episode};
 use regimewatch::girl::{self, CovarianceKind, Settings};
 use regimewatch::gradient::Jacobians;
-use regimewatch::rng;
 use regimewatch::testkit::reference_dir;
 
 fn highway_jacobians() -> (String, Jacobians) {

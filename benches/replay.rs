@@ -11,8 +11,8 @@ use std::time::Duration;
 use criterion::{criterion_group, criterion_main, Criterion};
 use regimewatch::como::build_dataset;
 use regimewatch::como::fixture::{fixture_table, FIXTURE_DAILY_CSV};
-use regimewatch::replay::{replay, ReplaySettings};
 use regimewatch::search::run_segment;
+use regimewatch::watch::replay::{replay, ReplaySettings};
 
 fn bench(c: &mut Criterion) {
     let settings = ReplaySettings::default();

@@ -6,7 +6,7 @@
 
 use regimewatch::como::{build_dataset, fixture, PipelineSettings};
 use regimewatch::report::watch;
-use regimewatch::watcher::{self, WatcherSettings};
+use regimewatch::watch::watcher::{self, WatcherSettings};
 
 fn main() -> regimewatch::Result<()> {
     let table = fixture::fixture_table()?;

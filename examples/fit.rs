@@ -5,9 +5,9 @@
 //!
 //! `cargo run --release --example fit`
 
+use regimewatch::fit::uncertainty::{bootstrap_episodes, BootstrapSettings};
 use regimewatch::fit::{fit_dataset, IrlSettings};
 use regimewatch::testkit::Lqg;
-use regimewatch::uncertainty::{bootstrap_episodes, BootstrapSettings};
 
 fn main() -> regimewatch::Result<()> {
     let truth = [0.7, 0.3];

@@ -36,7 +36,7 @@
 //! command line itself is not part of the library. See `docs/architecture.md`, "Packaging",
 //! and the runnable programs in `examples/`.
 
-pub mod choice;
+pub mod base;
 pub mod cluster;
 #[cfg(feature = "como")]
 pub mod como;
@@ -44,30 +44,44 @@ pub mod cost;
 #[cfg(feature = "dashboard")]
 pub mod dashboard;
 pub mod data;
-#[cfg(all(feature = "como", feature = "testkit"))]
-pub mod detection;
-#[cfg(feature = "transport")]
-pub mod engine_sink;
 pub mod error;
 pub mod fit;
 pub mod girl;
 pub mod gradient;
-pub mod linalg;
-pub mod parallel;
 pub mod policy;
-#[cfg(feature = "como")]
-pub mod replay;
 pub mod report;
 pub mod resops;
-pub mod rng;
 pub mod search;
-pub mod segment;
+pub mod simulators;
+#[cfg(feature = "transport")]
+pub mod sinks;
+pub mod studies;
 #[cfg(feature = "testkit")]
 pub mod testkit;
 #[cfg(feature = "transport")]
 pub mod transport;
-pub mod uncertainty;
-pub mod watcher;
+pub mod watch;
 
-pub use choice::Choice;
+pub use base::choice::Choice;
 pub use error::{Error, Result};
+
+// Former paths, kept for one release (examples and callers outside the crate use them).
+pub use base::{choice, linalg, parallel, rng};
+#[cfg(feature = "transport")]
+pub use sinks::ns_girl as engine_sink;
+#[cfg(feature = "como")]
+pub use studies::detection;
+pub use studies::segment;
+#[cfg(feature = "como")]
+pub use watch::replay;
+pub use watch::watcher;
+
+/// Bootstrap intervals of ω, former path (kept for one release): [`fit::uncertainty`] (refitting
+/// the pipeline), [`fit::intervals`] (settings and intervals) and [`cost::bootstrap`]
+/// (resampling an interval cost).
+pub mod uncertainty {
+    pub use crate::base::stats::quantile;
+    pub use crate::cost::bootstrap::bootstrap_cost_regimes;
+    pub use crate::fit::intervals::{BootstrapSettings, WeightIntervals};
+    pub use crate::fit::uncertainty::*;
+}

@@ -9,11 +9,12 @@
 //! the PATH (`.ci/run` installs Debian's `chromium`). Without one the tests say so on stderr
 //! and pass without running: they cannot run here, and claim nothing.
 
+mod common;
+
 use std::io::{BufRead, BufReader, Read, Write};
 use std::net::{SocketAddr, TcpStream};
 use std::path::{Path, PathBuf};
 use std::process::{Child, ChildStderr, Command, Stdio};
-use std::sync::atomic::{AtomicUsize, Ordering};
 use std::time::{Duration, Instant};
 
 use serde_json::{json, Value};
@@ -23,15 +24,6 @@ use tungstenite::{Message, WebSocket};
 const BIN: &str = env!("CARGO_BIN_EXE_regimewatch");
 /// Bound on waits that include NS-Σ-GIRL decisions on a loaded 2-core machine.
 const LONG: Duration = Duration::from_secs(300);
-static COUNTER: AtomicUsize = AtomicUsize::new(0);
-
-fn unique(what: &str) -> String {
-    format!(
-        "rwtest/{what}/{}-{}",
-        std::process::id(),
-        COUNTER.fetch_add(1, Ordering::Relaxed)
-    )
-}
 
 fn chromium() -> Option<PathBuf> {
     if let Some(p) = std::env::var_os("REGIMEWATCH_CHROMIUM") {
@@ -145,7 +137,7 @@ struct Browser {
 
 impl Browser {
     fn start(exe: &Path) -> Browser {
-        let dir = std::env::temp_dir().join(unique("chromium").replace('/', "_"));
+        let dir = std::env::temp_dir().join(common::unique("rwtest", "chromium").replace('/', "_"));
         std::fs::create_dir_all(&dir).unwrap();
         let mut child = Command::new(exe)
             .args([
@@ -355,7 +347,7 @@ fn the_replay_page_shows_the_stream_its_last_year_features_and_alarms() {
 #[test]
 fn the_page_updates_as_the_monitor_decides_episodes() {
     let exe = need_chromium!();
-    let service = unique("browser");
+    let service = common::unique("rwtest", "browser");
     let mut monitor = Command::new(BIN)
         .args([
             "monitor",

@@ -7,11 +7,11 @@
 //! (`cargo test --release --test change_interval -- --nocapture`) and quoted in
 //! docs/detection.md, "Change-point intervals".
 
+use regimewatch::base::rng;
 use regimewatch::cost::behaviour::BehaviourCost;
 use regimewatch::cost::l2::L2Cost;
 use regimewatch::cost::IntervalCost;
 use regimewatch::data::Episode;
-use regimewatch::rng;
 use regimewatch::search::{
     change_intervals, run_segment, ChangeIntervalSettings, ChangeIntervals, PenaltyMode,
     SegmentSettings,

@@ -2,13 +2,16 @@
 //! branch and bound against brute force, determinism, input errors, and the reference data
 //! (gridworld known groups; highway against the published clustering).
 
+mod common;
+
+use common::l1;
+use regimewatch::base::rng;
 use regimewatch::cluster::{
     self, exact, ClusterSettings, EmSettings, ExactSettings, Expert, GroupCache, Likelihood, Search,
 };
 use regimewatch::data::jacobians::load_jacobians;
 use regimewatch::girl::{CovarianceKind, SimplexSettings};
 use regimewatch::gradient::Jacobians;
-use regimewatch::rng;
 use regimewatch::testkit::reference_or_skip;
 
 /// Per-episode Jacobians Ĵ_e = M + E_e with M = R (I − ωωᵀ/‖ω‖²) (so Mω = 0: ω is the intention)
@@ -71,10 +74,6 @@ fn synthetic_experts(per: usize, kinds: usize, noise: f64, seed: u64) -> (Vec<Ex
 /// Whether two labelings are the same partition.
 fn same_partition(a: &[usize], b: &[usize]) -> bool {
     exact::canonical(a) == exact::canonical(b)
-}
-
-fn l1(a: &[f64], b: &[f64]) -> f64 {
-    a.iter().zip(b).map(|(x, y)| (x - y).abs()).sum()
 }
 
 #[test]

@@ -4,6 +4,7 @@
 
 use std::path::Path;
 
+use regimewatch::base::rng::{Random, Stream};
 use regimewatch::como::demand::annual_demand;
 use regimewatch::como::features::{deficit, drought, flood, states};
 use regimewatch::como::hydrology::{Lake, SECONDS_PER_DAY};
@@ -15,7 +16,6 @@ use regimewatch::como::world::{World, DAYS};
 use regimewatch::como::{
     build_dataset, CsvPrecision, DailyRecord, DailyTable, FeatureScaling, PipelineSettings,
 };
-use regimewatch::rng::{Random, Stream};
 
 fn mean_std(x: &[f64]) -> (f64, f64) {
     let n = x.len() as f64;

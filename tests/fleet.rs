@@ -2,24 +2,13 @@
 //! fixtures (three reservoirs), a folder with a malformed file, and (with the reference data)
 //! all 24 reservoirs.
 
+mod common;
+
+use common::bin::run;
 use std::path::{Path, PathBuf};
-use std::process::Command;
 
 use regimewatch::testkit::reference_or_skip;
 use serde_json::Value;
-
-fn run(args: &[&str]) -> (bool, String, String) {
-    let out = Command::new(env!("CARGO_BIN_EXE_regimewatch"))
-        .args(args)
-        .current_dir(env!("CARGO_MANIFEST_DIR"))
-        .output()
-        .expect("the binary runs");
-    (
-        out.status.success(),
-        String::from_utf8_lossy(&out.stdout).into_owned(),
-        String::from_utf8_lossy(&out.stderr).into_owned(),
-    )
-}
 
 /// A fresh, empty folder under the system's temporary directory.
 fn scratch(name: &str) -> PathBuf {

@@ -1,13 +1,12 @@
 //! The Σ-GIRL pipeline (BC → G(PO)MDP → Σ-GIRL) on LQG experts whose reward weights are known.
 
+mod common;
+
+use common::l1;
 use regimewatch::girl::{self, Settings};
 use regimewatch::gradient::{gpomdp, Baseline};
 use regimewatch::policy::LinearGaussian;
 use regimewatch::testkit::lqg::Lqg;
-
-fn l1(a: &[f64], b: &[f64]) -> f64 {
-    a.iter().zip(b).map(|(x, y)| (x - y).abs()).sum()
-}
 
 /// BC + Jacobians + Σ-GIRL on `n` episodes of the expert for `w`; the L1 error of ω̂.
 fn recovery_error(lqg: &Lqg, w: &[f64], n: usize, seed: u64) -> f64 {

@@ -1,10 +1,13 @@
 //! The MLP policy in the one IRL pipeline: an MLP expert recovers the same intention as the
 //! linear policy on data whose truth is known.
 
+mod common;
+
+use common::l1;
+use regimewatch::base::rng;
 use regimewatch::data::{Actions, Dataset, Episode};
 use regimewatch::fit::{self, IrlSettings, PolicyKind};
 use regimewatch::policy::{Activation, ClassWeights, LinearSoftmax, MlpBcOptions};
-use regimewatch::rng;
 use regimewatch::testkit::lqg::Lqg;
 
 /// A seeded discrete-action task whose true intention is identifiable for **every** policy
@@ -68,10 +71,6 @@ fn indifferent_expert(n_episodes: usize, len: usize, seed: u64) -> Dataset {
         })
         .collect();
     Dataset::new("indifferent expert", episodes, vec![], vec![], vec![], 0.99).expect("dataset")
-}
-
-fn l1(a: &[f64], b: &[f64]) -> f64 {
-    a.iter().zip(b).map(|(x, y)| (x - y).abs()).sum()
 }
 
 #[test]

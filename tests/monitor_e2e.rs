@@ -15,11 +15,12 @@
 //! Every test uses its own service names (pid + counter), bounds every wait, kills what it
 //! started, and removes dead processes' shared memory at the end.
 
+mod common;
+
 use std::io::{BufRead, BufReader};
 use std::ops::Range;
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Output, Stdio};
-use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::mpsc;
 use std::time::{Duration, Instant};
 
@@ -38,22 +39,13 @@ const TIMEOUT: Duration = Duration::from_secs(30);
 /// Bound on waits that include NS-Σ-GIRL decisions (a 65-year history on a loaded 2-core
 /// machine takes seconds; the bound only keeps a hung test from hanging forever).
 const LONG: Duration = Duration::from_secs(300);
-static COUNTER: AtomicUsize = AtomicUsize::new(0);
-
-fn unique(what: &str) -> String {
-    format!(
-        "rwtest/{what}/{}-{}",
-        std::process::id(),
-        COUNTER.fetch_add(1, Ordering::Relaxed)
-    )
-}
 
 /// A scratch directory removed on drop.
 struct Scratch(PathBuf);
 
 impl Scratch {
     fn new(what: &str) -> Self {
-        let p = std::env::temp_dir().join(unique(what).replace('/', "_"));
+        let p = std::env::temp_dir().join(common::unique("rwtest", what).replace('/', "_"));
         std::fs::create_dir_all(&p).unwrap();
         Scratch(p)
     }
@@ -502,7 +494,7 @@ fn mismatched_dimensions_are_refused_with_a_clear_error_on_both_sides(sink: Sink
         d: a,
     };
     let (data_b, _) = write_dataset(&dir.0, "b", &b);
-    let s = unique("dims");
+    let s = common::unique("rwtest", "dims");
 
     // producer side: the stream exists (held by the monitor) with ds = 2; a ds = 3 feed is refused
     let mut m = sink.monitor(&[&s], &["--state-dir", state_s]);
@@ -559,7 +551,7 @@ fn every_episode_arrives_intact_per_step_and_per_episode(sink: Sink) {
     let (data, d) = write_dataset(&dir.0, "d", &d);
     let data = Data { path: data, d };
     for per_episode in [false, true] {
-        let s = unique("intact");
+        let s = common::unique("rwtest", "intact");
         let mut m = sink.monitor(&[&s], &["--until-end"]);
         m.wait_for("the monitor waiting", |v| v["event"] == "waiting");
         let args: &[&str] = if per_episode { &["--per-episode"] } else { &[] };
@@ -603,7 +595,7 @@ fn a_sigkilled_monitor_resumes_from_its_snapshot_without_losing_or_repeating_an_
     let state_s = state.to_str().unwrap();
     let data = sink.data(&dir.0, sink.pick(2, 11), 10, 2);
     let n = data.d.len();
-    let s = unique("restart");
+    let s = common::unique("rwtest", "restart");
     // killed once this episode is decided (count: 20 + 21 + 22 steps; Como: 5 years)
     let killed_after = sink.pick(2, 4);
 
@@ -674,7 +666,7 @@ fn an_unattended_feed_resumes_by_itself_where_the_restarted_monitor_stands(sink:
     let state_s = state.to_str().unwrap();
     let data = sink.data(&dir.0, sink.pick(5, 14), 10, 2);
     let n = data.d.len();
-    let s = unique("unattended");
+    let s = common::unique("rwtest", "unattended");
     let killed_after = sink.pick(2, 4);
     let mut m1 = sink.monitor(&[&s], &["--state-dir", state_s]);
     m1.wait_for("waiting", |v| v["event"] == "waiting");
@@ -725,7 +717,7 @@ fn a_slow_unattended_feed_resumes_with_a_monitor_restarted_between_two_samples()
     let state_s = state.to_str().unwrap();
     let data = Sink::Count.data(&dir.0, 21, 5, 2);
     let n = data.d.len();
-    let s = unique("slow-unattended");
+    let s = common::unique("rwtest", "slow-unattended");
     let mut m1 = Sink::Count.monitor(&[&s], &["--state-dir", state_s]);
     m1.wait_for("waiting", |v| v["event"] == "waiting");
     let mut f = spawn_feed(
@@ -774,7 +766,7 @@ fn a_producer_dying_mid_episode_is_reported_and_the_episode_resent_whole(sink: S
     let dir = Scratch::new("crash");
     let data = sink.data(&dir.0, sink.pick(3, 12), 5, 2);
     let n = data.d.len();
-    let s = unique("crash");
+    let s = common::unique("rwtest", "crash");
     let mut m = sink.monitor(&[&s], &["--until-end"]);
     m.wait_for("waiting", |v| v["event"] == "waiting");
     // count: episodes are 20, 21, 22 … steps, step 50 is inside episode 2 (seq 41..63);
@@ -815,7 +807,7 @@ fn a_sequence_gap_is_reported_and_processing_resumes_at_the_next_whole_episode(s
     let dir = Scratch::new("gap");
     let data = sink.data(&dir.0, sink.pick(4, 13), 5, 2);
     let n = data.d.len();
-    let s = unique("gap");
+    let s = common::unique("rwtest", "gap");
     let mut m = sink.monitor(&[&s], &["--until-end"]);
     m.wait_for("waiting", |v| v["event"] == "waiting");
     // count: seq 50 is step 9 of episode 2 (seq 41..63); Como: seq 400 is in year 1 (1947)
@@ -864,7 +856,7 @@ fn one_monitor_watches_eight_streams_at_once(sink: Sink) {
         .map(|i| {
             let seed = sink.pick(100 + i, 1 + i);
             let data = sink.data(&dir.0, seed, 4, 1 + (i as usize % 3));
-            (unique("multi"), data)
+            (common::unique("rwtest", "multi"), data)
         })
         .collect();
     // distinct seeds give distinct histories
@@ -991,7 +983,7 @@ fn como_the_monitor_decides_a_65_year_history_exactly_as_the_batch_search() {
     let table = como_history(&dir.0);
     let d = como_dataset(&table);
     assert_eq!(d.len(), 65);
-    let s = unique("como65");
+    let s = common::unique("rwtest", "como65");
     let mut m = Monitor::start_ns(&[&s], &["--until-end"]);
     m.wait_for("waiting", |v| v["event"] == "waiting");
     let out = feed_ns(&table, &s, &[]);
@@ -1102,7 +1094,7 @@ fn como_the_monitor_decides_a_65_year_history_exactly_as_the_batch_search() {
 #[test]
 fn a_resops_reservoir_fed_to_the_monitor_confirms_what_replay_confirms() {
     let file = Path::new(env!("CARGO_MANIFEST_DIR")).join("fixtures/resopsus/ResOpsUS_1092.csv");
-    let s = unique("resops");
+    let s = common::unique("rwtest", "resops");
     let mut m = Monitor::start_ns(&[&s], &["--until-end"]);
     m.wait_for("waiting", |v| v["event"] == "waiting");
     let mut feed = Command::new(BIN)
@@ -1181,7 +1173,7 @@ fn como_feed_names_the_file_and_the_option_that_does_not_apply() {
         "year,month,day,level,release,inflow,demand\n1946,1,1,0.4,131.2,97.5,oops\n",
     )
     .unwrap();
-    let s = unique("como-args");
+    let s = common::unique("rwtest", "como-args");
     let out = feed(&table, &s, &["--subscribers", "0"]);
     assert!(!out.status.success());
     let err = text(&out.stderr);

@@ -1,6 +1,7 @@
 //! One IRL pipeline: `fit`, a regime's interval cost and a one-expert clustering give the same
 //! intention on the same episodes.
 
+use regimewatch::base::rng;
 use regimewatch::cluster::{self, ClusterSettings, Expert};
 use regimewatch::cost::sigma_girl::{SigmaGirlCost, SigmaGirlCostSettings};
 use regimewatch::cost::IntervalCost;
@@ -9,7 +10,6 @@ use regimewatch::fit::{self, IrlSettings};
 use regimewatch::girl::CovarianceKind;
 use regimewatch::gradient::Baseline;
 use regimewatch::policy::SigmaRule;
-use regimewatch::rng;
 use regimewatch::testkit::lqg::Lqg;
 
 /// 30 episodes of a planar LQG operator for ω = (0.5, 0.2, 0.3), then 30 for (0.1, 0.6, 0.3).
@@ -155,7 +155,8 @@ fn the_interval_cost_refuses_settings_it_cannot_honour() {
 /// equal those of the raw episodes through `fit` (replay's), draw for draw.
 #[test]
 fn weight_intervals_from_the_interval_cost_equal_those_from_the_episodes() {
-    use regimewatch::uncertainty::{bootstrap_cost_regimes, bootstrap_regimes, BootstrapSettings};
+    use regimewatch::cost::bootstrap::bootstrap_cost_regimes;
+    use regimewatch::fit::uncertainty::{bootstrap_regimes, BootstrapSettings};
     let d = history();
     let irl = IrlSettings::default();
     let cost = SigmaGirlCost::with_episodes(

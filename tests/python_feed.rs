@@ -7,10 +7,11 @@
 //! with the reason on stderr and passes: `.ci/run` installs them (`pip install
 //! iceoryx2==0.10.0 numpy`) or says why it could not; the tests install nothing themselves.
 
+mod common;
+
 use std::io::{BufRead, BufReader};
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Output, Stdio};
-use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::mpsc;
 use std::time::{Duration, Instant};
 
@@ -20,14 +21,9 @@ use serde_json::Value;
 const BIN: &str = env!("CARGO_BIN_EXE_regimewatch");
 /// Bound on waits that include NS-Σ-GIRL decisions (only keeps a hung test from hanging).
 const LONG: Duration = Duration::from_secs(300);
-static COUNTER: AtomicUsize = AtomicUsize::new(0);
 
 fn unique(what: &str) -> String {
-    format!(
-        "rwtest/py-{what}/{}-{}",
-        std::process::id(),
-        COUNTER.fetch_add(1, Ordering::Relaxed)
-    )
+    common::unique("rwtest", &format!("py-{what}"))
 }
 
 fn root() -> PathBuf {

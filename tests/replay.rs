@@ -8,9 +8,9 @@ use std::sync::OnceLock;
 use regimewatch::como::build_dataset;
 use regimewatch::como::fixture_table;
 use regimewatch::cost::RegimeSolution;
-use regimewatch::replay::{replay, ReplayResult, ReplaySettings};
 use regimewatch::report;
 use regimewatch::search::run_segment;
+use regimewatch::watch::replay::{replay, ReplayResult, ReplaySettings};
 use serde_json::{json, Value};
 
 fn repo() -> PathBuf {
@@ -375,7 +375,7 @@ fn a_malformed_data_file_gives_an_error_naming_file_line_and_column() {
 fn segment_data_on_the_como_table_equals_the_replay() {
     // The replay's change intervals use at most CHANGE_INTERVAL_REPLICATES replicates: with as
     // many, segment's intervals of the same change points are the same, bit for bit.
-    let replicates = regimewatch::replay::CHANGE_INTERVAL_REPLICATES.to_string();
+    let replicates = regimewatch::watch::replay::CHANGE_INTERVAL_REPLICATES.to_string();
     let out = binary()
         .args([
             "segment",
@@ -421,7 +421,7 @@ fn the_selected_change_points_have_intervals_in_json_text_and_figure() {
     let ci = r.change_intervals.as_ref().unwrap();
     assert_eq!(
         ci.replicates,
-        regimewatch::replay::CHANGE_INTERVAL_REPLICATES
+        regimewatch::watch::replay::CHANGE_INTERVAL_REPLICATES
     );
     assert_eq!(ci.failed, vec![0; seg.change_points.len()]);
     for (j, (&c, &[lo, hi])) in seg
@@ -601,7 +601,7 @@ fn the_default_replay_raises_few_confirmed_alarms_each_with_its_evidence() {
 /// exactly the replay's confirmed alarms — also when it is snapshotted and restored halfway.
 #[test]
 fn the_monitor_sink_confirms_the_same_alarms_as_the_replay_across_a_restore() {
-    use regimewatch::engine_sink::NsSink;
+    use regimewatch::sinks::ns_girl::NsSink;
     use regimewatch::transport::sink::{EpisodeMeta, EpisodeSink};
     let r = fixture_replay();
     let settings = ReplaySettings::default();

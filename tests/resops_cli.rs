@@ -1,19 +1,9 @@
 //! `--resops` end to end through the binary, on the shipped fixture (no reference data needed).
 
-use std::process::Command;
+mod common;
 
-fn run(args: &[&str]) -> (bool, String, String) {
-    let out = Command::new(env!("CARGO_BIN_EXE_regimewatch"))
-        .args(args)
-        .current_dir(env!("CARGO_MANIFEST_DIR"))
-        .output()
-        .expect("the binary runs");
-    (
-        out.status.success(),
-        String::from_utf8_lossy(&out.stdout).into_owned(),
-        String::from_utf8_lossy(&out.stderr).into_owned(),
-    )
-}
+use common::bin::run;
+use std::process::Command;
 
 const NIMROD: &str = "fixtures/resopsus/ResOpsUS_1092.csv";
 

@@ -1,10 +1,10 @@
 //! The Σ-GIRL solver against brute force (a fine simplex grid), the KKT conditions, and a
 //! 10-restart SLSQP run of the same objective (scipy, when available).
 
+use regimewatch::base::rng;
 use regimewatch::data::npy::write_f64;
 use regimewatch::girl::{self, simplex, Problem, Settings, SimplexObjective};
 use regimewatch::gradient::Jacobians;
-use regimewatch::rng;
 
 /// Random per-episode Jacobians whose mean has a planted near-null direction, so the optimum
 /// is interior for some seeds and on a face for others.

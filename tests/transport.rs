@@ -1,7 +1,8 @@
 //! The transport in one process: flow control (drop counts what a full subscriber missed,
 //! block waits and can be interrupted) and the events service.
 
-use std::sync::atomic::{AtomicUsize, Ordering};
+mod common;
+
 use std::sync::Arc;
 use std::thread;
 use std::time::{Duration, Instant};
@@ -14,16 +15,6 @@ use regimewatch::transport::record::Output;
 use regimewatch::transport::{
     feed, service, CountingSinkFactory, FeedEnd, FeedSettings, FlowControl, Shutdown,
 };
-
-static COUNTER: AtomicUsize = AtomicUsize::new(0);
-
-fn unique(what: &str) -> String {
-    format!(
-        "rwtest-lib/{what}/{}-{}",
-        std::process::id(),
-        COUNTER.fetch_add(1, Ordering::Relaxed)
-    )
-}
 
 fn dataset(episodes: usize, len: usize) -> Dataset {
     let eps = (0..episodes)
@@ -68,7 +59,7 @@ fn feed_against_a_stalled_subscriber(
     flow: FlowControl,
     release: impl FnOnce(&Shutdown),
 ) -> (regimewatch::transport::FeedOutcome, Vec<u64>) {
-    let name = unique("flow");
+    let name = common::unique("rwtest-lib", "flow");
     let shutdown = Shutdown::new();
     let feeder = {
         let (name, shutdown) = (name.clone(), shutdown.clone());
@@ -202,7 +193,7 @@ fn counting_monitor(
 
 #[test]
 fn the_monitor_republishes_its_records_on_the_events_service() {
-    let name = unique("events");
+    let name = common::unique("rwtest-lib", "events");
     let d = dataset(3, 10);
     let mon = counting_monitor(&name, false);
     // a reader of NAME/events, polling as a program would
@@ -267,7 +258,7 @@ fn the_monitor_republishes_its_records_on_the_events_service() {
 /// `--spin`: a busy-polling ingest delivers the same episodes, in order, nothing lost.
 #[test]
 fn a_spinning_monitor_receives_every_episode_intact() {
-    let name = unique("spin");
+    let name = common::unique("rwtest-lib", "spin");
     let d = dataset(4, 25);
     let mon = counting_monitor(&name, true);
     let mut s = settings(&name, FlowControl::Block);

@@ -1,8 +1,8 @@
 //! Bootstrap intervals of ω cover the truth on simulations where it is known.
 
+use regimewatch::fit::uncertainty::{bootstrap_episodes, BootstrapSettings};
 use regimewatch::fit::IrlSettings;
 use regimewatch::testkit::lqg::Lqg;
-use regimewatch::uncertainty::{bootstrap_episodes, BootstrapSettings};
 
 /// Per-feature coverage of 90% intervals over `histories` LQG histories of `n` episodes each,
 /// drawn from seeds `first_seed..`; also the mean interval width.

@@ -5,7 +5,7 @@ use std::path::PathBuf;
 use anyhow::Context;
 use clap::builder::{PossibleValue, PossibleValuesParser, TypedValueParser};
 use regimewatch::cost::registry::CostKind;
-use regimewatch::watcher::WatcherSettings;
+use regimewatch::watch::watcher::WatcherSettings;
 use regimewatch::Choice;
 
 use regimewatch::como::pipeline::{FeatureScaling, DEFAULT_GAMMA as COMO_GAMMA};
@@ -338,16 +338,16 @@ pub struct IrlArgs {
     #[arg(long, default_value = "1")]
     pub sigma: String,
     /// Gaussian BC ridge λ.
-    #[arg(long, default_value_t = 0.0)]
+    #[arg(long, default_value_t = GaussianBcOptions::default().ridge)]
     pub ridge: f64,
     /// Softmax BC L2 strength.
-    #[arg(long, default_value_t = 1e-3)]
+    #[arg(long, default_value_t = SoftmaxBcOptions::default().l2)]
     pub l2: f64,
     /// Softmax BC class weights: `none`, `balanced`, or comma-separated numbers (also the MLP's).
     #[arg(long, default_value = "none")]
     pub class_weights: String,
     /// MLP policy: hidden units.
-    #[arg(long, default_value_t = 8)]
+    #[arg(long, default_value_t = MlpBcOptions::default().hidden)]
     pub hidden: usize,
     /// MLP policy: hidden-layer activation.
     #[arg(long, value_parser = choice::<Activation>(), default_value_t = Activation::Tanh)]
@@ -356,13 +356,13 @@ pub struct IrlArgs {
     #[arg(long)]
     pub mlp_l2: Option<f64>,
     /// MLP policy: share of episodes held out for early stopping.
-    #[arg(long, default_value_t = 0.2)]
+    #[arg(long, default_value_t = MlpBcOptions::default().holdout)]
     pub holdout: f64,
     /// MLP policy: L-BFGS iteration cap.
-    #[arg(long, default_value_t = 500)]
+    #[arg(long, default_value_t = MlpBcOptions::default().max_iter)]
     pub mlp_max_iter: usize,
     /// MLP policy: seed of the initialisation and the held-out split.
-    #[arg(long, default_value_t = 0)]
+    #[arg(long, default_value_t = MlpBcOptions::default().seed)]
     pub mlp_seed: u64,
 }
 
@@ -429,23 +429,25 @@ impl IrlArgs {
 #[derive(Debug, Clone, clap::Args)]
 pub struct BootstrapArgs {
     /// Confidence level of the weight intervals.
-    #[arg(long, default_value_t = 0.9)]
+    #[arg(long, default_value_t = regimewatch::fit::BootstrapSettings::default().confidence)]
     pub confidence: f64,
     /// Bootstrap replicates over whole episodes for the weight intervals (0: no intervals).
-    #[arg(long, value_name = "B", default_value_t = 200)]
+    #[arg(long, value_name = "B", default_value_t = regimewatch::fit::BootstrapSettings::default().replicates)]
     pub bootstrap: usize,
     /// Seed of the bootstrap resampling.
-    #[arg(long, default_value_t = 1)]
+    #[arg(long, default_value_t = regimewatch::fit::BootstrapSettings::default().seed)]
     pub seed: u64,
 }
 
 impl BootstrapArgs {
     /// The bootstrap settings, `None` for `--bootstrap 0`; checked.
-    pub fn settings(&self) -> anyhow::Result<Option<regimewatch::uncertainty::BootstrapSettings>> {
+    pub fn settings(
+        &self,
+    ) -> anyhow::Result<Option<regimewatch::fit::uncertainty::BootstrapSettings>> {
         if self.bootstrap == 0 {
             return Ok(None);
         }
-        let s = regimewatch::uncertainty::BootstrapSettings {
+        let s = regimewatch::fit::uncertainty::BootstrapSettings {
             replicates: self.bootstrap,
             confidence: self.confidence,
             seed: self.seed,
@@ -476,21 +478,21 @@ pub struct WatchCostArgs {
 pub struct ConfirmArgs {
     /// With `--penalty calibrated`: the largest acceptable probability α that a change-free
     /// history's test is significant.
-    #[arg(long, default_value_t = 0.05)]
+    #[arg(long, default_value_t = regimewatch::search::ConfirmSettings::default().calibration.alarm_level)]
     pub alarm_level: f64,
     /// With `--penalty calibrated`: permutations per episode's test.
-    #[arg(long, default_value_t = 99)]
+    #[arg(long, default_value_t = regimewatch::search::ConfirmSettings::default().calibration.permutations)]
     pub permutations: usize,
     /// With `--penalty calibrated`: consecutive significant episodes before a change is
     /// confirmed (and missing before it is withdrawn).
-    #[arg(long, default_value_t = 3)]
+    #[arg(long, default_value_t = regimewatch::search::ConfirmSettings::default().settle)]
     pub settle: usize,
     /// With `--penalty calibrated`: how far (episodes) a change may move and stay the same.
-    #[arg(long, default_value_t = 2)]
+    #[arg(long, default_value_t = regimewatch::search::ConfirmSettings::default().tolerance)]
     pub tolerance: usize,
     /// With `--penalty calibrated`: permute blocks of this many consecutive episodes (1: whole
     /// episodes).
-    #[arg(long, default_value_t = 1)]
+    #[arg(long, default_value_t = regimewatch::search::ConfirmSettings::default().block)]
     pub block: usize,
 }
 

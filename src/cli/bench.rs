@@ -111,10 +111,10 @@ struct LatencyArgs {
 #[derive(Debug, clap::Args)]
 struct DetectionArgs {
     /// Histories per scenario.
-    #[arg(long, default_value_t = 10)]
+    #[arg(long, default_value_t = regimewatch::studies::detection::DetectionSettings::default().histories)]
     histories: usize,
     /// Seed of history 0 (history h uses seed + h).
-    #[arg(long, default_value_t = 80_000)]
+    #[arg(long, default_value_t = regimewatch::studies::detection::DetectionSettings::default().seed)]
     seed: u64,
     /// Scenarios to run (default: the four that need no data; `resops-change-free` needs
     /// --resops-dir).
@@ -128,13 +128,13 @@ struct DetectionArgs {
     confirm: super::args::ConfirmArgs,
     /// The interval cost the confirmer tests (a name of the cost registry).
     #[arg(long, value_name = "COST", value_parser = super::args::episode_cost_kind(),
-          default_value_t = regimewatch::detection::DetectionSettings::default().cost)]
+          default_value_t = regimewatch::studies::detection::DetectionSettings::default().cost)]
     cost: regimewatch::cost::registry::CostKind,
     /// Bootstrap replicates of the weight intervals of each true regime (0: no coverage).
-    #[arg(long, value_name = "B", default_value_t = 200)]
+    #[arg(long, value_name = "B", default_value_t = regimewatch::fit::BootstrapSettings::default().replicates)]
     bootstrap: usize,
     /// A change point within ± this many episodes of a true change counts as found.
-    #[arg(long, default_value_t = 2)]
+    #[arg(long, default_value_t = regimewatch::studies::detection::DetectionSettings::default().margin)]
     margin: usize,
     /// Write the SVG figure here.
     #[arg(long, value_name = "FILE.svg")]
@@ -163,9 +163,9 @@ enum ScenarioArg {
     ResopsChangeFree,
 }
 
-impl From<ScenarioArg> for regimewatch::detection::Scenario {
+impl From<ScenarioArg> for regimewatch::studies::detection::Scenario {
     fn from(s: ScenarioArg) -> Self {
-        use regimewatch::detection::Scenario as S;
+        use regimewatch::studies::detection::Scenario as S;
         match s {
             ScenarioArg::LqChangeFree => S::LqChangeFree,
             ScenarioArg::LqStrongChange => S::LqStrongChange,
@@ -177,7 +177,7 @@ impl From<ScenarioArg> for regimewatch::detection::Scenario {
 }
 
 fn detection(a: DetectionArgs) -> anyhow::Result<()> {
-    use regimewatch::detection::{self, DetectionSettings, Scenario};
+    use regimewatch::studies::detection::{self, DetectionSettings, Scenario};
     let defaults = regimewatch::search::ConfirmSettings::default();
     let settings = DetectionSettings {
         scenarios: if a.scenarios.is_empty() {
@@ -194,7 +194,7 @@ fn detection(a: DetectionArgs) -> anyhow::Result<()> {
         bootstrap: if a.bootstrap == 0 {
             None
         } else {
-            Some(regimewatch::uncertainty::BootstrapSettings {
+            Some(regimewatch::fit::uncertainty::BootstrapSettings {
                 replicates: a.bootstrap,
                 ..Default::default()
             })
@@ -713,6 +713,6 @@ impl Bridges {
 fn factory_name(kind: SinkKind) -> &'static str {
     match kind {
         SinkKind::Count => "count",
-        SinkKind::NsGirl => regimewatch::engine_sink::SINK_NAME,
+        SinkKind::NsGirl => regimewatch::sinks::ns_girl::SINK_NAME,
     }
 }

@@ -231,14 +231,15 @@ struct DashboardReport {
 /// The embedded Lake Como history's records, as a replay makes them.
 fn como_records() -> anyhow::Result<(Vec<Value>, Vec<Value>, Value)> {
     let table = regimewatch::como::fixture_table()?;
-    let settings = regimewatch::replay::ReplaySettings::default();
+    let settings = regimewatch::watch::replay::ReplaySettings::default();
     let data = regimewatch::como::build_dataset(&table, "fixture", settings.pipeline)?;
     let labels: Vec<String> = data.years.iter().map(i32::to_string).collect();
     let mut per_episode = Vec::new();
     let unit = regimewatch::report::replay::UNIT;
-    let result = regimewatch::replay::replay_dataset(&data, "fixture", &settings, |u, c| {
-        per_episode.push(Value::Array(records::of_push("S", u, c, &labels, unit)));
-    })?;
+    let result =
+        regimewatch::watch::replay::replay_dataset(&data, "fixture", &settings, |u, c| {
+            per_episode.push(Value::Array(records::of_push("S", u, c, &labels, unit)));
+        })?;
     let open = records::opened(
         "S",
         "replay",

@@ -32,7 +32,7 @@ pub struct ClusterArgs {
     #[arg(long)]
     jacobians: bool,
     /// EM restarts.
-    #[arg(long, default_value_t = 100)]
+    #[arg(long, default_value_t = EmSettings::default().restarts)]
     restarts: usize,
     /// Which search produces the partition: `auto` is exact when S(m, k) ≤ 1000 partitions,
     /// else EM (docs/cluster.md).
@@ -45,7 +45,7 @@ pub struct ClusterArgs {
     #[arg(long, value_parser = super::args::choice::<Likelihood>(), default_value_t = Likelihood::Eq11)]
     likelihood: Likelihood,
     /// λ of `--likelihood authors` (the authors used 0.5 for highway).
-    #[arg(long, default_value_t = 0.5)]
+    #[arg(long, default_value_t = EmSettings::default().lambda)]
     lambda: f64,
     /// Restart seeding.
     #[arg(long, value_parser = super::args::choice::<Init>(), default_value_t = Init::Mixed)]
@@ -55,13 +55,13 @@ pub struct ClusterArgs {
     #[command(flatten)]
     irl: IrlArgs,
     /// Seed of every random choice.
-    #[arg(long, default_value_t = 0)]
+    #[arg(long, default_value_t = EmSettings::default().seed)]
     seed: u64,
     /// EM iteration cap per restart.
-    #[arg(long = "max-iter", default_value_t = 100)]
+    #[arg(long = "max-iter", default_value_t = EmSettings::default().max_iter)]
     max_iter: usize,
     /// EM stops when max |Δz| ≤ tol.
-    #[arg(long, default_value_t = 1e-7)]
+    #[arg(long, default_value_t = EmSettings::default().tol)]
     tol: f64,
     /// Fixed episode length (demonstrations without episode ids; e.g. 400 for highway, 20 for
     /// Twitter).
@@ -87,7 +87,7 @@ pub struct ClusterArgs {
     no_reconstruction: bool,
     /// Drop policy parameters whose Jacobian mean and std are within this of 0 for every
     /// feature.
-    #[arg(long = "filter-tol", default_value_t = 1e-8)]
+    #[arg(long = "filter-tol", default_value_t = regimewatch::fit::DEFAULT_FILTER_TOL)]
     filter_tol: f64,
     /// Feature names for the report (comma-separated; default from the data, else phi0, …).
     #[arg(long = "feature-names")]
@@ -172,7 +172,7 @@ pub fn run(a: ClusterArgs) -> anyhow::Result<()> {
     }
     // Each expert loads and builds its objective (own fit, search grid) independently: in
     // parallel, collected in the order given (the first error in that order is reported).
-    let built = regimewatch::parallel::map(specs.len(), 0, |i| -> anyhow::Result<Built> {
+    let built = regimewatch::base::parallel::map(specs.len(), 0, |i| -> anyhow::Result<Built> {
         let (name, path) = &specs[i];
         if a.jacobians {
             let file = if path.is_dir() {

@@ -6,7 +6,7 @@ use anyhow::Context;
 
 use super::args::{BootstrapArgs, DataArgs, IrlArgs};
 use regimewatch::data::jacobians::load_jacobians;
-use regimewatch::uncertainty;
+use regimewatch::fit::uncertainty;
 use regimewatch::{fit, report};
 
 /// Arguments of `regimewatch fit`.

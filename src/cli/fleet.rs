@@ -1,6 +1,6 @@
 //! `regimewatch fleet`: every ResOpsUS reservoir of a folder segmented, then MI-Σ-GIRL across
 //! reservoirs, compared with their GRanD main use (argument parsing and wiring only; the work
-//! is [`regimewatch::resops::fleet`], the renderings [`regimewatch::report::fleet`] and
+//! is [`regimewatch::studies::fleet`], the renderings [`regimewatch::report::fleet`] and
 //! `report::figures`).
 
 use std::io::IsTerminal as _;
@@ -12,10 +12,10 @@ use super::args::IrlArgs;
 use regimewatch::cluster::{ClusterSettings, EmSettings};
 use regimewatch::cost::registry::CostKind;
 use regimewatch::report;
-use regimewatch::resops::fleet::{self, FleetSettings};
 use regimewatch::resops::ResopsSettings;
 use regimewatch::search::{PenaltyMode, SegmentSettings};
-use regimewatch::segment::SegmentDataSettings;
+use regimewatch::studies::fleet::{self, FleetSettings};
+use regimewatch::studies::segment::SegmentDataSettings;
 
 /// Arguments of `regimewatch fleet`. The segmentation flags and their defaults are those of
 /// `segment --resops` (behaviour cost, calibrated penalty), so each reservoir's result is the
@@ -43,31 +43,31 @@ pub struct FleetArgs {
     #[arg(long = "clusters", short = 'k')]
     clusters: Option<usize>,
     /// Largest number of regimes K per reservoir.
-    #[arg(long, default_value_t = 10)]
+    #[arg(long, default_value_t = SegmentSettings::default().max_regimes)]
     max_regimes: usize,
     /// Minimum regime length in water years.
-    #[arg(long, default_value_t = 2)]
+    #[arg(long, default_value_t = SegmentSettings::default().min_len)]
     min_len: usize,
     /// The largest acceptable false-alarm probability α of the calibrated penalty.
-    #[arg(long, default_value_t = 0.05)]
+    #[arg(long, default_value_t = regimewatch::search::CalibrationSettings::default().alarm_level)]
     alarm_level: f64,
     /// Permutations of the calibrated penalty.
-    #[arg(long, default_value_t = 199)]
+    #[arg(long, default_value_t = regimewatch::search::CalibrationSettings::default().permutations)]
     permutations: usize,
     /// Seed of the permutations and of the bootstraps.
-    #[arg(long, default_value_t = 1)]
+    #[arg(long, default_value_t = regimewatch::search::CalibrationSettings::default().seed)]
     seed: u64,
     /// Confidence level of the change-point and weight intervals.
-    #[arg(long, default_value_t = 0.9)]
+    #[arg(long, default_value_t = regimewatch::search::ChangeIntervalSettings::default().confidence)]
     confidence: f64,
     /// Bootstrap replicates of the change-point and weight intervals (0: none).
-    #[arg(long, value_name = "B", default_value_t = 200)]
+    #[arg(long, value_name = "B", default_value_t = regimewatch::search::ChangeIntervalSettings::default().replicates)]
     bootstrap: usize,
     /// EM restarts of the clustering.
-    #[arg(long, default_value_t = 100)]
+    #[arg(long, default_value_t = regimewatch::cluster::em::EmSettings::default().restarts)]
     restarts: usize,
     /// Seed of the clustering's EM restarts.
-    #[arg(long, default_value_t = 0)]
+    #[arg(long, default_value_t = regimewatch::cluster::em::EmSettings::default().seed)]
     cluster_seed: u64,
     /// Shuffles of the main uses for the p-value of the adjusted Rand index.
     #[arg(long, default_value_t = 9999)]

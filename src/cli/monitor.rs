@@ -4,12 +4,12 @@ use std::path::PathBuf;
 use std::sync::Arc;
 
 use super::args::IrlArgs;
-use regimewatch::engine_sink::NsSinkFactory;
 use regimewatch::search::{EngineSettings, SegmentSettings, Watch};
+use regimewatch::sinks::ns_girl::NsSinkFactory;
 use regimewatch::transport::monitor::{self, MonitorSettings};
 use regimewatch::transport::record::{Format, Output};
 use regimewatch::transport::{CountingSinkFactory, Shutdown, SinkFactory};
-use regimewatch::watcher::WatcherSettings;
+use regimewatch::watch::watcher::WatcherSettings;
 
 /// Which sink decides each episode.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
@@ -25,10 +25,10 @@ pub enum SinkKind {
 #[derive(Clone, Debug, clap::Args)]
 pub struct EngineArgs {
     /// Largest number of regimes K: segmentations for k = 1..K.
-    #[arg(long, default_value_t = 10)]
+    #[arg(long, default_value_t = SegmentSettings::default().max_regimes)]
     pub max_regimes: usize,
     /// Minimum regime length in episodes.
-    #[arg(long, default_value_t = 2)]
+    #[arg(long, default_value_t = SegmentSettings::default().min_len)]
     pub min_len: usize,
     /// `calibrated` (default): `regime_shift` events only for changes confirmed by the
     /// calibrated test after every episode (the status shows the provisional knee answer);
@@ -41,7 +41,7 @@ pub struct EngineArgs {
     #[command(flatten)]
     pub confirm: super::args::ConfirmArgs,
     /// With `--penalty calibrated`: the seed of the permutations.
-    #[arg(long, default_value_t = 1)]
+    #[arg(long, default_value_t = regimewatch::search::CalibrationSettings::default().seed)]
     pub seed: u64,
     /// Each interval's IRL pipeline (the same flags as `fit` and `segment`).
     #[command(flatten)]

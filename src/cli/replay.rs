@@ -11,10 +11,10 @@ use anyhow::Context;
 use super::args::{BootstrapArgs, ConfirmArgs, IrlArgs};
 use regimewatch::como::features::FEATURE_NAMES;
 use regimewatch::como::{DailyTable, FeatureScaling, PipelineSettings};
-use regimewatch::replay::{self, ReplaySettings};
 use regimewatch::report;
 use regimewatch::search::{EngineSettings, SegmentSettings, Watch};
-use regimewatch::watcher::WatcherSettings;
+use regimewatch::watch::replay::{self, ReplaySettings};
+use regimewatch::watch::watcher::WatcherSettings;
 
 /// Feature scaling, as the command line names it.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
@@ -58,10 +58,10 @@ pub struct ReplayArgs {
     #[arg(long)]
     no_reconstruction: bool,
     /// Largest number of regimes K: segmentations for k = 1..K.
-    #[arg(long, default_value_t = 10)]
+    #[arg(long, default_value_t = SegmentSettings::default().max_regimes)]
     max_regimes: usize,
     /// Minimum regime length in years.
-    #[arg(long, default_value_t = 2)]
+    #[arg(long, default_value_t = SegmentSettings::default().min_len)]
     min_len: usize,
     /// `calibrated` (default): alarms only for changes confirmed by the calibrated test after
     /// every year (the status line shows the provisional knee answer); `knee` (or `auto`):
@@ -222,7 +222,7 @@ pub fn run(args: ReplayArgs) -> anyhow::Result<()> {
             &stream, "replay", unit, &names,
         ));
     }
-    let on_year = |update: &regimewatch::watcher::Update,
+    let on_year = |update: &regimewatch::watch::watcher::Update,
                    confirm: Option<&regimewatch::search::ConfirmStatus>| {
         if let Some(h) = &hub {
             let unit = report::replay::UNIT;

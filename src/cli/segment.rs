@@ -24,6 +24,7 @@ use super::replay::ScalingArg;
 use regimewatch::cost::matrix::MatrixCost;
 use regimewatch::cost::registry::CostKind;
 use regimewatch::cost::RegimeSolution;
+use regimewatch::fit::uncertainty::BootstrapSettings;
 use regimewatch::report;
 use regimewatch::report::segment::ResultIntervals;
 use regimewatch::resops::Warning;
@@ -31,8 +32,7 @@ use regimewatch::search::{
     run_segment, Calibration, CalibrationSettings, ChangeIntervalSettings, PenaltyMode,
     SegmentResult, SegmentSettings,
 };
-use regimewatch::segment::{segment_both, segment_data, SegmentDataSettings};
-use regimewatch::uncertainty::BootstrapSettings;
+use regimewatch::studies::segment::{segment_both, segment_data, SegmentDataSettings};
 
 /// The `--cost` value that is not one registered cost: both questions at once.
 const BOTH: (&str, &str) = (
@@ -77,10 +77,10 @@ pub struct SegmentArgs {
     #[arg(long, value_enum, default_value_t = ScalingArg::Raw)]
     feature_scaling: ScalingArg,
     /// Largest number of regimes K: segmentations for k = 1..K.
-    #[arg(long, default_value_t = 10)]
+    #[arg(long, default_value_t = SegmentSettings::default().max_regimes)]
     max_regimes: usize,
     /// Minimum regime length in episodes.
-    #[arg(long, default_value_t = 2)]
+    #[arg(long, default_value_t = SegmentSettings::default().min_len)]
     min_len: usize,
     /// Penalty β per regime of the penalized search: `calibrated` (permutations of whole
     /// episodes set β so that change-free data report a change with probability ≤
@@ -90,20 +90,20 @@ pub struct SegmentArgs {
     #[arg(long)]
     penalty: Option<String>,
     /// With `--penalty calibrated`: the largest acceptable false-alarm probability α.
-    #[arg(long, default_value_t = 0.05)]
+    #[arg(long, default_value_t = CalibrationSettings::default().alarm_level)]
     alarm_level: f64,
     /// With `--penalty calibrated`: the number of permutations.
-    #[arg(long, default_value_t = 199)]
+    #[arg(long, default_value_t = CalibrationSettings::default().permutations)]
     permutations: usize,
     /// The seed of the permutations (`--penalty calibrated`) and of the change-point bootstrap.
-    #[arg(long, default_value_t = 1)]
+    #[arg(long, default_value_t = CalibrationSettings::default().seed)]
     seed: u64,
     /// Confidence level of the change-point intervals.
-    #[arg(long, default_value_t = 0.9)]
+    #[arg(long, default_value_t = ChangeIntervalSettings::default().confidence)]
     confidence: f64,
     /// Bootstrap replicates (within each regime) for the change-point intervals (0: no
     /// intervals).
-    #[arg(long, value_name = "B", default_value_t = 200)]
+    #[arg(long, value_name = "B", default_value_t = ChangeIntervalSettings::default().replicates)]
     bootstrap: usize,
     /// Print one JSON object instead of the table.
     #[arg(long)]

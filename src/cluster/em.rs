@@ -20,7 +20,7 @@
 //! loss Σ_i min_j L_ij, as the authors keep the restart of least loss. The best score wins
 //! (ties: the earlier restart).
 //!
-//! Initialisation, per restart ([`crate::rng::stream`] r of `seed`):
+//! Initialisation, per restart ([`crate::base::rng::stream`] r of `seed`):
 //! `kmeans++` — ω_1 the individual ω̂_i of a uniformly drawn expert, each further ω_j the ω̂_i of
 //! an expert drawn with probability ∝ D(i)², D(i) the L2 distance from ω̂_i to the nearest chosen
 //! ω; `random` — the ω̂_i of k distinct experts drawn uniformly; `random-assignment` — the
@@ -43,9 +43,9 @@ use serde::{Deserialize, Serialize};
 
 use super::loss::{fit_group, GroupCache, WeightedSum};
 use super::Expert;
+use crate::base::rng::{self, Rng};
 use crate::error::{Error, Result};
 use crate::girl::{self, SimplexObjective, SimplexSettings};
-use crate::rng::{self, Rng};
 
 /// A cluster that is no expert's most likely one and whose total responsibility Σ_i z_ij is
 /// below this (in experts) is re-seeded: under eq. 11 a losing component's prior α_j decays
@@ -104,7 +104,7 @@ pub enum Likelihood {
     Authors,
 }
 
-crate::choice::choice!(Likelihood, "likelihood", [
+crate::base::choice::choice!(Likelihood, "likelihood", [
     Eq11 => "eq11": "z_ij ∝ α_j p(D_i|ω_j) with the Σ-GIRL likelihood of eq. 11",
     Authors => "authors": "The authors' code: z_ij ∝ exp(−λ f_i(ω_j)), no prior α",
 ]);
@@ -112,7 +112,7 @@ crate::choice::choice!(Likelihood, "likelihood", [
 impl Likelihood {
     /// The name used on the command line and in reports.
     pub fn name(self) -> &'static str {
-        crate::choice::Choice::name(self)
+        crate::base::choice::Choice::name(self)
     }
 }
 
@@ -132,7 +132,7 @@ pub enum Init {
     RandomAssignment,
 }
 
-crate::choice::choice!(Init, "init", [
+crate::base::choice::choice!(Init, "init", [
     Mixed => "mixed": "Even restarts k-means++, odd restarts random",
     KmeansPlusPlus => "kmeans++": "k-means++-like seeding on the experts' individual ω̂_i",
     Random => "random": "The ω̂_i of k distinct experts drawn uniformly",
@@ -358,7 +358,7 @@ pub fn em(
             failed: false,
         });
         let ready = Condvar::new();
-        let out = crate::parallel::map(n, s.threads, |t| {
+        let out = crate::base::parallel::map(n, s.threads, |t| {
             // A panicking run must not leave the workers that wait for it waiting forever.
             let alarm = PanicAlarm {
                 state: &state,

@@ -8,7 +8,7 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::rng::{self, Rng};
+use crate::base::rng::{self, Rng};
 
 /// A k-means clustering.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]

@@ -47,7 +47,7 @@ pub enum Search {
     Em,
 }
 
-crate::choice::choice!(Search, "search", [
+crate::base::choice::choice!(Search, "search", [
     Auto => "auto": "Exact when S(m, k) is at most the threshold (1000 partitions), else EM",
     Exact => "exact": "The exact search over every partition (started from EM's answer)",
     Em => "em": "EM alone (its hard assignment, empty clusters repaired)",

@@ -16,7 +16,7 @@
 use serde::{Deserialize, Serialize};
 
 use super::demand::interpolate;
-use crate::rng::Random;
+use crate::base::rng::Random;
 
 /// Parameters of the inflow model (calibrated to Lake Como 1946–2010; see docs/como.md).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]

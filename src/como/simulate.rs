@@ -18,8 +18,8 @@ use super::optimise::{initial_theta, optimise, OptimiserReport, OptimiserSetting
 use super::schedule::Schedule;
 use super::table::DailyTable;
 use super::world::{record, Carry, World, DAYS};
+use crate::base::rng::{Random, Stream};
 use crate::error::{Error, Result};
-use crate::rng::{Random, Stream};
 
 /// Settings of a simulation.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]

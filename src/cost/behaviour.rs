@@ -37,7 +37,7 @@ pub struct BehaviourSolution {
     /// Steps N of the interval.
     pub n_steps: usize,
     /// R² of each action dimension.
-    #[serde(with = "crate::search::snapshot::nonfinite::vec")]
+    #[serde(with = "crate::base::nonfinite::vec")]
     pub r2: Vec<f64>,
     /// Why the interval is not allowed, when it is not.
     pub note: Option<String>,
@@ -165,7 +165,7 @@ impl IntervalCost for BehaviourCost {
                 l[r * m + dx + k] = hi.aa[j * da + k] - lo.aa[j * da + k];
             }
         }
-        if crate::linalg::cholesky(l, m).is_err() {
+        if crate::base::linalg::cholesky(l, m).is_err() {
             return Ok(self.fit(u, v)?.cost);
         }
         let mut sse = 0.0;

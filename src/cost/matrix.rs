@@ -11,8 +11,8 @@ use std::path::Path;
 use serde::{Deserialize, Serialize};
 
 use super::{IncrementalCost, IntervalCost, IntervalFit, NoSolution};
+use crate::base::nonfinite;
 use crate::error::{Error, Result};
-use crate::search::snapshot::nonfinite;
 
 /// Upper triangle of a (T, T) cost matrix, stored column by column: C(u, v) at
 /// `v(v+1)/2 + u`, so that appending an episode appends one column.

@@ -29,6 +29,7 @@ use serde::{Deserialize, Serialize};
 use crate::error::Result;
 
 pub mod behaviour;
+pub mod bootstrap;
 pub mod l2;
 pub mod matrix;
 pub mod registry;

@@ -50,7 +50,7 @@ pub enum CostKind {
     Matrix,
 }
 
-crate::choice::choice!(CostKind, "cost", [
+crate::base::choice::choice!(CostKind, "cost", [
     Paper => "paper": "The authors' NS-Σ-GIRL cost n·f(ω*) (paper eq. 14): did the intention change?",
     Behaviour => "behaviour": "−log-likelihood of the actions under one linear-Gaussian policy per regime: did the behaviour change?",
     L2 => "l2": "Gaussian-mean (L2) cost of a signal, one row per episode",
@@ -112,7 +112,7 @@ pub const COSTS: &[CostEntry] = &[
 impl CostKind {
     /// The name used on the command line, in settings and in reports.
     pub fn name(self) -> &'static str {
-        crate::choice::Choice::name(self)
+        crate::base::choice::Choice::name(self)
     }
 
     /// Its registry entry.
@@ -391,7 +391,7 @@ impl IncrementalCost for EpisodeCost {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::choice::Choice;
+    use crate::base::choice::Choice;
 
     #[test]
     fn every_kind_is_registered_once_and_parses_by_its_name() {

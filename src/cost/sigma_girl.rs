@@ -101,19 +101,19 @@ pub struct IntervalSolution {
     /// ω*_uv (empty when the interval is not allowed).
     pub weights: Vec<f64>,
     /// f(ω*_uv); the cost is n times this.
-    #[serde(with = "crate::search::snapshot::nonfinite::scalar")]
+    #[serde(with = "crate::base::nonfinite::scalar")]
     pub objective: f64,
     /// Number of episodes n.
     pub n_episodes: usize,
     /// The BC parameters θ_uv ((ds+1)×da, see [`LinearGaussian`]).
     pub theta: Vec<f64>,
     /// R² of the BC fit per action dimension.
-    #[serde(with = "crate::search::snapshot::nonfinite::vec")]
+    #[serde(with = "crate::base::nonfinite::vec")]
     pub bc_r2: Vec<f64>,
     /// Parameters dropped as identically zero.
     pub dropped_params: Vec<usize>,
     /// KKT residual of the simplex search.
-    #[serde(with = "crate::search::snapshot::nonfinite::scalar")]
+    #[serde(with = "crate::base::nonfinite::scalar")]
     pub kkt_residual: f64,
     /// Why the interval is not allowed, when it is not.
     pub note: Option<String>,
@@ -258,7 +258,7 @@ impl IntervalCost for SigmaGirlCost {
         let count = (v + 2).saturating_sub(min_len.max(1));
         // Each worker takes the next interval, so long and short ones are shared evenly; the first
         // error in u order is returned, whatever the thread count.
-        crate::parallel::map(count, self.settings.threads, |u| self.fit(u, v))
+        crate::base::parallel::map(count, self.settings.threads, |u| self.fit(u, v))
             .into_iter()
             .collect()
     }

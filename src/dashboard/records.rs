@@ -5,7 +5,7 @@ use serde_json::{json, Value};
 
 use crate::report;
 use crate::search::{ConfirmStatus, RegimeShift};
-use crate::watcher::Update;
+use crate::watch::watcher::Update;
 
 fn with(stream: &str, event: &str, mut v: Value) -> Value {
     if !v.is_object() {

@@ -40,9 +40,9 @@
 
 use serde::{Deserialize, Serialize};
 
+use crate::base::linalg::dot;
 use crate::error::{Error, Result};
 use crate::gradient::Jacobians;
-use crate::linalg::dot;
 
 /// Which covariance estimate Σ̂ of the per-episode Jacobians to use.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
@@ -65,7 +65,7 @@ pub enum CovarianceKind {
     Identity,
 }
 
-crate::choice::choice!(CovarianceKind, "covariance", [
+crate::base::choice::choice!(CovarianceKind, "covariance", [
     LedoitWolfDiag => "ledoit-wolf-diag": "Shrinkage towards the sample covariance's own diagonal (Ledoit–Wolf on standardised coordinates): invariant to feature and parameter scale",
     LedoitWolf => "ledoit-wolf": "Ledoit–Wolf shrinkage of the sample covariance towards m·I (centred, textbook)",
     Authors => "authors": "Ledoit–Wolf as the authors' code computes it (raw, uncentred x_i in β̄²)",
@@ -77,7 +77,7 @@ crate::choice::choice!(CovarianceKind, "covariance", [
 impl CovarianceKind {
     /// The name used on the command line and in reports.
     pub fn name(self) -> &'static str {
-        crate::choice::Choice::name(self)
+        crate::base::choice::Choice::name(self)
     }
 }
 
@@ -417,8 +417,8 @@ pub fn log_det(cov: &Covariance, centred: &Centred, n: usize, d: usize, q: usize
         for (k, x) in a.iter_mut().enumerate() {
             *x = r * *x + if k / m == k % m { 1.0 } else { 0.0 };
         }
-        crate::linalg::cholesky(&mut a, m).ok()?;
-        Some(p as f64 * cov.c.ln() + crate::linalg::cholesky_logdet(&a, m))
+        crate::base::linalg::cholesky(&mut a, m).ok()?;
+        Some(p as f64 * cov.c.ln() + crate::base::linalg::cholesky_logdet(&a, m))
     } else {
         // Pure sample covariance: full rank only when n − 1 ≥ p (rare); form it.
         if n < p + 1 {
@@ -426,8 +426,8 @@ pub fn log_det(cov: &Covariance, centred: &Centred, n: usize, d: usize, q: usize
         }
         let mut a = scatter(y, n, p);
         a.iter_mut().for_each(|x| *x *= cov.w);
-        crate::linalg::cholesky(&mut a, p).ok()?;
-        Some(crate::linalg::cholesky_logdet(&a, p))
+        crate::base::linalg::cholesky(&mut a, p).ok()?;
+        Some(crate::base::linalg::cholesky_logdet(&a, p))
     }
 }
 
@@ -468,23 +468,23 @@ fn log_det_diag_plus_low_rank(
                 a[j * n + i] = a[i * n + j];
             }
         }
-        crate::linalg::cholesky(&mut a, n).ok()?;
-        Some(log_d + crate::linalg::cholesky_logdet(&a, n))
+        crate::base::linalg::cholesky(&mut a, n).ok()?;
+        Some(log_d + crate::base::linalg::cholesky_logdet(&a, n))
     } else {
         let mut a = scatter(y, n, p);
         a.iter_mut().for_each(|x| *x *= cov.w);
         for j in 0..p {
             a[j * p + j] += dst[j];
         }
-        crate::linalg::cholesky(&mut a, p).ok()?;
-        Some(crate::linalg::cholesky_logdet(&a, p))
+        crate::base::linalg::cholesky(&mut a, p).ok()?;
+        Some(crate::base::linalg::cholesky_logdet(&a, p))
     }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::rng;
+    use crate::base::rng;
 
     fn random_jacobians(n: usize, d: usize, q: usize, seed: u64, scales: &[f64]) -> Jacobians {
         let mut r = rng::seeded(seed);
@@ -600,8 +600,8 @@ mod tests {
                         + if r == s { cov.diag[r] } else { 0.0 };
                 }
             }
-            crate::linalg::cholesky(&mut a, p).unwrap();
-            let dense = crate::linalg::cholesky_logdet(&a, p);
+            crate::base::linalg::cholesky(&mut a, p).unwrap();
+            let dense = crate::base::linalg::cholesky_logdet(&a, p);
             let got = log_det(&cov, &cen, n, d, q).unwrap();
             assert!(
                 (got - dense).abs() < 1e-9 * dense.abs().max(1.0),

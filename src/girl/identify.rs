@@ -27,7 +27,7 @@
 use serde::{Deserialize, Serialize};
 
 use super::covariance::{Centred, Covariance};
-use crate::linalg::{cholesky, cholesky_solve, dot};
+use crate::base::linalg::{cholesky, cholesky_solve, dot};
 
 /// The level of the mean-gradient test: a p-value above it leaves ω not identified.
 pub const GRADIENT_TEST_LEVEL: f64 = 0.05;
@@ -262,9 +262,9 @@ mod tests {
     fn hotelling_t2_equals_the_dense_formula_with_fewer_and_more_episodes_than_coordinates() {
         use crate::girl::covariance::{centre, estimate, CovarianceKind};
         for (n, d, q, seed) in [(5usize, 4usize, 3usize, 1u64), (30, 2, 3, 2)] {
-            let mut r = crate::rng::seeded(seed);
+            let mut r = crate::base::rng::seeded(seed);
             let data: Vec<f64> = (0..n * d * q)
-                .map(|i| 0.4 + (i % q) as f64 * 0.2 + crate::rng::standard_normal(&mut r))
+                .map(|i| 0.4 + (i % q) as f64 * 0.2 + crate::base::rng::standard_normal(&mut r))
                 .collect();
             let jac = crate::gradient::Jacobians::new("t", n, d, q, data).unwrap();
             let cen = centre(&jac);

@@ -41,7 +41,7 @@ pub enum Method {
     Girl,
 }
 
-crate::choice::choice!(Method, "method", [
+crate::base::choice::choice!(Method, "method", [
     SigmaGirl => "sigma-girl": "Σ-GIRL: the gradient's Mahalanobis norm under the Jacobian's covariance",
     Girl => "girl": "GIRL: the gradient's Euclidean norm (a convex QP)",
 ]);
@@ -49,7 +49,7 @@ crate::choice::choice!(Method, "method", [
 impl Method {
     /// The name used on the command line and in reports.
     pub fn name(self) -> &'static str {
-        crate::choice::Choice::name(self)
+        crate::base::choice::Choice::name(self)
     }
 }
 
@@ -356,7 +356,7 @@ pub fn solve_with_problem(
             gram[k * q + l] = (0..d).map(|u| mean[u * q + k] * mean[u * q + l]).sum();
         }
     }
-    let sv = crate::linalg::singular_values(&mean, d, q);
+    let sv = crate::base::linalg::singular_values(&mean, d, q);
     let smax = sv.first().copied().unwrap_or(0.0);
     let tol = d.max(q) as f64 * f64::EPSILON * smax;
     let rank = sv.iter().filter(|&&s| s > tol).count();
@@ -576,11 +576,11 @@ mod tests {
 
     /// Jacobians of `n` episodes, `d` parameters, `q` features, rows c·(pattern) + noise.
     fn jacobians(n: usize, d: usize, q: usize) -> Jacobians {
-        let mut r = crate::rng::seeded(5);
+        let mut r = crate::base::rng::seeded(5);
         let data: Vec<f64> = (0..n * d * q)
             .map(|i| {
                 let v = i % q;
-                (if v == 0 { 1.0 } else { -1.0 }) + 0.3 * crate::rng::standard_normal(&mut r)
+                (if v == 0 { 1.0 } else { -1.0 }) + 0.3 * crate::base::rng::standard_normal(&mut r)
             })
             .collect();
         Jacobians::new("test", n, d, q, data).unwrap()
@@ -620,7 +620,7 @@ mod tests {
         seed: u64,
     ) -> Jacobians {
         let q = omega.len();
-        let mut r = crate::rng::seeded(seed);
+        let mut r = crate::base::rng::seeded(seed);
         let mut data = Vec::with_capacity(n * d * q);
         for _ in 0..n {
             for u in 0..d {
@@ -634,7 +634,7 @@ mod tests {
                 let last = -row.iter().zip(omega).map(|(j, w)| j * w).sum::<f64>() / omega[q - 1];
                 row.push(last);
                 for (v, j) in row.iter().enumerate() {
-                    let noise = 0.4 * crate::rng::standard_normal(&mut r);
+                    let noise = 0.4 * crate::base::rng::standard_normal(&mut r);
                     data.push((j + noise) * scales[v]);
                 }
             }
@@ -728,9 +728,9 @@ mod tests {
     #[test]
     fn a_mean_gradient_indistinguishable_from_zero_is_not_identified() {
         // Episodes in pairs ±J: the mean Jacobian is exactly 0, T² = 0, p = 1.
-        let mut r = crate::rng::seeded(21);
+        let mut r = crate::base::rng::seeded(21);
         let half: Vec<f64> = (0..20 * 4 * 3)
-            .map(|_| crate::rng::standard_normal(&mut r))
+            .map(|_| crate::base::rng::standard_normal(&mut r))
             .collect();
         let data: Vec<f64> = half
             .iter()
@@ -767,9 +767,9 @@ mod tests {
         // 200 data sets of pure noise (n = 60 > p = 9): rejections at 5% within a wide band.
         let mut rejected = 0;
         for seed in 0..200u64 {
-            let mut r = crate::rng::seeded(1000 + seed);
+            let mut r = crate::base::rng::seeded(1000 + seed);
             let data: Vec<f64> = (0..60 * 3 * 3)
-                .map(|_| crate::rng::standard_normal(&mut r))
+                .map(|_| crate::base::rng::standard_normal(&mut r))
                 .collect();
             let jac = Jacobians::new("noise", 60, 3, 3, data).unwrap();
             let problem = Problem::new(&jac, CovarianceKind::LedoitWolfDiag, "t").unwrap();

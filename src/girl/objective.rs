@@ -25,7 +25,7 @@ use std::sync::Mutex;
 
 use super::covariance::{Centred, Covariance};
 use super::simplex::SimplexObjective;
-use crate::linalg;
+use crate::base::linalg;
 
 #[derive(Clone, Debug)]
 enum Path {
@@ -356,7 +356,7 @@ impl SigmaGirlObjective {
     }
 
     /// The evaluation compiled with AVX2 and its kernels (Cholesky, G^{kl}α): the same
-    /// operations in the same order, so the same bits (see [`crate::linalg`]).
+    /// operations in the same order, so the same bits (see [`crate::base::linalg`]).
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2")]
     fn eval_avx2(&self, w: &[f64], grad: Option<&mut [f64]>, hess: Option<&mut [f64]>) -> f64 {
@@ -731,9 +731,9 @@ fn matvec_rect(m: &[f64], w: &[f64], r: usize, c: usize) -> Vec<f64> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::base::rng;
     use crate::girl::covariance::{self, CovarianceKind};
     use crate::gradient::Jacobians;
-    use crate::rng;
 
     fn random_jacobians(n: usize, d: usize, q: usize, seed: u64) -> Jacobians {
         let mut r = rng::seeded(seed);
@@ -782,9 +782,9 @@ mod tests {
             .map(|u| (0..q).map(|v| c.mean[u * q + v] * w[v]).sum())
             .collect();
         let mut l = a.clone();
-        crate::linalg::cholesky(&mut l, d).unwrap();
+        crate::base::linalg::cholesky(&mut l, d).unwrap();
         let mut h = g.clone();
-        crate::linalg::cholesky_solve(&l, d, &mut h);
+        crate::base::linalg::cholesky_solve(&l, d, &mut h);
         g.iter().zip(&h).map(|(a, b)| a * b).sum()
     }
 

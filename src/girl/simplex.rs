@@ -459,9 +459,9 @@ fn refine<F: SimplexObjective + ?Sized>(f: &F, w0: &[f64], settings: &SimplexSet
                 }
             }
             let mut l = hess.clone();
-            if crate::linalg::cholesky(&mut l, r).is_ok() {
+            if crate::base::linalg::cholesky(&mut l, r).is_ok() {
                 let mut p: Vec<f64> = gr.iter().map(|x| -x).collect();
-                crate::linalg::cholesky_solve(&l, r, &mut p);
+                crate::base::linalg::cholesky_solve(&l, r, &mut p);
                 if p.iter().all(|x| x.is_finite()) {
                     for i in 0..r {
                         dir[idx[i]] = p[i];

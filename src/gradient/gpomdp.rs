@@ -31,7 +31,7 @@ pub enum Baseline {
     None,
 }
 
-crate::choice::choice!(Baseline, "baseline", [
+crate::base::choice::choice!(Baseline, "baseline", [
     Optimal => "optimal": "b_{u,v,t} as above (the paper's estimator)",
     None => "none": "No baseline",
 ]);

@@ -17,9 +17,9 @@
 use serde::{Deserialize, Serialize};
 
 use super::{Baseline, Jacobians};
+use crate::base::linalg::dot;
 use crate::data::{Actions, Episode};
 use crate::error::{Error, Result};
-use crate::linalg::dot;
 
 /// An episode laid out for [`gpomdp_linear`]: every quantity as a contiguous time series
 /// (column-major), so that the estimator's loops run over t and vectorise.

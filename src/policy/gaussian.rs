@@ -20,9 +20,9 @@
 use serde::{Deserialize, Serialize};
 
 use super::{BcReport, Policy};
+use crate::base::linalg;
 use crate::data::{Actions, Episode};
 use crate::error::{Error, Result};
-use crate::linalg;
 
 /// How σ is chosen.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]

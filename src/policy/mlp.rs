@@ -35,7 +35,7 @@
 //! log-likelihood is evaluated after each iteration, the parameters of the best iteration are
 //! kept, and training stops after `patience` iterations without improvement.
 //!
-//! **Initialisation** (seeded, [`crate::rng`] stream 0 of `seed`): W₁\[j,i\] ~ U(±r₁)/sd_i with
+//! **Initialisation** (seeded, [`crate::base::rng`] stream 0 of `seed`): W₁\[j,i\] ~ U(±r₁)/sd_i with
 //! r₁ = √(6/(ds+H)) (Glorot; √(6/ds) for relu) and sd_i the standard deviation of state column i
 //! (1 where it is constant), b₁ = −W₁ s̄ (so every hidden unit starts centred on the data: the
 //! parameterisation stays the raw one, only the starting point is scaled); W₂ ~ U(±√(6/(H+K))),
@@ -45,9 +45,9 @@
 use serde::{Deserialize, Serialize};
 
 use super::{BcReport, ClassWeights, Policy, SigmaRule};
+use crate::base::rng;
 use crate::data::{Actions, Episode};
 use crate::error::{Error, Result};
-use crate::rng;
 
 /// The hidden layer's nonlinearity.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
@@ -60,7 +60,7 @@ pub enum Activation {
     Relu,
 }
 
-crate::choice::choice!(Activation, "activation", [
+crate::base::choice::choice!(Activation, "activation", [
     Tanh => "tanh": "g(z) = tanh z",
     Relu => "relu": "g(z) = max(z, 0)",
 ]);

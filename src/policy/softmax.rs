@@ -20,9 +20,9 @@
 use serde::{Deserialize, Serialize};
 
 use super::{BcReport, Policy};
+use crate::base::linalg;
 use crate::data::{Actions, Episode};
 use crate::error::{Error, Result};
-use crate::linalg;
 
 /// Class weights of the BC likelihood.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize, Default)]
@@ -452,7 +452,7 @@ impl Policy for LinearSoftmax {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::rng;
+    use crate::base::rng;
 
     fn discrete(n_actions: usize, values: Vec<usize>) -> Episode {
         let n = values.len();

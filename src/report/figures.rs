@@ -22,9 +22,9 @@ use plotters::style::text_anchor::{HPos, Pos, VPos};
 
 use crate::cost::RegimeSolution;
 use crate::error::{Error, Result};
-#[cfg(feature = "como")]
-use crate::replay::ReplayResult;
 use crate::search::{SegmentResult, Segmentation};
+#[cfg(feature = "como")]
+use crate::watch::replay::ReplayResult;
 
 /// Colour of each reward feature (Okabe–Ito palette, readable by colour-blind viewers):
 /// deficit orange, flood blue, drought reddish purple; more features cycle through the rest.
@@ -628,7 +628,7 @@ pub fn write_all(r: &ReplayResult, dir: &Path) -> Result<Vec<PathBuf>> {
 /// alarm (target ≤ α), the share of true changes found within the margin, and the coverage of
 /// the 90% weight intervals (target 0.85–0.95).
 pub fn detection_svg(
-    results: &[crate::detection::ScenarioResult],
+    results: &[crate::studies::detection::ScenarioResult],
     alarm_level: f64,
 ) -> Result<String> {
     let mut svg = String::new();
@@ -721,7 +721,7 @@ pub fn detection_svg(
 pub struct RegimeWeights<'a> {
     pub span: String,
     pub weights: Option<&'a [f64]>,
-    pub intervals: Option<&'a crate::uncertainty::WeightIntervals>,
+    pub intervals: Option<&'a crate::fit::uncertainty::WeightIntervals>,
 }
 
 /// Each regime's weights as points with their confidence intervals as error bars (one group
@@ -901,7 +901,7 @@ pub fn simplex_svg(
 /// without weights), left-out years blank, every confirmed change point a black tick with its
 /// year; a reservoir that failed says so on its row. The cluster of each reservoir follows
 /// its name.
-pub fn fleet_timeline_svg(fleet: &crate::resops::fleet::Fleet) -> Result<String> {
+pub fn fleet_timeline_svg(fleet: &crate::studies::fleet::Fleet) -> Result<String> {
     let rows = fleet.reservoirs.len().max(1) as i32;
     let years: Vec<i32> = fleet
         .reservoirs
@@ -1023,7 +1023,7 @@ pub fn fleet_timeline_svg(fleet: &crate::resops::fleet::Fleet) -> Result<String>
 /// The fleet's weights (`fleet_weights.svg`): each reservoir's whole-record Σ-GIRL weights
 /// with their bootstrap intervals ([`weight_intervals_svg`]), the reservoirs grouped by
 /// MI-Σ-GIRL cluster (label `c<j> <id>`); reservoirs that failed are left out.
-pub fn fleet_weights_svg(fleet: &crate::resops::fleet::Fleet) -> Result<String> {
+pub fn fleet_weights_svg(fleet: &crate::studies::fleet::Fleet) -> Result<String> {
     let mut order: Vec<(usize, usize)> = fleet
         .reservoirs
         .iter()
@@ -1072,7 +1072,7 @@ pub fn fleet_weights_svg(fleet: &crate::resops::fleet::Fleet) -> Result<String> 
 
 /// The two fleet figures written to `dir` (created if needed): `timeline.svg` and
 /// `fleet_weights.svg`. Returns the paths.
-pub fn write_fleet(fleet: &crate::resops::fleet::Fleet, dir: &Path) -> Result<Vec<PathBuf>> {
+pub fn write_fleet(fleet: &crate::studies::fleet::Fleet, dir: &Path) -> Result<Vec<PathBuf>> {
     std::fs::create_dir_all(dir)
         .map_err(|e| Error::io(format!("creating {}", dir.display()), e))?;
     let files = [

@@ -1,4 +1,4 @@
-//! Renderings of the fleet report ([`crate::resops::fleet::Fleet`]): a table and one JSON
+//! Renderings of the fleet report ([`crate::studies::fleet::Fleet`]): a table and one JSON
 //! object from the same result (the SVG figures are in `report::figures`).
 //!
 //! JSON: `{"dir", "grand", "threads", "seconds", "cluster_seconds", "settings": {…},
@@ -16,8 +16,8 @@ use std::fmt::Write as _;
 use serde_json::{json, Value};
 
 use super::cluster::{ClusterReport, Source};
-use crate::resops::fleet::{Fleet, ReservoirReport, ReservoirRun};
 use crate::resops::FEATURE_NAMES;
+use crate::studies::fleet::{Fleet, ReservoirReport, ReservoirRun};
 use crate::Choice as _;
 
 fn feature_names() -> Vec<String> {

@@ -6,7 +6,7 @@
 //!
 //! JSON: the `segment --json` object ([`super::segment::to_json`]) plus
 //! `"start_year"`, `"events"` (the `regime_shift` events, docs/search.md), `"years"` (the
-//! calendar year of each episode), `"statuses"` (one per year, [`crate::watcher::Status`]), `"source"` and
+//! calendar year of each episode), `"statuses"` (one per year, [`crate::watch::watcher::Status`]), `"source"` and
 //! `"settings"`; with the bootstrap, the selected regimes' `"weights_ci"` and the selected
 //! segmentation's `"change_points_ci"` (`penalized.change_points_ci` and on the matching k of
 //! `segmentations`, as `segment --json` gives them) and `"change_intervals"`.
@@ -17,11 +17,11 @@ use serde_json::{json, Value};
 
 use super::watch::{regime_status, span_text};
 use super::weights::named_with_intervals;
-use crate::replay::ReplayResult;
+use crate::fit::uncertainty::WeightIntervals;
 use crate::search::ConfirmStatus;
 use crate::search::Segmentation;
-use crate::uncertainty::WeightIntervals;
-use crate::watcher::Status;
+use crate::watch::replay::ReplayResult;
+use crate::watch::watcher::Status;
 
 /// What one episode of a Como replay is: a year.
 pub const UNIT: &str = "yr";
@@ -198,7 +198,7 @@ pub fn summary(r: &ReplayResult) -> String {
     out
 }
 
-fn confirmed_lines(out: &mut String, c: &crate::replay::ConfirmedRegimes, r: &ReplayResult) {
+fn confirmed_lines(out: &mut String, c: &crate::watch::replay::ConfirmedRegimes, r: &ReplayResult) {
     let labels: Vec<String> = r.years.iter().map(i32::to_string).collect();
     let last = r.tests.iter().rev().flatten().next();
     let appeared = r

@@ -27,38 +27,8 @@ use serde_json::{json, Value};
 use crate::cost::RegimeSolution;
 use crate::resops::Warning;
 use crate::search::{Calibration, ChangeIntervals, KSegmentation, SegmentResult, Segmentation};
-use crate::segment::DataSegment;
-
-/// The change-point intervals of a segmentation result, as reports show them.
-#[derive(Clone, Debug, Default, PartialEq)]
-pub struct ResultIntervals {
-    /// The intervals of the optimal segmentation into k regimes at index k − 1 (`None`: not
-    /// computed, or k infeasible).
-    pub by_k: Vec<Option<ChangeIntervals>>,
-    /// The intervals of the selected (penalized) segmentation.
-    pub selected: Option<ChangeIntervals>,
-    /// Which segmentations have intervals, e.g. "every segmentation" (JSON `computed_for`).
-    pub computed_for: String,
-    /// Why there are no intervals (shown in the text; the JSON fields are then absent).
-    pub missing: Option<String>,
-}
-
-impl ResultIntervals {
-    /// No intervals, for the reason given.
-    pub fn none(why: impl Into<String>) -> Self {
-        ResultIntervals {
-            missing: Some(why.into()),
-            ..Default::default()
-        }
-    }
-
-    /// Any computed intervals (for the method, level and replicates they share).
-    fn any(&self) -> Option<&ChangeIntervals> {
-        self.selected
-            .as_ref()
-            .or_else(|| self.by_k.iter().flatten().next())
-    }
-}
+use crate::studies::segment::DataSegment;
+pub use crate::studies::segment::ResultIntervals;
 
 /// `to_json(result)` with the change-point intervals added (module docs).
 pub fn to_json_with_intervals<S: RegimeSolution>(
@@ -398,7 +368,7 @@ pub fn to_json_full<S: RegimeSolution>(
     v
 }
 
-/// The JSON object of a behaviour segmentation ([`crate::segment::segment_data`]):
+/// The JSON object of a behaviour segmentation ([`crate::studies::segment::segment_data`]):
 /// [`to_json_full`], and in each regime of `penalized` its Σ-GIRL `weights` (or a
 /// `weights_note` saying why there are none), `weights_method`, and with the bootstrap
 /// `weights_ci` and `uncertainty`.

@@ -19,7 +19,7 @@ use serde_json::{json, Value};
 use crate::cost::RegimeSolution;
 use crate::search::events::{ChangeKind, ChangePointChange, RegimeShift};
 use crate::search::Segmentation;
-use crate::watcher::{Status, WatcherSettings};
+use crate::watch::watcher::{Status, WatcherSettings};
 
 /// Weights as percentages with their names (see [`super::weights::named`]).
 pub fn weights_text(names: &[String], w: Option<&[f64]>) -> String {

@@ -23,7 +23,6 @@ use crate::data::Dataset;
 use crate::error::{Error, Result};
 use crate::policy::{BcReport, GaussianBcOptions, LinearGaussian};
 
-pub mod fleet;
 pub mod pipeline;
 pub mod quality;
 pub mod reconstruct;

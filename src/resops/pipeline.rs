@@ -23,9 +23,9 @@ use serde::{Deserialize, Serialize};
 
 use super::record::civil;
 use super::years::WaterYear;
+use crate::base::stats::quantile;
 use crate::data::{Actions, Dataset, Episode};
 use crate::error::{Error, Result};
-use crate::uncertainty::quantile;
 
 /// State column names, in order.
 pub const STATE_NAMES: [&str; 5] = [

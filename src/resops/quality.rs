@@ -227,7 +227,7 @@ fn first_few(items: &[String]) -> String {
 pub fn median(x: &[f64]) -> f64 {
     let mut v = x.to_vec();
     v.sort_by(f64::total_cmp);
-    crate::uncertainty::quantile(&v, 0.5)
+    crate::base::stats::quantile(&v, 0.5)
 }
 
 fn mean(x: &[f64]) -> f64 {

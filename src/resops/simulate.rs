@@ -26,10 +26,10 @@
 use super::pipeline::{self, Scales};
 use super::quality::MCM_PER_CMS_DAY;
 use super::years::WaterYear;
+use crate::base::rng;
 use crate::data::Dataset;
 use crate::error::{Error, Result};
 use crate::policy::{GaussianBcOptions, LinearGaussian, SigmaRule};
-use crate::rng;
 
 /// The fitted plant and policy of one reservoir.
 #[derive(Clone, Debug)]

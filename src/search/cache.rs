@@ -7,9 +7,9 @@
 
 use serde::{Deserialize, Serialize};
 
+use crate::base::nonfinite;
 use crate::cost::{IncrementalCost, IntervalCost, IntervalFit, RegimeSolution};
 use crate::error::{Error, Result};
-use crate::search::snapshot::nonfinite;
 
 /// Costs and solutions of all intervals of at least `min_len` episodes of a prefix 0..T.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]

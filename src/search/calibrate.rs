@@ -34,9 +34,9 @@ use super::dynp::DpTable;
 use super::penalized::OpTable;
 use super::penalty::PenaltyMode;
 use super::run::{summarize, SegmentResult, SegmentSettings};
+use crate::base::rng;
 use crate::cost::IntervalCost;
 use crate::error::{Error, Result};
-use crate::rng;
 
 /// Settings of the permutation calibration.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -163,7 +163,7 @@ where
     let (cache, dp) = tables(&make_cost(episodes.to_vec())?)?;
     let (statistic, statistic_k) = max_gain_per_regime(&dp, n);
     let nulls: Vec<Result<f64>> =
-        crate::parallel::map(calibration.permutations, calibration.threads, |b| {
+        crate::base::parallel::map(calibration.permutations, calibration.threads, |b| {
             let mut order: Vec<usize> = (0..n).collect();
             let mut r = rng::stream(calibration.seed, b as u64);
             for i in (1..n).rev() {
@@ -181,7 +181,7 @@ where
     let threshold = nulls[b - m].max(0.0); // the m-th largest
     let exceed = nulls.iter().filter(|&&s| s >= statistic).count();
     let p_value = (1 + exceed) as f64 / (b + 1) as f64;
-    let quantile = |p: f64| crate::uncertainty::quantile(&nulls, p);
+    let quantile = |p: f64| crate::base::stats::quantile(&nulls, p);
     let calibration_result = Calibration {
         method: "episode-permutation".into(),
         alarm_level: calibration.alarm_level,

@@ -15,7 +15,7 @@
 //! ```
 //!
 //! The interval at confidence 1 − α is the percentile interval of ĉ_1..ĉ_B (the same
-//! interpolated quantile as [`crate::uncertainty`]), rounded outward to whole episodes:
+//! interpolated quantile as [`crate::fit::uncertainty`]), rounded outward to whole episodes:
 //!
 //! ```text
 //! [ ⌊q_{α/2}(ĉ)⌋,  ⌈q_{1−α/2}(ĉ)⌉ ]            0-based episode indices, both inclusive
@@ -33,8 +33,8 @@
 //! and left out; a change all of whose replicates fail is an error.
 //!
 //! Replicate r of change j draws from ChaCha8 stream r of seed `seed + 1_000_003·j` (as
-//! [`crate::uncertainty::bootstrap_regimes`] separates regimes), and the replicates of all
-//! changes run on [`crate::parallel::map`], so the result does not depend on the thread count.
+//! [`crate::fit::uncertainty::bootstrap_regimes`] separates regimes), and the replicates of all
+//! changes run on [`crate::base::parallel::map`], so the result does not depend on the thread count.
 //! As in [`super::calibrate`], the search never looks inside the cost: the caller says how to
 //! build one from episodes in a given order.
 //!
@@ -46,9 +46,9 @@
 
 use serde::{Deserialize, Serialize};
 
+use crate::base::rng;
 use crate::cost::IntervalCost;
 use crate::error::{Error, Result};
-use crate::rng;
 
 /// Settings of the change-point intervals.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -184,7 +184,7 @@ where
     let reps = settings.replicates;
     // One item per (change, replicate): all changes share the workers.
     let positions: Vec<Option<usize>> =
-        crate::parallel::map(spans.len() * reps, settings.threads, |i| {
+        crate::base::parallel::map(spans.len() * reps, settings.threads, |i| {
             let (j, r) = (i / reps, i % reps);
             let (a, c, b) = spans[j];
             let mut rng = rng::stream(settings.seed.wrapping_add(1_000_003 * j as u64), r as u64);
@@ -216,8 +216,8 @@ where
             )));
         }
         xs.sort_by(f64::total_cmp);
-        let lo = crate::uncertainty::quantile(&xs, alpha / 2.0).floor() as usize;
-        let hi = crate::uncertainty::quantile(&xs, 1.0 - alpha / 2.0).ceil() as usize;
+        let lo = crate::base::stats::quantile(&xs, alpha / 2.0).floor() as usize;
+        let hi = crate::base::stats::quantile(&xs, 1.0 - alpha / 2.0).ceil() as usize;
         intervals.push([lo, hi]);
     }
     Ok(ChangeIntervals {

@@ -41,9 +41,9 @@ use super::change_interval::{change_intervals, ChangeIntervalSettings};
 use super::dynp::DpTable;
 use super::events::ChangeKind;
 use super::penalized::OpTable;
+use crate::base::rng;
 use crate::cost::{IncrementalCost, IntervalCost, IntervalFit, NoSolution, Resample};
 use crate::error::{Error, Result};
-use crate::rng;
 
 /// Settings of the confirmation rule (module docs).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -364,7 +364,7 @@ impl<D: IncrementalCost + Resample + Sync> Confirmer<D> {
         let b_total = cal.permutations;
         // The path S_first..S_T of the observed order, then of each permutation.
         let observed = gain_path(&self.dp, first, t);
-        let nulls: Vec<Result<Vec<f64>>> = crate::parallel::map(b_total, cal.threads, |b| {
+        let nulls: Vec<Result<Vec<f64>>> = crate::base::parallel::map(b_total, cal.threads, |b| {
             let block = self.settings.block;
             let mut blocks: Vec<usize> = (0..t.div_ceil(block)).collect();
             let mut r = rng::stream(cal.seed, ((t as u64) << 32) | b as u64);

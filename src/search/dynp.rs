@@ -27,8 +27,8 @@ use serde::{Deserialize, Serialize};
 
 use super::cache::CostCache;
 use super::{segmentation_from_starts, KSegmentation, NONE};
+use crate::base::nonfinite;
 use crate::error::{Error, Result};
-use crate::search::snapshot::nonfinite;
 
 /// The DP prefix tables C_k(0, v) and back pointers, for k = 1..=K and v = 0..T.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]

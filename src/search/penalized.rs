@@ -26,9 +26,9 @@ use serde::{Deserialize, Serialize};
 
 use super::cache::CostCache;
 use super::{segmentation_from_starts, Regime, Segmentation, NONE};
+use crate::base::nonfinite;
 use crate::cost::IntervalCost;
 use crate::error::{Error, Result};
-use crate::search::snapshot::nonfinite;
 
 /// Whether and how [`pelt`] prunes candidates.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]

@@ -3,14 +3,14 @@
 //!
 //! | module | what it is |
 //! |---|---|
-//! | [`lqg`] | LQG problems whose optimal policy, Jacobian and reward weights are known exactly |
+//! | [`lqg`] | the LQG problems of [`crate::simulators::lqg`] (re-exported: tests reach them here) |
 //! | `recover` | recoverability of a Lake Como regime's ω from its simulated years (with `como`) |
 //! | [`reference`](mod@reference) | where the authors' reference data sets are, and visible skip notices |
 //!
 //! The crate's own tests get this module through a dev-dependency on the crate itself with
 //! `features = ["testkit"]`; a plain `cargo build` does not compile it.
 
-pub mod lqg;
+pub use crate::simulators::lqg;
 #[cfg(feature = "como")]
 pub mod recover;
 pub mod reference;

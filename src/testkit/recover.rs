@@ -12,6 +12,7 @@
 
 use serde::{Deserialize, Serialize};
 
+use crate::base::rng::Stream;
 use crate::como::operator::{Operator, STATE_DIM};
 use crate::como::optimise::TrainingYears;
 use crate::como::pipeline::{build_dataset, PipelineSettings};
@@ -23,7 +24,6 @@ use crate::fit::{cloned_jacobians, IrlSettings};
 use crate::girl::{self, CovarianceKind, SimplexObjective};
 use crate::gradient::{gpomdp, Baseline};
 use crate::policy::LinearGaussian;
-use crate::rng::Stream;
 
 /// One row of the recoverability table.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]

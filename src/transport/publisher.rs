@@ -36,7 +36,7 @@ pub enum FlowControl {
     Drop,
 }
 
-crate::choice::choice!(FlowControl, "flow", [
+crate::base::choice::choice!(FlowControl, "flow", [
     Block => "block": "Wait until the subscriber has room: nothing is dropped (the default)",
     Drop => "drop": "Drop the sample for that subscriber, count it, and go on",
 ]);

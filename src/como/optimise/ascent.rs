@@ -11,7 +11,7 @@ use crate::como::world::World;
 /// the Hessian of J: a positive-definite M with M∇J an ascent direction; equal to (−H)⁻¹ where
 /// H is negative definite).
 fn saddle_free_inverse(hessian: &[f64], d: usize) -> Vec<f64> {
-    let (lam, vecs) = crate::linalg::symmetric_eigen(hessian, d);
+    let (lam, vecs) = crate::base::linalg::symmetric_eigen(hessian, d);
     let lmax = lam.iter().fold(0.0f64, |m, l| m.max(l.abs()));
     let floor = (1e-8 * lmax).max(1e-12);
     let mut m = vec![0.0; d * d];

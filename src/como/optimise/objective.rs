@@ -1,6 +1,6 @@
 //! The objective J_ω(θ) = ωᵀψ̂(θ) on common random numbers and its central finite-difference
 //! stencil: ψ̂, the Jacobian Ĵ, ∇J with its standard error over the runs, and the Hessian, the
-//! stencil's points evaluated in parallel ([`crate::parallel::map`]).
+//! stencil's points evaluated in parallel ([`crate::base::parallel::map`]).
 
 use serde::{Deserialize, Serialize};
 
@@ -57,7 +57,7 @@ fn stencil_points(theta: &[f64; N_PARAMS], h: f64, hessian: bool) -> Vec<[f64; N
 }
 
 /// Per-run feature sums at every point, computed on `threads` workers (0 = all cores; points
-/// taken one at a time by the workers, see [`crate::parallel::map`]).
+/// taken one at a time by the workers, see [`crate::base::parallel::map`]).
 fn evaluate_points(
     world: &World,
     sigma: f64,
@@ -66,7 +66,7 @@ fn evaluate_points(
     points: &[[f64; N_PARAMS]],
     threads: usize,
 ) -> Vec<(Vec<[f64; Q]>, f64)> {
-    crate::parallel::map(points.len(), threads, |i| {
+    crate::base::parallel::map(points.len(), threads, |i| {
         let op = Operator {
             theta: points[i],
             sigma,

@@ -97,7 +97,8 @@ pub fn optimise(
     let check = &check.with_starts_of(world, &op);
     // The Hessian at θ*: a strict maximum when it is negative definite.
     let at_optimum = stencil(world, &op, w, years, settings, true);
-    let hessian_eigenvalues = crate::linalg::symmetric_eigenvalues(&at_optimum.hessian, N_PARAMS);
+    let hessian_eigenvalues =
+        crate::base::linalg::symmetric_eigenvalues(&at_optimum.hessian, N_PARAMS);
     let converged = st.gradient_norm <= settings.tolerance * st.gradient_standard_error;
     let fresh = stencil(world, &op, w, check, settings, false);
     let check_gpomdp = gpomdp_gradient(world, &op, w, check, settings.gamma)?;
@@ -109,7 +110,7 @@ pub fn optimise(
         initial_return,
         expected_return: st.value,
         feature_expectations: st.psi,
-        jacobian_singular_values: crate::linalg::singular_values(&st.jacobian, N_PARAMS, Q),
+        jacobian_singular_values: crate::base::linalg::singular_values(&st.jacobian, N_PARAMS, Q),
         jacobian: st.jacobian.clone(),
         gradient_norm: st.gradient_norm,
         gradient_standard_error: st.gradient_standard_error,

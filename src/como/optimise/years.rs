@@ -3,12 +3,12 @@
 //! their episodic starts, and the feature sums and episodes an operator produces on them.
 
 use super::{OptimiserSettings, Q};
+use crate::base::rng::{Random, Stream};
 use crate::como::features::FEATURE_NAMES;
 use crate::como::operator::{Operator, STATE_DIM};
 use crate::como::world::{Carry, World, DAYS};
 use crate::data::{Actions, Episode};
 use crate::error::Result;
-use crate::rng::{Random, Stream};
 
 /// The common random numbers of a set of training (or check) years.
 #[derive(Clone, Debug)]

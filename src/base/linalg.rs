@@ -479,10 +479,14 @@ mod tests {
 
     #[test]
     fn dot4_is_four_dots_bit_for_bit() {
-        let mut r = crate::rng::seeded(5);
+        let mut r = crate::base::rng::seeded(5);
         for n in 0..23 {
             let v: Vec<Vec<f64>> = (0..5)
-                .map(|_| (0..n).map(|_| crate::rng::uniform(&mut r) - 0.5).collect())
+                .map(|_| {
+                    (0..n)
+                        .map(|_| crate::base::rng::uniform(&mut r) - 0.5)
+                        .collect()
+                })
                 .collect();
             let d = dot4([&v[0], &v[1], &v[2], &v[3]], &v[4]);
             for k in 0..4 {
@@ -501,10 +505,14 @@ mod tests {
         if !avx2() {
             return;
         }
-        let mut r = crate::rng::seeded(6);
+        let mut r = crate::base::rng::seeded(6);
         for n in 0..23 {
             let v: Vec<Vec<f64>> = (0..5)
-                .map(|_| (0..n).map(|_| crate::rng::uniform(&mut r) - 0.5).collect())
+                .map(|_| {
+                    (0..n)
+                        .map(|_| crate::base::rng::uniform(&mut r) - 0.5)
+                        .collect()
+                })
                 .collect();
             let d = Avx2::dot4([&v[0], &v[1], &v[2], &v[3]], &v[4]);
             for k in 0..4 {
@@ -532,10 +540,10 @@ mod tests {
 
     #[test]
     fn cholesky_is_the_same_bits_with_and_without_avx2() {
-        let mut r = crate::rng::seeded(11);
+        let mut r = crate::base::rng::seeded(11);
         for n in [1usize, 3, 4, 5, 8, 13, 50] {
             let m: Vec<f64> = (0..n * n)
-                .map(|_| crate::rng::uniform(&mut r) - 0.5)
+                .map(|_| crate::base::rng::uniform(&mut r) - 0.5)
                 .collect();
             let mut a = vec![0.0; n * n];
             for i in 0..n {

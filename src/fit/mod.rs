@@ -21,6 +21,11 @@
 
 use serde::{Deserialize, Serialize};
 
+pub mod intervals;
+pub mod uncertainty;
+
+pub use intervals::{BootstrapSettings, WeightIntervals};
+
 use crate::data::{ActionSpace, Dataset, Episode};
 use crate::error::{Error, Result};
 use crate::girl::{self, Solution};
@@ -45,6 +50,13 @@ pub enum PolicyKind {
     /// actions, Gaussian head for continuous ones.
     Mlp,
 }
+
+crate::base::choice::choice!(PolicyKind, "policy", [
+    Auto => "auto": "Gaussian for continuous actions, softmax for discrete ones",
+    Gaussian => "gaussian": "Linear-Gaussian a ~ N(θᵀ[s;1], σ²I)",
+    Softmax => "softmax": "Linear softmax π(a|s) ∝ exp(θ_aᵀ[s;1])",
+    Mlp => "mlp": "One-hidden-layer perceptron: softmax head (discrete) or Gaussian head (continuous)",
+]);
 
 impl PolicyKind {
     /// The name used on the command line and in reports.
@@ -223,9 +235,9 @@ pub struct FitReport {
     pub bc: Option<BcReport>,
     /// Parameters dropped by the zero filter (names, or indices for precomputed Jacobians).
     pub dropped_params: Vec<String>,
-    /// Confidence intervals of the weights, when asked for ([`crate::uncertainty`]).
+    /// Confidence intervals of the weights, when asked for ([`uncertainty`]).
     #[serde(default)]
-    pub uncertainty: Option<crate::uncertainty::WeightIntervals>,
+    pub uncertainty: Option<WeightIntervals>,
 }
 
 /// The whole pipeline on episodes: BC → Jacobians → filter → Σ-GIRL.

@@ -33,12 +33,12 @@ use crate::cost::registry::{EpisodeCost, EpisodeSolution};
 use crate::cost::{IntervalCost, RegimeSolution};
 use crate::data::Dataset;
 use crate::error::{Error, Result};
+use crate::fit::uncertainty::{bootstrap_regimes, BootstrapSettings, WeightIntervals};
 use crate::search::{
     change_intervals, Alarm, ChangeIntervalSettings, ChangeIntervals, ChangeTest, ConfirmSettings,
     ConfirmStatus, RegimeShift, SegmentResult, Watch,
 };
-use crate::uncertainty::{bootstrap_regimes, BootstrapSettings, WeightIntervals};
-use crate::watcher::{self, Status, WatcherSettings};
+use crate::watch::watcher::{self, Status, WatcherSettings};
 
 /// The most bootstrap replicates the change-point intervals of a replay use (the weight
 /// intervals use all of `bootstrap.replicates`): the Σ-GIRL change intervals cost about

@@ -59,7 +59,7 @@ pub trait Choice: Copy + PartialEq + Sized + 'static {
 /// Implements [`Choice`], `Display` and `FromStr` for an enum from its table of values.
 macro_rules! choice {
     ($ty:ident, $what:literal, [$($variant:ident => $name:literal: $help:literal),+ $(,)?]) => {
-        impl $crate::choice::Choice for $ty {
+        impl $crate::base::choice::Choice for $ty {
             const WHAT: &'static str = $what;
             const CHOICES: &'static [(Self, &'static str, &'static str)] =
                 &[$(($ty::$variant, $name, $help)),+];
@@ -67,7 +67,7 @@ macro_rules! choice {
 
         impl std::fmt::Display for $ty {
             fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-                f.write_str($crate::choice::Choice::name(*self))
+                f.write_str($crate::base::choice::Choice::name(*self))
             }
         }
 
@@ -75,49 +75,9 @@ macro_rules! choice {
             type Err = $crate::error::Error;
 
             fn from_str(s: &str) -> $crate::error::Result<Self> {
-                <Self as $crate::choice::Choice>::from_name(s)
+                <Self as $crate::base::choice::Choice>::from_name(s)
             }
         }
     };
 }
 pub(crate) use choice;
-
-// `fit::PolicyKind` is declared in a module being restructured; its table lives here.
-choice!(PolicyKind, "policy", [
-    Auto => "auto": "Gaussian for continuous actions, softmax for discrete ones",
-    Gaussian => "gaussian": "Linear-Gaussian a ~ N(θᵀ[s;1], σ²I)",
-    Softmax => "softmax": "Linear softmax π(a|s) ∝ exp(θ_aᵀ[s;1])",
-    Mlp => "mlp": "One-hidden-layer perceptron: softmax head (discrete) or Gaussian head (continuous)",
-]);
-use crate::fit::PolicyKind;
-
-#[cfg(test)]
-mod tests {
-    use super::Choice;
-
-    /// Every table is complete, names are unique, and parsing inverts printing.
-    fn round_trip<T: Choice + std::fmt::Debug + std::str::FromStr + std::fmt::Display>() {
-        let names: Vec<&str> = T::names().collect();
-        for (i, n) in names.iter().enumerate() {
-            assert!(!names[..i].contains(n), "{} named twice: {n}", T::WHAT);
-        }
-        for &(v, name, _) in T::CHOICES {
-            assert_eq!(v.to_string(), name);
-            assert_eq!(T::from_name(name).unwrap(), v);
-        }
-        assert!(T::from_name("no-such-value").is_err());
-    }
-
-    #[test]
-    fn tables_round_trip() {
-        round_trip::<crate::gradient::Baseline>();
-        round_trip::<crate::girl::Method>();
-        round_trip::<crate::girl::CovarianceKind>();
-        round_trip::<crate::fit::PolicyKind>();
-        round_trip::<crate::policy::Activation>();
-        round_trip::<crate::cluster::em::Likelihood>();
-        round_trip::<crate::cluster::em::Init>();
-        #[cfg(feature = "transport")]
-        round_trip::<crate::transport::FlowControl>();
-    }
-}

@@ -20,10 +20,10 @@
 
 use serde::{Deserialize, Serialize};
 
+use crate::base::rng;
 use crate::data::{Actions, Dataset, Episode};
 use crate::error::{Error, Result};
 use crate::policy::LinearGaussian;
-use crate::rng;
 
 /// An LQG problem.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -222,8 +222,8 @@ impl Lqg {
             }
             let mut step: Vec<f64> = g.iter().map(|x| -x).collect();
             let mut l = hess.clone();
-            if crate::linalg::cholesky(&mut l, m).is_ok() {
-                crate::linalg::cholesky_solve(&l, m, &mut step);
+            if crate::base::linalg::cholesky(&mut l, m).is_ok() {
+                crate::base::linalg::cholesky_solve(&l, m, &mut step);
             }
             let slope: f64 = step.iter().zip(&g).map(|(a, b)| a * b).sum();
             let mut t = 1.0;
@@ -253,13 +253,13 @@ impl Lqg {
             btb[i * da + i] += 1e-9;
         }
         let bta = matmul(&bt, &self.a, da, ds, ds);
-        if crate::linalg::cholesky(&mut btb, da).is_err() {
+        if crate::base::linalg::cholesky(&mut btb, da).is_err() {
             return vec![0.0; da * ds];
         }
         let mut k = vec![0.0; da * ds];
         for c in 0..ds {
             let mut col: Vec<f64> = (0..da).map(|r| bta[r * ds + c]).collect();
-            crate::linalg::cholesky_solve(&btb, da, &mut col);
+            crate::base::linalg::cholesky_solve(&btb, da, &mut col);
             for r in 0..da {
                 k[r * ds + c] = -col[r];
             }

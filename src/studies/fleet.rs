@@ -3,13 +3,13 @@
 //! "Fleet report", gives the command and the results on the 24 reference reservoirs.
 //!
 //! 1. Every `*.csv` file of the folder except the GRanD table is a reservoir, loaded by
-//!    [`super::load`] with its warnings; a file that fails to load or to segment is reported
+//!    [`crate::resops::load`] with its warnings; a file that fails to load or to segment is reported
 //!    with its error and the others go on (files that are not `.csv` are listed as ignored).
-//! 2. Each reservoir is segmented by [`crate::segment::segment_data`] (the behaviour cost) — the code path of
+//! 2. Each reservoir is segmented by [`crate::studies::segment::segment_data`] (the behaviour cost) — the code path of
 //!    `segment --resops`, with the same settings, so its numbers are `segment`'s — and becomes
 //!    one MI-Σ-GIRL expert from its whole record ([`Expert::from_demonstrations`]), whose own
 //!    Σ-GIRL weights get episode-bootstrap intervals. The reservoirs run in parallel
-//!    ([`crate::parallel::map`], one worker per core, each reservoir's own loops on one thread:
+//!    ([`crate::base::parallel::map`], one worker per core, each reservoir's own loops on one thread:
 //!    no value depends on the thread count).
 //! 3. The experts are clustered into k intentions ([`crate::cluster::cluster`]; k defaults to
 //!    the number of distinct GRanD main uses among the reservoirs that ran) and the partition is
@@ -21,7 +21,7 @@
 //! comparison is per dam; the regimes of each dam are in its segmentation and the timeline.
 //!
 //! The features are comparable across reservoirs: every dataset has the same three features,
-//! by the same names and in the same order ([`super::FEATURE_NAMES`], checked here), each
+//! by the same names and in the same order ([`crate::resops::FEATURE_NAMES`], checked here), each
 //! dimensionless and scaled by the reservoir's own record (its mean release, its storage
 //! percentiles), so a weight says how much a dam cares about its *own* shortfall, flood and
 //! drought thresholds.
@@ -32,11 +32,11 @@ use std::time::Instant;
 
 use serde::{Deserialize, Serialize};
 
-use super::{ResopsSettings, Summary, Warning, FEATURE_NAMES};
 use crate::cluster::{self, ClusterSettings, Clustering, Expert, ExpertSummary};
 use crate::error::{Error, Result};
-use crate::segment::{segment_data, DataSegment, SegmentDataSettings};
-use crate::uncertainty::{bootstrap_regimes, WeightIntervals};
+use crate::fit::uncertainty::{bootstrap_regimes, WeightIntervals};
+use crate::resops::{ResopsSettings, Summary, Warning, FEATURE_NAMES};
+use crate::studies::segment::{segment_data, DataSegment, SegmentDataSettings};
 
 /// A reservoir's row of the GRanD table (`reservoirs.csv`).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -52,8 +52,8 @@ pub struct GrandInfo {
 /// The rows of a GRanD table: columns `id` (required), `dam_name` and `main_use` (by name; a
 /// table without `main_use` is an error, since the fleet report compares with it).
 pub fn read_grand(path: &Path) -> Result<Vec<GrandInfo>> {
-    let text = super::read_grand_text(path)?;
-    let (mut reader, header) = super::record::csv_reader(path, &text)?;
+    let text = crate::resops::read_grand_text(path)?;
+    let (mut reader, header) = crate::resops::record::csv_reader(path, &text)?;
     let col = |name: &str| header.iter().position(|h| h.eq_ignore_ascii_case(name));
     let missing = |name: &str| {
         Error::input(
@@ -67,7 +67,7 @@ pub fn read_grand(path: &Path) -> Result<Vec<GrandInfo>> {
     let name_col = col("dam_name");
     let mut rows = Vec::new();
     for record in reader.records() {
-        let (record, line) = super::record::csv_row(path, record)?;
+        let (record, line) = crate::resops::record::csv_row(path, record)?;
         let text = record.get(id_col).unwrap_or("");
         let id = text.parse::<u32>().map_err(|_| {
             Error::input(
@@ -284,7 +284,7 @@ fn run_one(
     Vec<Warning>,
     std::result::Result<(ReservoirRun, Expert), String>,
 ) {
-    let r = match super::load(path, &settings.resops) {
+    let r = match crate::resops::load(path, &settings.resops) {
         Ok(r) => r,
         Err(e) => return (Vec::new(), Err(e.to_string())),
     };
@@ -382,9 +382,9 @@ pub fn run(
             "no reservoir file (*.csv other than reservoirs.csv) in the folder",
         ));
     }
-    let threads = crate::parallel::resolve_threads(settings.threads).min(files.len());
+    let threads = crate::base::parallel::resolve_threads(settings.threads).min(files.len());
     let segment = settings.segment.clone().with_threads(1);
-    let runs = crate::parallel::map(files.len(), threads, |i| {
+    let runs = crate::base::parallel::map(files.len(), threads, |i| {
         let t = Instant::now();
         let out = run_one(&files[i], settings, &segment);
         progress(&file_name(&files[i]), files.len());
@@ -393,7 +393,7 @@ pub fn run(
     let mut reservoirs = Vec::with_capacity(files.len());
     let mut experts = Vec::new();
     for (path, ((warnings, outcome), seconds)) in files.iter().zip(runs) {
-        let id = super::id_from_file_name(path);
+        let id = crate::resops::id_from_file_name(path);
         let grand = table
             .as_ref()
             .and_then(|t| t.iter().find(|g| Some(g.id) == id).cloned());
@@ -465,12 +465,12 @@ pub fn run(
             }
             let ari = adjusted_rand_index(&clusters, &use_of);
             let b = settings.agreement_permutations;
-            let mut rng = crate::rng::seeded(settings.agreement_seed);
+            let mut rng = crate::base::rng::seeded(settings.agreement_seed);
             let mut shuffled = use_of.clone();
             let mut at_least = 0usize;
             for _ in 0..b {
                 for i in (1..shuffled.len()).rev() {
-                    let j = crate::rng::index(&mut rng, i + 1);
+                    let j = crate::base::rng::index(&mut rng, i + 1);
                     shuffled.swap(i, j);
                 }
                 if adjusted_rand_index(&clusters, &shuffled) >= ari - 1e-12 {
@@ -522,7 +522,7 @@ pub fn run(
 /// where the formula is 0/0), about 0 for independent ones, negative below chance.
 ///
 /// ```
-/// use regimewatch::resops::fleet::adjusted_rand_index;
+/// use regimewatch::studies::fleet::adjusted_rand_index;
 ///
 /// assert_eq!(adjusted_rand_index(&[0, 0, 1, 1], &[5, 5, 7, 7]), 1.0);
 /// assert!(adjusted_rand_index(&[0, 0, 1, 1], &[0, 1, 0, 1]) < 0.0);

@@ -38,15 +38,15 @@ use crate::como::{build_dataset, PipelineSettings};
 use crate::cost::registry::{CostKind, EpisodeCostSettings};
 use crate::data::Episode;
 use crate::error::{Error, Result};
+use crate::fit::uncertainty::{bootstrap_regimes, BootstrapSettings};
 use crate::fit::IrlSettings;
 use crate::search::events::ChangeKind;
 use crate::search::metrics::precision_recall;
 use crate::search::{ConfirmSettings, Confirmer};
-use crate::testkit::lqg::Lqg;
-use crate::uncertainty::{bootstrap_regimes, BootstrapSettings};
+use crate::simulators::lqg::Lqg;
 
 /// The ground truth of the shipped Como fixture (its operators are the benchmark's).
-pub const FIXTURE_TRUTH_JSON: &str = include_str!("../fixtures/como/truth.json");
+pub const FIXTURE_TRUTH_JSON: &str = include_str!("../../fixtures/como/truth.json");
 
 /// A benchmark scenario (module docs).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]

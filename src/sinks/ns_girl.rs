@@ -12,7 +12,7 @@
 //! 2. if the watched change points changed, the watcher's [`crate::search::RegimeShift`]
 //!    becomes a `regime_shift` [`SinkEvent`]: its one-line text
 //!    ([`report::watch::shift_message`]) and the event JSON as its detail;
-//! 3. the status (shown in the episode's status line): the watcher's [`crate::watcher::Status`]
+//! 3. the status (shown in the episode's status line): the watcher's [`crate::watch::watcher::Status`]
 //!    as text ([`report::watch::regime_status`]) and JSON.
 //!
 //! With confirmation ([`crate::search::confirm`], the monitor's default `--penalty calibrated`)
@@ -55,7 +55,7 @@ use crate::search::{Alarm, ConfirmSettings, ConfirmStatus, Confirmer};
 use crate::transport::sink::{
     EpisodeMeta, EpisodeSink, SinkEvent, SinkFactory, SinkStatus, StreamInfo,
 };
-use crate::watcher::{self, Watcher, WatcherSettings};
+use crate::watch::watcher::{self, Watcher, WatcherSettings};
 
 /// The name of this sink in records, snapshots and on the command line.
 pub const SINK_NAME: &str = "ns-girl";
@@ -289,10 +289,10 @@ impl NsSink {
 
     /// The status facts: the watched regime ([`report::watch::status_json`]) and the loss
     /// curve.
-    fn status_detail(&self, status: &crate::watcher::Status) -> Value {
+    fn status_detail(&self, status: &crate::watch::watcher::Status) -> Value {
         let mut detail = report::watch::status_json(status, self.watcher.labels());
         if let Some(r) = self.watcher.result() {
-            detail["loss"] = json!(crate::watcher::loss_curve(r));
+            detail["loss"] = json!(crate::watch::watcher::loss_curve(r));
         }
         detail
     }
@@ -381,10 +381,10 @@ fn confirmed_regimes_json(cost: &EpisodeCost, labels: &[String], positions: &[us
         return json!([]);
     }
     let spans = crate::search::regime_spans(positions, t);
-    let intervals = crate::uncertainty::bootstrap_cost_regimes(
+    let intervals = crate::cost::bootstrap::bootstrap_cost_regimes(
         cost,
         &spans,
-        &crate::uncertainty::BootstrapSettings::default(),
+        &crate::fit::uncertainty::BootstrapSettings::default(),
     );
     spans
         .iter()

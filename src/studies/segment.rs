@@ -1,6 +1,6 @@
 //! One segmentation of a history of demonstrations, from episodes to what each regime balances:
 //! the code path of `regimewatch segment --cost behaviour` (its default, and `--resops`'s) and
-//! of the fleet report ([`crate::resops::fleet`]), written once.
+//! of the fleet report ([`crate::studies::fleet`]), written once.
 //!
 //! 1. The behaviour cost C(u, v) = −log-likelihood of the actions of episodes u..=v under one
 //!    linear-Gaussian policy ([`BehaviourCost`]), searched for k = 1..=K regimes; the penalty
@@ -13,7 +13,7 @@
 //! 3. Each selected regime's Σ-GIRL weights ω ([`crate::fit::fit_episodes`] on its episodes)
 //!    with episode-bootstrap percentile intervals ([`bootstrap_regimes`]).
 //!
-//! Every step is seeded and its parallel loops ([`crate::parallel::map`]) give the same numbers
+//! Every step is seeded and its parallel loops ([`crate::base::parallel::map`]) give the same numbers
 //! for any thread count, so a fleet run with one thread per reservoir reproduces `segment`.
 
 use crate::cost::behaviour::BehaviourCost;
@@ -21,13 +21,43 @@ use crate::cost::registry::{CostKind, EpisodeCostSettings, EpisodeSolution};
 use crate::cost::IntervalCost;
 use crate::data::{Dataset, Episode};
 use crate::error::{Error, Result};
+use crate::fit::uncertainty::{bootstrap_regimes, BootstrapSettings, WeightIntervals};
 use crate::fit::IrlSettings;
-use crate::report::segment::ResultIntervals;
 use crate::search::{
     calibrated_segment, change_intervals, run_segment, Calibration, CalibrationSettings,
     ChangeIntervalSettings, ChangeIntervals, SegmentResult, SegmentSettings,
 };
-use crate::uncertainty::{bootstrap_regimes, BootstrapSettings, WeightIntervals};
+
+/// The change-point intervals of a segmentation result, as reports show them.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct ResultIntervals {
+    /// The intervals of the optimal segmentation into k regimes at index k − 1 (`None`: not
+    /// computed, or k infeasible).
+    pub by_k: Vec<Option<ChangeIntervals>>,
+    /// The intervals of the selected (penalized) segmentation.
+    pub selected: Option<ChangeIntervals>,
+    /// Which segmentations have intervals, e.g. "every segmentation" (JSON `computed_for`).
+    pub computed_for: String,
+    /// Why there are no intervals (shown in the text; the JSON fields are then absent).
+    pub missing: Option<String>,
+}
+
+impl ResultIntervals {
+    /// No intervals, for the reason given.
+    pub fn none(why: impl Into<String>) -> Self {
+        ResultIntervals {
+            missing: Some(why.into()),
+            ..Default::default()
+        }
+    }
+
+    /// Any computed intervals (for the method, level and replicates they share).
+    pub fn any(&self) -> Option<&ChangeIntervals> {
+        self.selected
+            .as_ref()
+            .or_else(|| self.by_k.iter().flatten().next())
+    }
+}
 
 /// Which segmentations of a result get change-point intervals.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
