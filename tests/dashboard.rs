@@ -130,7 +130,9 @@ impl Feed {
 fn episode(stream: &str, i: u64) -> Value {
     json!({
         "event": "episode", "stream": stream, "episode": i, "label": format!("{}", 1990 + i),
-        "status": {"regimes": 1, "since_label": "1990", "weights": [0.5, 0.5], "loss": [1.0]},
+        "status": {"episodes": i + 1, "regimes": 1, "since": 0, "since_label": "1990",
+                   "weights": [0.5, 0.5], "cost": 1.0, "change_points": [], "change_labels": [],
+                   "penalty": 0.5, "loss": [1.0]},
     })
 }
 
@@ -406,7 +408,7 @@ fn replay_serves_its_answer_until_stopped() {
         .iter()
         .map(|a| {
             let mut a = a.clone();
-            for k in ["event", "stream", "message"] {
+            for k in ["event", "stream", "message", "schema"] {
                 a.as_object_mut().unwrap().remove(k);
             }
             a

@@ -10,6 +10,9 @@
 //!
 //! The hub never computes anything about the math: it keeps what the records say (the sink's
 //! status after every episode, its alarms and their evidence, the final summary or result).
+//! It reads the watcher's records as their types ([`crate::watch::record`]: [`StatusFacts`],
+//! [`RegimeWeights`]), the ones the monitor's sink and a replay build; a record that does not
+//! read as its type is logged on its stream, not guessed at.
 
 use std::collections::{BTreeMap, VecDeque};
 use std::sync::atomic::{AtomicU64, Ordering};
@@ -20,6 +23,8 @@ use std::time::{SystemTime, UNIX_EPOCH};
 use serde::{Deserialize, Serialize};
 use serde_json::{json, Value};
 use tokio::sync::broadcast;
+
+use crate::watch::record::{RegimeWeights, StatusFacts};
 
 /// Records the channel from the engine to the hub holds before it drops.
 pub const INBOX: usize = 16_384;
@@ -113,7 +118,7 @@ pub struct StreamView {
     pub last_label: Option<String>,
     /// The sink's status after the last episode (`status` of the `episode` record): the
     /// watched segmentation, its weights, the loss curve, the confirmation test.
-    pub status: Option<Value>,
+    pub status: Option<StatusFacts>,
     /// Time the last episode took to decide (ms) and the queue behind it.
     pub decision_ms: Option<f64>,
     pub queued: Option<u64>,
@@ -125,7 +130,7 @@ pub struct StreamView {
     pub counts: Counts,
     /// The last `regime_weights` record: the confirmed regimes standing after the last alarm,
     /// with their weights and intervals (the monitor computes them in the background).
-    pub confirmed_regimes: Option<Value>,
+    pub confirmed_regimes: Option<RegimeWeights>,
     /// The final summary (`summary` record of the monitor, or the replay's whole result).
     pub summary: Option<Value>,
     pub opened_ms: u64,
@@ -180,7 +185,7 @@ impl StreamView {
             .or_else(|| {
                 self.status
                     .as_ref()
-                    .and_then(|s| s["weights"].as_array())
+                    .and_then(|s| s.regime.as_ref()?.weights.as_ref())
                     .map(|w| w.len() as u64)
             })
             .unwrap_or(0);
@@ -250,32 +255,29 @@ impl StreamView {
 fn current_regime(v: &StreamView) -> Value {
     let status = v.status.as_ref();
     let provisional = status.map(|s| {
+        let r = s.regime.as_ref();
         json!({
-            "regimes": s["regimes"],
-            "since_label": s["since_label"],
-            "weights": s["weights"],
-            "provisional": s["provisional"].as_bool().unwrap_or(false),
+            "regimes": s.regimes,
+            "since_label": r.map(|r| &r.since_label),
+            "weights": r.and_then(|r| r.weights.as_ref()),
+            "provisional": s.provisional,
         })
     });
     // With confirmation: the regime since the last confirmed change.
-    let confirmation = status
-        .and_then(|s| s.get("confirmation"))
-        .filter(|c| !c.is_null());
-    let confirmed = confirmation.map(|c| {
-        let changes = c["confirmed"].as_array().cloned().unwrap_or_default();
-        let since = changes.last().map(|x| x["label"].clone());
+    let confirmed = status.and_then(|s| s.confirmation.as_ref()).map(|c| {
+        let since = c.confirmed.last().map(|x| json!(x.label));
         // its weights and intervals, once computed for the changes standing now
-        let positions: Vec<&Value> = changes.iter().map(|x| &x["position"]).collect();
+        let positions: Vec<usize> = c.confirmed.iter().map(|x| x.position).collect();
         let regime = v
             .confirmed_regimes
             .as_ref()
-            .filter(|r| r["change_points"].as_array().is_some_and(|p| p.iter().eq(positions.iter().copied())))
-            .and_then(|r| r["regimes"].as_array()?.last().cloned());
+            .filter(|r| r.change_points == positions)
+            .and_then(|r| r.regimes.last());
         json!({
-            "changes": changes.len(),
+            "changes": c.confirmed.len(),
             "since_label": since.unwrap_or_else(|| v.timeline.front().map_or(Value::Null, |p| json!(p.label))),
-            "test": c["test"],
-            "behind": c["behind"],
+            "test": c.test,
+            "behind": c.behind,
             "regime": regime,
         })
     });
@@ -292,6 +294,19 @@ fn final_regime(summary: &Value) -> Option<Value> {
         .or_else(|| summary["sink"]["confirmed_regimes"].as_array())
         .or_else(|| summary["penalized"]["regimes"].as_array())?;
     regimes.last().cloned()
+}
+
+/// The log entry of a record that does not read as its type ([`crate::watch::record`]).
+fn schema_error(event: &str, label: Option<String>, e: &serde_json::Error, now: u64) -> LogEntry {
+    LogEntry {
+        event: "record_schema_error".into(),
+        label,
+        message: format!(
+            "a `{event}` record does not follow the record schema {} (docs/formats.md): {e}",
+            crate::base::RECORD_SCHEMA
+        ),
+        at_ms: now,
+    }
 }
 
 /// One change of the hub, as the event feed sends it.
@@ -349,7 +364,16 @@ impl HubState {
                 v.phase = Phase::Open;
                 v.episodes = record["episode"].as_u64().map_or(v.episodes + 1, |e| e + 1);
                 v.last_label = label.clone();
-                v.status = record.get("status").cloned();
+                v.status = match record.get("status") {
+                    None | Some(Value::Null) => None,
+                    Some(s) => match StatusFacts::deserialize(s) {
+                        Ok(s) => Some(s),
+                        Err(e) => {
+                            v.push_log(schema_error("episode", label.clone(), &e, now));
+                            None
+                        }
+                    },
+                };
                 v.decision_ms = record["decision_ns"].as_f64().map(|ns| ns / 1e6);
                 v.queued = record["queued"].as_u64();
                 v.last_episode_ms = Some(now);
@@ -357,29 +381,29 @@ impl HubState {
                     v.arrivals.pop_front();
                 }
                 v.arrivals.push_back(now);
-                let s = record.get("status").unwrap_or(&Value::Null);
-                let confirmed_labels = s["confirmation"]["confirmed"].as_array().map(|c| {
-                    c.iter()
-                        .filter_map(|x| x["label"].as_str().map(str::to_string))
-                        .collect()
-                });
+                let s = v.status.as_ref();
+                let regime = s.and_then(|s| s.regime.as_ref());
+                let confirmed_labels = s
+                    .and_then(|s| s.confirmation.as_ref())
+                    .map(|c| c.confirmed.iter().map(|x| x.label.clone()).collect());
                 if v.timeline.len() == TIMELINE_LIMIT {
                     v.timeline.pop_front();
                 }
                 v.timeline.push_back(TimelinePoint {
                     episode: record["episode"].as_u64().unwrap_or(v.episodes - 1),
                     label: label.unwrap_or_default(),
-                    regimes: s["regimes"].as_u64(),
-                    since_label: s["since_label"].as_str().map(str::to_string),
-                    weights: s["weights"]
-                        .as_array()
-                        .map(|w| w.iter().map(|x| x.as_f64().unwrap_or(f64::NAN)).collect()),
+                    regimes: s.and_then(|s| s.regimes).map(|k| k as u64),
+                    since_label: regime.map(|r| r.since_label.clone()),
+                    weights: regime.and_then(|r| r.weights.clone()),
                     confirmed_labels,
                     at_ms: now,
                 });
             }
             "regime_shift" => v.alarms.push(record.clone()),
-            "regime_weights" => v.confirmed_regimes = Some(record.clone()),
+            "regime_weights" => match RegimeWeights::deserialize(record) {
+                Ok(w) => v.confirmed_regimes = Some(w),
+                Err(e) => v.push_log(schema_error("regime_weights", label, &e, now)),
+            },
             "summary" => {
                 // a replay sends its whole result; a monitor its counters and the sink's summary
                 v.summary = Some(match record.get("result") {
@@ -564,7 +588,8 @@ mod tests {
             "event": "episode", "stream": stream, "episode": i, "label": label,
             "decision_ns": 2_000_000, "queued": 0,
             "status": { "episodes": i + 1, "regimes": 1, "since": 0, "since_label": since,
-                        "weights": weights, "loss": [1.0, 0.5] },
+                        "weights": weights, "cost": 1.0, "change_points": [],
+                        "change_labels": [], "penalty": 0.5, "loss": [1.0, 0.5] },
         })
     }
 
@@ -646,18 +671,23 @@ mod tests {
         let mut h = HubState::default();
         let status = |changes: Value| {
             json!({"event": "episode", "stream": "w", "episode": 5, "label": "1995",
-                   "status": {"regimes": 2, "since_label": "1993", "weights": [0.5, 0.5],
-                              "provisional": true,
-                              "confirmation": {"confirmed": changes, "behind": 0, "test": null}}})
+                   "status": {"episodes": 6, "regimes": 2, "since": 3, "since_label": "1993",
+                              "weights": [0.5, 0.5], "cost": 1.0, "change_points": [3],
+                              "change_labels": ["1993"], "penalty": 0.5, "provisional": true,
+                              "confirmation": {"confirmed": changes, "behind": 0, "test": null,
+                                               "candidates": []}}})
         };
         h.apply(
-            &status(json!([{"position": 3, "label": "1993", "confirmed_at": 5}])),
+            &status(json!([{"position": 3, "label": "1993", "confirmed_at": 5, "missing": 0}])),
             0,
         );
         h.apply(
             &json!({"event": "regime_weights", "stream": "w", "change_points": [3],
-                        "regimes": [{"start_label": "1990", "weights": [1.0, 0.0]},
-                                    {"start_label": "1993", "weights": [0.2, 0.8],
+                        "change_labels": ["1993"],
+                        "regimes": [{"start": 0, "end": 2, "start_label": "1990",
+                                     "end_label": "1992", "weights": [1.0, 0.0]},
+                                    {"start": 3, "end": 5, "start_label": "1993",
+                                     "end_label": "1995", "weights": [0.2, 0.8],
                                      "weights_ci": [[0.1, 0.3], [0.7, 0.9]]}]}),
             1,
         );
@@ -671,6 +701,25 @@ mod tests {
         h.apply(&status(json!([])), 3);
         let card = h.stream("w").unwrap().card(4, 0);
         assert_eq!(card["current"]["confirmed"]["regime"], Value::Null);
+    }
+
+    #[test]
+    fn a_record_that_does_not_follow_the_schema_is_logged_not_guessed_at() {
+        let mut h = HubState::default();
+        h.apply(
+            &json!({"event": "episode", "stream": "x", "episode": 0, "label": "1990",
+                    "status": {"regimes": "two"}}),
+            0,
+        );
+        let v = h.stream("x").unwrap();
+        assert_eq!(v.status, None);
+        let entry = v.log.back().expect("a log entry");
+        assert_eq!(entry.event, "record_schema_error");
+        assert!(
+            entry.message.contains("record schema 1"),
+            "{}",
+            entry.message
+        );
     }
 
     #[test]

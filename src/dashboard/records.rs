@@ -5,6 +5,7 @@ use serde_json::{json, Value};
 
 use crate::report;
 use crate::search::{ConfirmStatus, RegimeShift};
+use crate::watch::record::{ConfirmationFacts, StatusFacts};
 use crate::watch::watcher::Update;
 
 fn with(stream: &str, event: &str, mut v: Value) -> Value {
@@ -13,6 +14,7 @@ fn with(stream: &str, event: &str, mut v: Value) -> Value {
     }
     v["event"] = json!(event);
     v["stream"] = json!(stream);
+    v["schema"] = json!(crate::base::RECORD_SCHEMA);
     v
 }
 
@@ -33,11 +35,9 @@ pub fn episode(
     confirm: Option<&ConfirmStatus>,
     labels: &[String],
 ) -> Value {
-    let mut status = report::watch::status_json(&update.status, labels);
-    status["loss"] = json!(update.loss);
+    let mut status = StatusFacts::of(&update.status, labels).with_loss(&update.loss);
     if let Some(c) = confirm {
-        status["provisional"] = json!(true);
-        status["confirmation"] = report::watch::confirmation_json(Some(c), &c.confirmed, 0);
+        status = status.with_confirmation(ConfirmationFacts::new(Some(c), &c.confirmed, 0));
     }
     with(
         stream,

@@ -180,21 +180,7 @@ pub fn no_episode_yet(min_len: usize, unit: &str) -> String {
 /// A status as the monitor's JSON `status` object: {episodes, regimes, since, since_label,
 /// weights, cost, change_points, change_labels, penalty} (`regimes` null while waiting).
 pub fn status_json(status: &Status, labels: &[String]) -> Value {
-    let episodes = status.episode + 1;
-    match &status.regime {
-        None => json!({ "episodes": episodes, "regimes": null }),
-        Some(r) => json!({
-            "episodes": episodes,
-            "regimes": r.regimes,
-            "since": r.since_episode,
-            "since_label": r.since_label,
-            "weights": r.weights,
-            "cost": r.cost,
-            "change_points": r.change_points,
-            "change_labels": r.change_points.iter().map(|&c| label(labels, c)).collect::<Vec<_>>(),
-            "penalty": status.penalty,
-        }),
-    }
+    json!(crate::watch::record::StatusFacts::of(status, labels))
 }
 
 /// The confirmation facts of a status line: the last test, the confirmed changes standing, the
@@ -204,12 +190,9 @@ pub fn confirmation_json(
     confirmed: &[crate::search::confirm::ConfirmedChange],
     behind: usize,
 ) -> Value {
-    json!({
-        "test": last.map(|c| &c.test),
-        "confirmed": confirmed,
-        "candidates": last.map(|c| &c.candidates),
-        "behind": behind,
-    })
+    json!(crate::watch::record::ConfirmationFacts::new(
+        last, confirmed, behind
+    ))
 }
 
 /// The closing line of a watcher: `NS-Σ-GIRL over 65 episodes: 5 regimes: … | …; 35 regime

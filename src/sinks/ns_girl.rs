@@ -55,6 +55,7 @@ use crate::search::{Alarm, ConfirmSettings, ConfirmStatus, Confirmer};
 use crate::transport::sink::{
     EpisodeMeta, EpisodeSink, SinkEvent, SinkFactory, SinkStatus, StreamInfo,
 };
+use crate::watch::record::{ConfirmationFacts, ConfirmedRegime, RegimeWeights, StatusFacts};
 use crate::watch::watcher::{self, Watcher, WatcherSettings};
 
 /// The name of this sink in records, snapshots and on the command line.
@@ -255,8 +256,8 @@ pub struct NsSink {
     feature_names: Vec<String>,
 }
 
-/// A finished weight job: the alarm's episode, the change points, the labels, the regimes.
-type WeightsDone = (EpisodeMeta, Vec<usize>, Vec<String>, Value);
+/// A finished weight job: the alarm's episode and the confirmed regimes.
+type WeightsDone = (EpisodeMeta, RegimeWeights);
 type WeightsSender = crossbeam_channel::Sender<WeightsDone>;
 
 impl NsSink {
@@ -287,21 +288,20 @@ impl NsSink {
         })
     }
 
-    /// The status facts: the watched regime ([`report::watch::status_json`]) and the loss
-    /// curve.
-    fn status_detail(&self, status: &crate::watch::watcher::Status) -> Value {
-        let mut detail = report::watch::status_json(status, self.watcher.labels());
-        if let Some(r) = self.watcher.result() {
-            detail["loss"] = json!(crate::watch::watcher::loss_curve(r));
+    /// The status facts: the watched regime and the loss curve.
+    fn status_facts(&self, status: &crate::watch::watcher::Status) -> StatusFacts {
+        let facts = StatusFacts::of(status, self.watcher.labels());
+        match self.watcher.result() {
+            Some(r) => facts.with_loss(&crate::watch::watcher::loss_curve(r)),
+            None => facts,
         }
-        detail
     }
 
     /// The regimes between the confirmed changes standing, with weights and intervals
-    /// ([`confirmed_regimes_json`]).
-    fn confirmed_regimes(&self, confirmed: &[ConfirmedChange]) -> Value {
+    /// ([`confirmed_regimes`]).
+    fn confirmed_regimes(&self, confirmed: &[ConfirmedChange]) -> Vec<ConfirmedRegime> {
         let positions: Vec<usize> = confirmed.iter().map(|x| x.position).collect();
-        confirmed_regimes_json(
+        confirmed_regimes(
             self.watcher.engine().cost(),
             self.watcher.labels(),
             &positions,
@@ -321,8 +321,8 @@ impl NsSink {
         let spawned = std::thread::Builder::new()
             .name("regime-weights".into())
             .spawn(move || {
-                let regimes = confirmed_regimes_json(&cost, &labels, &positions);
-                let _ = tx.send((about, positions, labels, regimes));
+                let regimes = confirmed_regimes(&cost, &labels, &positions);
+                let _ = tx.send((about, RegimeWeights::new(&positions, &labels, regimes)));
             });
         if spawned.is_err() {
             // no thread: nothing to wait for; the summary still has the weights
@@ -339,17 +339,11 @@ impl NsSink {
             } else {
                 self.weights_rx.try_recv().ok()
             };
-            let Some((about, positions, labels, regimes)) = got else {
+            let Some((about, weights)) = got else {
                 break;
             };
             self.weights_pending -= 1;
-            events.push(weights_event(
-                about,
-                &positions,
-                &labels,
-                &self.feature_names,
-                regimes,
-            ));
+            events.push(weights_event(about, &self.feature_names, &weights));
         }
         events
     }
@@ -372,13 +366,16 @@ impl NsSink {
 
 /// The regimes between the confirmed change points `positions`, each with the weights the
 /// watched cost fits on its episodes (Σ-GIRL's ω by default) and their 90% episode-bootstrap
-/// intervals (200 replicates, seed 1; resampled from the episodes the interval cost keeps), as
-/// JSON.
-fn confirmed_regimes_json(cost: &EpisodeCost, labels: &[String], positions: &[usize]) -> Value {
+/// intervals (200 replicates, seed 1; resampled from the episodes the interval cost keeps).
+fn confirmed_regimes(
+    cost: &EpisodeCost,
+    labels: &[String],
+    positions: &[usize],
+) -> Vec<ConfirmedRegime> {
     use crate::cost::{IntervalCost, RegimeSolution};
     let t = cost.episodes();
     if t == 0 {
-        return json!([]);
+        return Vec::new();
     }
     let spans = crate::search::regime_spans(positions, t);
     let intervals = crate::cost::bootstrap::bootstrap_cost_regimes(
@@ -389,46 +386,36 @@ fn confirmed_regimes_json(cost: &EpisodeCost, labels: &[String], positions: &[us
     spans
         .iter()
         .enumerate()
-        .map(|(j, &(a, b))| {
-            let fit = cost.fit(a, b);
-            let mut v = json!({
-                "start": a, "end": b,
-                "start_label": labels.get(a), "end_label": labels.get(b),
-                "weights": fit.as_ref().ok().and_then(|f| f.solution.weights().map(<[f64]>::to_vec)),
-            });
-            match &intervals {
-                Ok(u) => {
-                    v["weights_ci"] = json!(u[j].intervals);
-                    v["uncertainty"] = json!(u[j]);
-                }
-                Err(e) => v["weights_ci_note"] = json!(e.to_string()),
-            }
-            v
+        .map(|(j, &span)| {
+            let weights = cost
+                .fit(span.0, span.1)
+                .ok()
+                .and_then(|f| f.solution.weights().map(<[f64]>::to_vec));
+            let interval = match &intervals {
+                Ok(u) => Ok(&u[j]),
+                Err(e) => Err(e.to_string()),
+            };
+            ConfirmedRegime::new(span, labels, weights, interval)
         })
         .collect()
 }
 
 /// The `regime_weights` event: the confirmed regimes standing after an alarm, with their
 /// weights and intervals.
-fn weights_event(
-    about: EpisodeMeta,
-    positions: &[usize],
-    labels: &[String],
-    names: &[String],
-    regimes: Value,
-) -> SinkEvent {
-    let text: Vec<String> = regimes
-        .as_array()
-        .into_iter()
-        .flatten()
+fn weights_event(about: EpisodeMeta, names: &[String], weights: &RegimeWeights) -> SinkEvent {
+    let text: Vec<String> = weights
+        .regimes
+        .iter()
         .map(|r| {
-            let w: Option<Vec<f64>> = serde_json::from_value(r["weights"].clone()).ok();
-            let ci: Option<Vec<[f64; 2]>> = serde_json::from_value(r["weights_ci"].clone()).ok();
             format!(
                 "{}–{}: {}",
-                r["start_label"].as_str().unwrap_or("?"),
-                r["end_label"].as_str().unwrap_or("?"),
-                report::weights::named_with_intervals(names, w.as_deref(), ci.as_deref())
+                r.start_label.as_deref().unwrap_or("?"),
+                r.end_label.as_deref().unwrap_or("?"),
+                report::weights::named_with_intervals(
+                    names,
+                    r.weights.as_deref(),
+                    r.weights_ci.as_deref()
+                )
             )
         })
         .collect();
@@ -438,13 +425,16 @@ fn weights_event(
             "confirmed regimes' weights (90% intervals): {}",
             text.join(" | ")
         ),
-        detail: json!({
-            "change_points": positions,
-            "change_labels": positions.iter().map(|&p| labels.get(p)).collect::<Vec<_>>(),
-            "regimes": regimes,
-        }),
+        detail: serde_json::to_value(weights)
+            .unwrap_or_else(|err| json!({ "serialization_error": err.to_string() })),
         about: Some(about),
     }
+}
+
+/// A record's facts as the JSON object the transport carries.
+fn facts_json(facts: &impl Serialize) -> Value {
+    serde_json::to_value(facts)
+        .unwrap_or_else(|err| json!({ "serialization_error": err.to_string() }))
 }
 
 impl EpisodeSink for NsSink {
@@ -478,23 +468,19 @@ impl EpisodeSink for NsSink {
         Some(match self.watcher.status() {
             None => SinkStatus {
                 message: report::watch::no_episode_yet(self.min_len(), UNIT),
-                detail: json!({ "episodes": 0, "regimes": null }),
+                detail: facts_json(&StatusFacts::empty()),
             },
             Some(status) => match &self.confirmer {
                 None => SinkStatus {
                     message: report::watch::regime_status(status, &[], self.min_len(), UNIT),
-                    detail: self.status_detail(status),
+                    detail: facts_json(&self.status_facts(status)),
                 },
                 // With confirmation the watcher's answer is provisional, whether or not the
                 // confirmer has finished an episode yet.
                 Some(w) => {
-                    let mut detail = self.status_detail(status);
-                    detail["provisional"] = json!(true);
-                    detail["confirmation"] = report::watch::confirmation_json(
-                        w.status.as_ref(),
-                        &w.confirmed,
-                        w.pending.len(),
-                    );
+                    let detail = facts_json(&self.status_facts(status).with_confirmation(
+                        ConfirmationFacts::new(w.status.as_ref(), &w.confirmed, w.pending.len()),
+                    ));
                     let behind = match w.pending.len() {
                         0 => String::new(),
                         n => format!(" (confirmation {n} ep behind)"),

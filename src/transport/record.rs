@@ -49,13 +49,15 @@ impl Record {
         }
     }
 
-    /// The JSON object: `event`, `stream`, then the details.
+    /// The JSON object: `event`, `stream`, `schema` ([`crate::base::RECORD_SCHEMA`]), then the
+    /// details.
     pub fn to_json(&self) -> Value {
         let mut m = Map::new();
         m.insert("event".into(), Value::String(self.event.clone()));
         m.insert("stream".into(), Value::String(self.stream.clone()));
+        m.insert("schema".into(), json!(crate::base::RECORD_SCHEMA));
         for (k, v) in &self.detail {
-            if k != "event" && k != "stream" {
+            if k != "event" && k != "stream" && k != "schema" {
                 m.insert(k.clone(), v.clone());
             }
         }

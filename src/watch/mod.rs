@@ -4,6 +4,7 @@
 //! [`watcher::Watcher`] over the registry's cost ([`crate::cost::registry`]) and the same
 //! confirmer, built from one [`watcher::WatcherSettings`], so replay and monitor agree.
 
+pub mod record;
 #[cfg(feature = "como")]
 pub mod replay;
 pub mod watcher;
