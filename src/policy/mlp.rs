@@ -44,7 +44,7 @@
 
 use serde::{Deserialize, Serialize};
 
-use super::{BcReport, ClassWeights, Policy, SigmaRule};
+use super::{lbfgs, BcReport, ClassWeights, Policy, SigmaRule};
 use crate::base::rng;
 use crate::data::{Actions, Episode};
 use crate::error::{Error, Result};
@@ -596,113 +596,26 @@ impl Mlp {
         };
 
         // L-BFGS with Armijo backtracking and early stopping on the held-out loss.
-        let mut theta = pol.theta.clone();
-        let mut grad = vec![0.0; d];
-        let mut loss = objective(&theta, Some(&mut grad));
-        let mut train_loss = vec![loss];
-        let mut held_out_loss = Vec::new();
-        let mut best = (f64::INFINITY, 0usize, theta.clone());
-        if let Some(h) = held(&theta) {
-            held_out_loss.push(h);
-            best.0 = h;
-        }
-        let m = opts.memory;
-        let mut s_hist: Vec<Vec<f64>> = Vec::with_capacity(m);
-        let mut y_hist: Vec<Vec<f64>> = Vec::with_capacity(m);
-        let mut rho: Vec<f64> = Vec::with_capacity(m);
-        let mut alpha = vec![0.0; m];
-        let mut dir = vec![0.0; d];
-        let mut trial = vec![0.0; d];
-        let mut grad_new = vec![0.0; d];
-        let mut iterations = 0;
-        let mut stop = "max-iter";
-        while iterations < opts.max_iter {
-            let gmax = grad.iter().map(|g| g.abs()).fold(0.0, f64::max);
-            if gmax < opts.tol {
-                stop = "tolerance";
-                break;
-            }
-            // Two-loop recursion: dir = −H∇L.
-            dir.copy_from_slice(&grad);
-            for i in (0..s_hist.len()).rev() {
-                alpha[i] = rho[i] * dot(&s_hist[i], &dir);
-                axpy(-alpha[i], &y_hist[i], &mut dir);
-            }
-            let gamma0 = match (s_hist.last(), y_hist.last()) {
-                (Some(s), Some(y)) => dot(s, y) / dot(y, y),
-                _ => 1.0 / grad.iter().map(|g| g * g).sum::<f64>().sqrt().max(1e-300),
-            };
-            dir.iter_mut().for_each(|v| *v *= gamma0);
-            for i in 0..s_hist.len() {
-                let b = rho[i] * dot(&y_hist[i], &dir);
-                axpy(alpha[i] - b, &s_hist[i], &mut dir);
-            }
-            dir.iter_mut().for_each(|v| *v = -*v);
-            let mut slope = dot(&dir, &grad);
-            if !(slope < 0.0) {
-                // Not a descent direction: restart from steepest descent.
-                s_hist.clear();
-                y_hist.clear();
-                rho.clear();
-                let gn = grad.iter().map(|g| g * g).sum::<f64>().sqrt().max(1e-300);
-                for (dv, g) in dir.iter_mut().zip(&grad) {
-                    *dv = -g / gn;
-                }
-                slope = dot(&dir, &grad);
-            }
-            let mut step = 1.0;
-            let mut accepted = false;
-            for _ in 0..40 {
-                for ((tr, th), dv) in trial.iter_mut().zip(&theta).zip(&dir) {
-                    *tr = th + step * dv;
-                }
-                let f = objective(&trial, None);
-                if f <= loss + 1e-4 * step * slope {
-                    accepted = true;
-                    break;
-                }
-                step *= 0.5;
-            }
-            if !accepted {
-                stop = "line-search";
-                break;
-            }
-            iterations += 1;
-            let new_loss = objective(&trial, Some(&mut grad_new));
-            let s: Vec<f64> = trial.iter().zip(&theta).map(|(a, b)| a - b).collect();
-            let y: Vec<f64> = grad_new.iter().zip(&grad).map(|(a, b)| a - b).collect();
-            let sy = dot(&s, &y);
-            if sy > 1e-12 * dot(&s, &s).sqrt() * dot(&y, &y).sqrt() {
-                if s_hist.len() == m {
-                    s_hist.remove(0);
-                    y_hist.remove(0);
-                    rho.remove(0);
-                }
-                s_hist.push(s);
-                y_hist.push(y);
-                rho.push(1.0 / sy);
-            }
-            std::mem::swap(&mut theta, &mut trial);
-            std::mem::swap(&mut grad, &mut grad_new);
-            loss = new_loss;
-            train_loss.push(loss);
-            if let Some(h) = held(&theta) {
-                held_out_loss.push(h);
-                if h < best.0 {
-                    best = (h, iterations, theta.clone());
-                } else if iterations - best.1 >= opts.patience {
-                    stop = "early-stop";
-                    break;
-                }
-            }
-        }
-        let best_iteration = if held_out_loss.is_empty() {
-            theta.clone_into(&mut best.2);
-            iterations
-        } else {
-            best.1
-        };
-        pol.theta = best.2;
+        let fitted = lbfgs::minimize(
+            pol.theta.clone(),
+            objective,
+            held,
+            &lbfgs::LbfgsSettings {
+                max_iter: opts.max_iter,
+                tol: opts.tol,
+                memory: opts.memory,
+                patience: opts.patience,
+            },
+        );
+        let lbfgs::LbfgsOutcome {
+            theta: best_theta,
+            iterations,
+            best_iteration,
+            train_loss,
+            held_out_loss,
+            stop,
+        } = fitted;
+        pol.theta = best_theta;
 
         // σ by ML after training, if asked.
         let mut sse = vec![0.0; k];
@@ -779,16 +692,6 @@ impl Mlp {
             stop: stop.to_string(),
         };
         Ok((pol, report, training))
-    }
-}
-
-fn dot(a: &[f64], b: &[f64]) -> f64 {
-    a.iter().zip(b).map(|(x, y)| x * y).sum()
-}
-
-fn axpy(alpha: f64, x: &[f64], y: &mut [f64]) {
-    for (yi, xi) in y.iter_mut().zip(x) {
-        *yi += alpha * xi;
     }
 }
 

@@ -11,6 +11,7 @@
 //!   early stopping on held-out episodes; score by backpropagation.
 
 pub mod gaussian;
+pub mod lbfgs;
 pub mod mlp;
 pub mod softmax;
 
