@@ -4,4 +4,8 @@
 //! [`crate::watch::watcher::WatcherSettings`]; the transport knows only the
 //! [`crate::transport::EpisodeSink`] trait it implements.
 
+/// What one episode of a stream is called in the sinks' text.
+const UNIT: &str = "ep";
+
+mod confirm_worker;
 pub mod ns_girl;

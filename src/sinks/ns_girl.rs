@@ -46,12 +46,13 @@ use std::path::Path;
 use serde::{Deserialize, Serialize};
 use serde_json::{json, Value};
 
+use super::confirm_worker::ConfirmWorker;
 use crate::cost::registry::EpisodeCost;
 use crate::data::{ActionSpace, Episode};
 use crate::error::{Error, Result};
 use crate::report;
 use crate::search::confirm::ConfirmedChange;
-use crate::search::{Alarm, ConfirmSettings, ConfirmStatus, Confirmer};
+use crate::search::{Alarm, ConfirmSettings, Confirmer};
 use crate::transport::sink::{
     EpisodeMeta, EpisodeSink, SinkEvent, SinkFactory, SinkStatus, StreamInfo,
 };
@@ -61,8 +62,7 @@ use crate::watch::watcher::{self, Watcher, WatcherSettings};
 /// The name of this sink in records, snapshots and on the command line.
 pub const SINK_NAME: &str = "ns-girl";
 
-/// What one episode of a stream is called in the sink's text.
-const UNIT: &str = "ep";
+use super::UNIT;
 
 /// Makes one [`NsSink`] per stream.
 pub struct NsSinkFactory {
@@ -131,114 +131,6 @@ struct SinkState {
     /// Episodes handed to the confirmer and not finished yet, in order.
     #[serde(default)]
     pending: Vec<(Episode, EpisodeMeta)>,
-}
-
-/// The confirmer on its own thread (module docs).
-struct ConfirmWorker {
-    settings: ConfirmSettings,
-    jobs: Option<crossbeam_channel::Sender<(Episode, String)>>,
-    done: crossbeam_channel::Receiver<Result<(ConfirmStatus, Value)>>,
-    handle: Option<std::thread::JoinHandle<()>>,
-    /// Handed over and not finished, in order.
-    pending: std::collections::VecDeque<(Episode, EpisodeMeta)>,
-    /// The confirmer's state after the last finished episode.
-    state: Value,
-    /// What it has concluded so far.
-    status: Option<ConfirmStatus>,
-    alarms: Vec<Alarm>,
-    confirmed: Vec<ConfirmedChange>,
-}
-
-impl ConfirmWorker {
-    /// Starts the thread with `confirmer` (empty, or restored).
-    fn start(confirmer: Confirmer<EpisodeCost>) -> Result<Self> {
-        let state = confirmer.to_json()?;
-        let settings = confirmer.settings().clone();
-        let alarms = confirmer.alarms().to_vec();
-        let confirmed = confirmer.confirmed().to_vec();
-        let (jobs, inbox) = crossbeam_channel::unbounded::<(Episode, String)>();
-        let (outbox, done) = crossbeam_channel::unbounded();
-        let handle = std::thread::Builder::new()
-            .name("confirm".into())
-            .spawn(move || {
-                let mut c = confirmer;
-                for (episode, label) in inbox {
-                    let r = c
-                        .push(episode, label)
-                        .and_then(|status| Ok((status, c.to_json()?)));
-                    let failed = r.is_err();
-                    if outbox.send(r).is_err() || failed {
-                        break;
-                    }
-                }
-            })
-            .map_err(|e| Error::io("starting the confirmation thread", e))?;
-        Ok(ConfirmWorker {
-            settings,
-            jobs: Some(jobs),
-            done,
-            handle: Some(handle),
-            pending: Default::default(),
-            state,
-            status: None,
-            alarms,
-            confirmed,
-        })
-    }
-
-    /// Hands one episode over.
-    fn send(&mut self, episode: Episode, meta: &EpisodeMeta) -> Result<()> {
-        self.pending.push_back((episode.clone(), meta.clone()));
-        self.jobs
-            .as_ref()
-            .and_then(|j| j.send((episode, meta.label.clone())).ok())
-            .ok_or(Error::EngineStopped {
-                reason: "the confirmation thread has stopped".into(),
-            })
-    }
-
-    /// The alarms of the episodes finished since the last call; with `wait`, of every episode
-    /// handed over.
-    fn drain(&mut self, wait: bool) -> Result<Vec<SinkEvent>> {
-        let mut events = Vec::new();
-        while !self.pending.is_empty() {
-            let r = if wait {
-                self.done.recv().map_err(|_| Error::EngineStopped {
-                    reason: "the confirmation thread has stopped".into(),
-                })?
-            } else {
-                match self.done.try_recv() {
-                    Ok(r) => r,
-                    Err(_) => break,
-                }
-            };
-            let (status, state) = r?;
-            let (_, meta) = self.pending.pop_front().expect("a pending episode");
-            for a in &status.alarms {
-                events.push(SinkEvent {
-                    kind: "regime_shift".into(),
-                    message: report::watch::alarm_lines(a, UNIT).trim_end().to_string(),
-                    detail: serde_json::to_value(a)
-                        .unwrap_or_else(|err| json!({ "serialization_error": err.to_string() })),
-                    about: Some(meta.clone()),
-                });
-                self.alarms.push(a.clone());
-            }
-            self.confirmed = status.confirmed.clone();
-            self.state = state;
-            self.status = Some(status);
-        }
-        Ok(events)
-    }
-}
-
-impl Drop for ConfirmWorker {
-    fn drop(&mut self) {
-        self.jobs = None; // ends the thread's loop
-        if let Some(h) = self.handle.take() {
-            let _ = h.join();
-        }
-    }
 }
 
 /// The NS-Σ-GIRL watcher of one stream.
