@@ -1010,6 +1010,11 @@ fn como_the_monitor_decides_a_65_year_history_exactly_as_the_batch_search() {
     for e in &episodes[1..] {
         let st = &e["status"];
         assert!(st["regimes"].as_u64().unwrap() >= 1, "{e}");
+        // the weights, or why the regime's years do not identify them
+        if st["not_identified"].is_array() {
+            assert_eq!(st["weights"], Value::Null, "{e}");
+            continue;
+        }
         let w: Vec<f64> = serde_json::from_value(st["weights"].clone()).unwrap();
         assert_eq!(w.len(), 3);
         assert!(
@@ -1135,7 +1140,17 @@ fn a_resops_reservoir_fed_to_the_monitor_confirms_what_replay_confirms() {
     let regimes = w["regimes"].as_array().unwrap();
     assert_eq!(regimes.len(), 2);
     assert_eq!(regimes[1]["start_label"], "1954");
+    assert!(
+        regimes.iter().any(|r| r["weights"].is_array()),
+        "some regime shows its weights: {regimes:?}"
+    );
     for r in regimes {
+        if r["not_identified"].is_array() {
+            // said, not shown
+            assert_eq!(r["weights"], Value::Null);
+            assert!(r.get("weights_ci").is_none());
+            continue;
+        }
         let (est, ci) = (
             r["weights"].as_array().unwrap(),
             r["weights_ci"].as_array().unwrap(),

@@ -92,10 +92,30 @@ fn every_year_has_a_status_and_every_event_is_a_year_with_a_status() {
         assert_eq!(year, r.years[s.episode]);
         assert!(since <= year && since >= 1946);
         assert_eq!(since, r.years[g.since_episode]);
-        let w = g.weights.as_ref().expect("Σ-GIRL weights");
-        assert_eq!(w.len(), 3);
-        assert!((w.iter().sum::<f64>() - 1.0).abs() < 1e-9 && w.iter().all(|&x| x >= 0.0));
+        // the weights, or why the regime's years do not identify them: never both, never neither
+        match (&g.weights, g.not_identified.is_empty()) {
+            (Some(w), true) => {
+                assert_eq!(w.len(), 3);
+                assert!((w.iter().sum::<f64>() - 1.0).abs() < 1e-9 && w.iter().all(|&x| x >= 0.0));
+            }
+            (None, false) => {}
+            other => panic!(
+                "{}: weights {:?} with not_identified {:?}",
+                s.label, other.0, g.not_identified
+            ),
+        }
     }
+    // most live readings of the fixture's short current regimes are not identified (52 of 64
+    // on the defaults); some are, and they show their weights
+    let shown = r
+        .statuses
+        .iter()
+        .filter(|s| s.regime.as_ref().is_some_and(|g| g.weights.is_some()))
+        .count();
+    assert!(
+        (5..64).contains(&shown),
+        "{shown} of 64 readings show weights"
+    );
     let flagged: Vec<usize> = r
         .statuses
         .iter()
@@ -262,7 +282,14 @@ fn the_replay_command_prints_one_json_object_with_the_segment_fields_start_year_
         assert_eq!(regimes.len(), i + 1);
         assert_eq!(regimes[0]["start"], 0);
         assert_eq!(regimes[i]["end"], 64);
-        assert_eq!(regimes[0]["weights"].as_array().unwrap().len(), 3);
+        // each regime shows its weights, or why its years do not identify them (weights null)
+        for g in regimes {
+            match (g["weights"].as_array(), g["not_identified"].as_array()) {
+                (Some(w), None) => assert_eq!(w.len(), 3),
+                (None, Some(why)) => assert!(!why.is_empty()),
+                _ => panic!("k = {}: {g}", i + 1),
+            }
+        }
         assert!(s["total_cost"].as_f64().unwrap() > 0.0);
     }
     let k = v["selected_k"].as_u64().unwrap();
@@ -304,11 +331,23 @@ fn the_text_report_names_years_regimes_and_weights_in_percent() {
     let names: Vec<String> = r.feature_names.clone();
     let line = report::replay::status_line(&r.statuses[10], &names, 2);
     assert!(line.starts_with("1956  regime "), "{line}");
+    // 1956's current regime (since 1955) is two years: too few to identify ω, and it says so
+    assert!(
+        line.contains("ω not identified (2 episodes for 6 policy parameters"),
+        "{line}"
+    );
+    let shown = r
+        .statuses
+        .iter()
+        .position(|s| s.regime.as_ref().is_some_and(|g| g.weights.is_some()))
+        .expect("a reading with weights");
+    let line = report::replay::status_line(&r.statuses[shown], &names, 2);
     assert!(
         line.contains("deficit")
             && line.contains("flood")
             && line.contains("drought")
-            && line.contains('%')
+            && line.contains('%'),
+        "{line}"
     );
     let summary = report::replay::summary(r);
     assert!(summary.contains("<- selected"));
@@ -527,12 +566,18 @@ fn every_selected_regime_has_weight_intervals_that_mostly_cover_the_planted_weig
         summary.contains("[intervals: 90% episode-bootstrap"),
         "{summary}"
     );
-    // The regime inside the planted 1989–2002 flood regime (ω = 0.00, 0.94, 0.06) weighs flood
-    // most: "deficit  7% [0–66] · flood  88% [0–98] · drought   4% [0–49]".
+    // The regime inside the planted 1989–2002 flood regime (ω = 0.00, 0.94, 0.06) weighed flood
+    // most, "deficit  7% [0–66] · flood  88% [0–98] · drought   4% [0–49]", with intervals that
+    // span most of the simplex; its mean policy gradient is not significant, so it now says so
+    // instead (docs/reservoirs.md, "The live view"). Either way it never names another feature.
     let line = summary
         .lines()
         .find(|l| l.trim_start().starts_with("1995–"))
         .unwrap_or_else(|| panic!("no regime from 1995: {summary}"));
+    if line.contains("ω not identified (") {
+        assert!(line.contains("no significant mean policy gradient"), "{line}");
+        return;
+    }
     let percent = |name: &str| -> u32 {
         let rest = &line[line.find(name).unwrap() + name.len()..];
         rest.trim_start()

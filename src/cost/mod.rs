@@ -43,6 +43,13 @@ pub trait RegimeSolution: Clone + std::fmt::Debug + Serialize + DeserializeOwned
     /// segment mean for [`l2::L2Cost`], `None` when the cost has no parameters (a matrix).
     fn weights(&self) -> Option<&[f64]>;
 
+    /// Why the interval's data do not identify [`RegimeSolution::weights`] (empty: identified,
+    /// or the cost has no identifiability test). Front ends show these reasons instead of the
+    /// weights (`girl::identify`).
+    fn not_identified(&self) -> &[String] {
+        &[]
+    }
+
     /// Heap bytes owned by this solution (for the engine's memory report); 0 by default.
     fn heap_bytes(&self) -> usize {
         0

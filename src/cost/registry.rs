@@ -261,6 +261,13 @@ impl RegimeSolution for EpisodeSolution {
         }
     }
 
+    fn not_identified(&self) -> &[String] {
+        match self {
+            EpisodeSolution::Paper(s) => s.not_identified(),
+            EpisodeSolution::Behaviour(s) => s.not_identified(),
+        }
+    }
+
     fn heap_bytes(&self) -> usize {
         match self {
             EpisodeSolution::Paper(s) => s.heap_bytes(),

@@ -117,6 +117,10 @@ pub struct IntervalSolution {
     pub kkt_residual: f64,
     /// Why the interval is not allowed, when it is not.
     pub note: Option<String>,
+    /// Why the interval's data do not identify ω (Σ-GIRL's diagnostics, `girl::identify`);
+    /// empty (and absent from the JSON) when they do.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub not_identified: Vec<String>,
 }
 
 impl RegimeSolution for IntervalSolution {
@@ -126,6 +130,10 @@ impl RegimeSolution for IntervalSolution {
         } else {
             Some(&self.weights)
         }
+    }
+
+    fn not_identified(&self) -> &[String] {
+        &self.not_identified
     }
 
     fn heap_bytes(&self) -> usize {
@@ -189,6 +197,7 @@ impl SigmaGirlCost {
                 dropped_params: Vec::new(),
                 kkt_residual: f64::INFINITY,
                 note: Some(note),
+                not_identified: Vec::new(),
             },
         }
     }
@@ -250,6 +259,7 @@ impl IntervalCost for SigmaGirlCost {
                 dropped_params: dropped,
                 kkt_residual: solution.diagnostics.kkt_residual,
                 note: None,
+                not_identified: solution.diagnostics.not_identified,
             },
         })
     }

@@ -260,6 +260,7 @@ fn current_regime(v: &StreamView) -> Value {
             "regimes": s.regimes,
             "since_label": r.map(|r| &r.since_label),
             "weights": r.and_then(|r| r.weights.as_ref()),
+            "not_identified": r.map(|r| &r.not_identified),
             "provisional": s.provisional,
         })
     });

@@ -59,29 +59,34 @@ fn regimes_lines(
     intervals: &[WeightIntervals],
 ) {
     use crate::cost::RegimeSolution;
-    let regimes = s
-        .regimes
-        .iter()
-        .map(|g| ((g.start, g.end), g.solution.weights(), g.cost));
+    let regimes = s.regimes.iter().map(|g| {
+        let why = g.solution.not_identified();
+        let w = g.solution.weights().filter(|_| why.is_empty());
+        ((g.start, g.end), w, g.cost, why)
+    });
     regime_rows(out, regimes, r, intervals);
 }
 
-/// One line per regime `((start, end), weights, cost)` with its weight intervals, then the
-/// intervals' method.
+/// One line per regime `((start, end), weights, cost, why not identified)` with its weight
+/// intervals (or the reasons its years do not identify ω), then the intervals' method.
 fn regime_rows<'a>(
     out: &mut String,
-    regimes: impl Iterator<Item = ((usize, usize), Option<&'a [f64]>, f64)>,
+    regimes: impl Iterator<Item = ((usize, usize), Option<&'a [f64]>, f64, &'a [String])>,
     r: &ReplayResult,
     intervals: &[WeightIntervals],
 ) {
     let labels: Vec<String> = r.years.iter().map(i32::to_string).collect();
-    for (j, ((a, b), w, cost)) in regimes.enumerate() {
+    for (j, ((a, b), w, cost, why)) in regimes.enumerate() {
         let ci = intervals.get(j).map(|u| u.intervals.as_slice());
+        let weights = if why.is_empty() {
+            named_with_intervals(&r.feature_names, w, ci)
+        } else {
+            format!("ω not identified ({})", why.join("; "))
+        };
         let _ = writeln!(
             out,
-            "  {:<20} {}   (cost {:.4})",
+            "  {:<20} {weights}   (cost {:.4})",
             span_text(&labels, a, b, UNIT),
-            named_with_intervals(&r.feature_names, w, ci),
             cost
         );
     }
@@ -253,12 +258,17 @@ fn confirmed_lines(out: &mut String, c: &crate::watch::replay::ConfirmedRegimes,
             );
         }
     }
+    let none: &[String] = &[];
     let regimes = c
         .regimes
         .iter()
         .zip(&c.weights)
         .zip(&c.costs)
-        .map(|((&span, w), &cost)| (span, w.as_deref(), cost));
+        .enumerate()
+        .map(|(j, ((&span, w), &cost))| {
+            let why = c.not_identified.get(j).map_or(none, Vec::as_slice);
+            (span, w.as_deref(), cost, why)
+        });
     regime_rows(out, regimes, r, &r.regime_intervals);
 }
 
@@ -298,12 +308,17 @@ pub fn to_json(r: &ReplayResult) -> Value {
                 "change_points_ci": r.change_intervals.as_ref().map(|ci| &ci.intervals),
                 "change_intervals": r.change_intervals,
                 "regimes": c.regimes.iter().enumerate().map(|(j, &(a, b))| {
-                    let u = r.regime_intervals.get(j);
-                    json!({
+                    let why = c.not_identified.get(j).filter(|w| !w.is_empty());
+                    let u = r.regime_intervals.get(j).filter(|_| why.is_none());
+                    let mut g = json!({
                         "start": a, "end": b, "start_label": labels(a), "end_label": labels(b),
                         "weights": c.weights[j], "cost": c.costs[j],
                         "weights_ci": u.map(|u| &u.intervals), "uncertainty": u,
-                    })
+                    });
+                    if let Some(why) = why {
+                        g["not_identified"] = json!(why);
+                    }
+                    g
                 }).collect::<Vec<_>>(),
             });
         }

@@ -5,7 +5,9 @@
 //! ```text
 //! {"episodes": T, "min_len": m, "max_regimes": K,
 //!  "segmentations": [{"k": 1, "feasible": true, "change_points": [...],
-//!                     "regimes": [{"start": u, "end": v, "weights": [...] | null, "cost": c}, ...],
+//!                     "regimes": [{"start": u, "end": v, "weights": [...] | null, "cost": c,
+//!                                  "not_identified": [reasons]  (only when ω is not identified:
+//!                                                                 weights null)}, ...],
 //!                     "total_cost": c}, ...],          // infeasible k: feasible false, the rest null
 //!  "selected_k": k | null, "penalty": β | null,
 //!  "penalty_choice": {...}, "penalized": {...segmentation..., "objective": P} | null,
@@ -82,12 +84,20 @@ fn segmentation_json<S: RegimeSolution>(s: &Segmentation<S>) -> Value {
         "k": s.k,
         "feasible": true,
         "change_points": s.change_points,
-        "regimes": s.regimes.iter().map(|r| json!({
-            "start": r.start,
-            "end": r.end,
-            "weights": r.solution.weights(),
-            "cost": r.cost,
-        })).collect::<Vec<_>>(),
+        "regimes": s.regimes.iter().map(|r| {
+            // weights the regime's episodes do not identify are said to be, not shown
+            let why = r.solution.not_identified();
+            let mut g = json!({
+                "start": r.start,
+                "end": r.end,
+                "weights": r.solution.weights().filter(|_| why.is_empty()),
+                "cost": r.cost,
+            });
+            if !why.is_empty() {
+                g["not_identified"] = json!(why);
+            }
+            g
+        }).collect::<Vec<_>>(),
         "total_cost": s.total_cost,
     })
 }
@@ -240,7 +250,10 @@ fn table<S: RegimeSolution>(
                     name(r.end),
                     r.end - r.start + 1,
                     r.cost,
-                    super::weights::vector(r.solution.weights())
+                    match r.solution.not_identified() {
+                        [] => super::weights::vector(r.solution.weights()),
+                        why => format!("not identified: {}", why.join("; ")),
+                    }
                 );
             }
         }

@@ -150,11 +150,14 @@ pub fn regime_status(status: &Status, names: &[String], min_len: usize, unit: &s
             let beta = status
                 .penalty
                 .map_or(String::new(), |b| format!("; β = {}", number(b)));
-            format!(
-                "regime {} since {} ({n} {unit}): {}{beta}",
-                r.regimes,
-                r.since_label,
+            let weights = if r.not_identified.is_empty() {
                 weights_text(names, r.weights.as_deref())
+            } else {
+                format!("ω not identified ({})", r.not_identified.join("; "))
+            };
+            format!(
+                "regime {} since {} ({n} {unit}): {weights}{beta}",
+                r.regimes, r.since_label,
             )
         }
     }

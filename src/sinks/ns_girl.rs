@@ -279,15 +279,18 @@ fn confirmed_regimes(
         .iter()
         .enumerate()
         .map(|(j, &span)| {
-            let weights = cost
-                .fit(span.0, span.1)
-                .ok()
-                .and_then(|f| f.solution.weights().map(<[f64]>::to_vec));
+            let (weights, not_identified) = match cost.fit(span.0, span.1) {
+                Ok(f) => (
+                    f.solution.weights().map(<[f64]>::to_vec),
+                    f.solution.not_identified().to_vec(),
+                ),
+                Err(_) => (None, Vec::new()),
+            };
             let interval = match &intervals {
                 Ok(u) => Ok(&u[j]),
                 Err(e) => Err(e.to_string()),
             };
-            ConfirmedRegime::new(span, labels, weights, interval)
+            ConfirmedRegime::new(span, labels, (weights, not_identified), interval)
         })
         .collect()
 }

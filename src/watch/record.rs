@@ -38,8 +38,12 @@ pub struct RegimeFacts {
     /// Its first episode (position) and label.
     pub since: usize,
     pub since_label: String,
-    /// Its weights (`None`: the cost fits none, or the interval is not allowed).
+    /// Its weights (`None`: the cost fits none, the interval is not allowed, or its episodes
+    /// do not identify them).
     pub weights: Option<Vec<f64>>,
+    /// Why its episodes do not identify the weights (absent when they do).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub not_identified: Vec<String>,
     /// C(since, newest episode) (`None` when not finite).
     pub cost: Option<f64>,
     /// The watched change points and their labels.
@@ -117,6 +121,7 @@ impl StatusFacts {
                 since: r.since_episode,
                 since_label: r.since_label.clone(),
                 weights: r.weights.clone(),
+                not_identified: r.not_identified.clone(),
                 cost: Some(r.cost).filter(|c| c.is_finite()),
                 change_points: r.change_points.clone(),
                 change_labels: r
@@ -155,8 +160,12 @@ pub struct ConfirmedRegime {
     pub end: usize,
     pub start_label: Option<String>,
     pub end_label: Option<String>,
-    /// `None`: the cost fits no weights, or the interval is not allowed.
+    /// `None`: the cost fits no weights, the interval is not allowed, or its episodes do not
+    /// identify them.
     pub weights: Option<Vec<f64>>,
+    /// Why the regime's episodes do not identify the weights (absent when they do).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub not_identified: Vec<String>,
     /// The intervals of the weights and how they were obtained, when the bootstrap ran.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub weights_ci: Option<Vec<[f64; 2]>>,
@@ -168,23 +177,28 @@ pub struct ConfirmedRegime {
 }
 
 impl ConfirmedRegime {
-    /// The regime `start..=end` with its `weights` and the bootstrap's outcome.
+    /// The regime `start..=end` with its `weights` (shown only when `not_identified` is
+    /// empty) and the bootstrap's outcome.
     pub fn new(
         (start, end): (usize, usize),
         labels: &[String],
-        weights: Option<Vec<f64>>,
+        (weights, not_identified): (Option<Vec<f64>>, Vec<String>),
         intervals: Result<&WeightIntervals, String>,
     ) -> Self {
+        let shown = not_identified.is_empty();
         let (weights_ci, uncertainty, weights_ci_note) = match intervals {
-            Ok(u) => (Some(u.intervals.clone()), Some(u.clone()), None),
+            Ok(u) if shown => (Some(u.intervals.clone()), Some(u.clone()), None),
+            Ok(_) => (None, None, None),
             Err(why) => (None, None, Some(why)),
         };
+        let weights = weights.filter(|_| shown);
         ConfirmedRegime {
             start,
             end,
             start_label: label_of(labels, start),
             end_label: label_of(labels, end),
             weights,
+            not_identified,
             weights_ci,
             uncertainty,
             weights_ci_note,
@@ -229,6 +243,7 @@ mod tests {
                 since: 3,
                 since_label: "1990".into(),
                 weights: Some(vec![0.25, 0.75]),
+                not_identified: Vec::new(),
                 cost: None,
                 change_points: vec![3],
                 change_labels: vec!["1990".into()],

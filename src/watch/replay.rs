@@ -139,8 +139,13 @@ pub struct ConfirmedRegimes {
     /// `(start, end)` of each regime (inclusive) and its Σ-GIRL fit (`None` when the interval
     /// is not allowed).
     pub regimes: Vec<(usize, usize)>,
+    /// Each regime's weights; `None` when the interval is not allowed or its years do not
+    /// identify ω (`not_identified` says why).
     pub weights: Vec<Option<Vec<f64>>>,
     pub costs: Vec<f64>,
+    /// Why each regime's years do not identify ω (empty: they do).
+    #[serde(default)]
+    pub not_identified: Vec<Vec<String>>,
 }
 
 impl ReplayResult {
@@ -327,9 +332,18 @@ fn confirmed_regimes(cost: &EpisodeCost, change_points: Vec<usize>) -> Result<Co
         regimes,
         weights: fits
             .iter()
-            .map(|f| f.solution.weights().map(<[f64]>::to_vec))
+            .map(|f| {
+                f.solution
+                    .weights()
+                    .filter(|_| f.solution.not_identified().is_empty())
+                    .map(<[f64]>::to_vec)
+            })
             .collect(),
         costs: fits.iter().map(|f| f.cost).collect(),
+        not_identified: fits
+            .iter()
+            .map(|f| f.solution.not_identified().to_vec())
+            .collect(),
     })
 }
 

@@ -134,8 +134,13 @@ pub struct CurrentRegime {
     /// First episode (position) of the current regime, and its label.
     pub since_episode: usize,
     pub since_label: String,
-    /// ω of the current regime; `None` if the cost fitted none.
+    /// ω of the current regime; `None` if the cost fitted none, or if its episodes do not
+    /// identify ω (`not_identified` says why: a vertex of noise is not a finding).
     pub weights: Option<Vec<f64>>,
+    /// Why the current regime's episodes do not identify ω (empty: they do, or the cost has no
+    /// such test).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub not_identified: Vec<String>,
     /// C(since, newest episode).
     pub cost: f64,
     /// The watched change points (positions).
@@ -247,7 +252,12 @@ where
                 regimes: s.regimes.len(),
                 since_episode: r.start,
                 since_label: label(r.start),
-                weights: r.solution.weights().map(<[f64]>::to_vec),
+                weights: r
+                    .solution
+                    .weights()
+                    .filter(|_| r.solution.not_identified().is_empty())
+                    .map(<[f64]>::to_vec),
+                not_identified: r.solution.not_identified().to_vec(),
                 cost: r.cost,
                 change_points: s.change_points.clone(),
             })

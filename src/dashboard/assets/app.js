@@ -62,9 +62,11 @@ function weightsTable(names, current) {
     weights = prov.weights;
     caption = prov.provisional ? 'provisional: no interval yet' : 'current regime: no interval';
   } else {
+    const why = prov && Array.isArray(prov.not_identified) && prov.not_identified.length
+      ? ': ' + prov.not_identified.join('; ') : '';
     return el('p', { class: 'note' }, prov && prov.regimes === null
       ? 'no regime yet (fewer episodes than the minimum regime length)'
-      : 'weights not identifiable for the current regime');
+      : 'weights not identified for the current regime' + why);
   }
   const rows = weights.map((w, i) => el('tr', {},
     el('th', { scope: 'row' }, names[i] ?? ('ω' + (i + 1))),
