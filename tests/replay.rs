@@ -575,7 +575,10 @@ fn every_selected_regime_has_weight_intervals_that_mostly_cover_the_planted_weig
         .find(|l| l.trim_start().starts_with("1995–"))
         .unwrap_or_else(|| panic!("no regime from 1995: {summary}"));
     if line.contains("ω not identified (") {
-        assert!(line.contains("no significant mean policy gradient"), "{line}");
+        assert!(
+            line.contains("no significant mean policy gradient"),
+            "{line}"
+        );
         return;
     }
     let percent = |name: &str| -> u32 {

@@ -1,7 +1,7 @@
 //! Gradient layer: per-episode policy-gradient Jacobians ∇θψ.
 //!
 //! [`gpomdp()`] estimates them from episodes and a policy; [`Jacobians`] also comes from
-//! precomputed files (the authors' `.npy` of shape (n, d, q), [`crate::data::load_jacobians`]).
+//! precomputed files (the authors' `.npy` of shape (n, d, q), [`crate::data::jacobians::load_jacobians`]).
 
 pub mod gpomdp;
 pub mod linear;

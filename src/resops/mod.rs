@@ -10,7 +10,7 @@
 //! | water years (1 Oct – 30 Sep, labelled by the year they end), left out or gaps filled | [`years`] |
 //! | quality checks: capacity, mass balance, scale changes, flat sensors, negative flows | [`quality`] |
 //! | state, action, reward features → [`Dataset`] | [`pipeline`] |
-//! | a folder of reservoirs: segmented, clustered by intention, compared with GRanD main use | [`fleet`] |
+//! | a folder of reservoirs: segmented, clustered by intention, compared with GRanD main use | [`crate::studies::fleet`] |
 //! | a change-free history: the dam's own inflows under one fitted policy (the real-hydrology null) | [`simulate`] |
 //!
 //! [`load`] runs them all and fits the linear-Gaussian BC once to report its R².

@@ -1,9 +1,10 @@
 //! The NS-Σ-GIRL watcher as the monitor's episode sink (`--sink ns-girl`, the default): the
 //! seam where the transport's completed episodes meet the math.
 //!
-//! One [`NsSink`] per stream owns a [`Watcher`] over the Σ-GIRL interval cost
-//! ([`SigmaGirlCost`], discount γ from the stream's declaration) — the same watcher, built from
-//! the same [`WatcherSettings`], as `regimewatch replay`. For every completed episode:
+//! One [`NsSink`] per stream owns a [`Watcher`] over the registry's interval cost of its
+//! settings ([`crate::cost::registry::EpisodeCost`]: the Σ-GIRL cost by default, discount γ
+//! from the stream's declaration) — the same watcher, built from the same [`WatcherSettings`],
+//! as `regimewatch replay`. For every completed episode:
 //!
 //! 1. `watcher.push(episode, label)` — the cost model takes the episode, the cost cache gains the
 //!    column C(u, T−1), the k-DP and the penalized search are brought up to date (see

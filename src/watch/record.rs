@@ -1,8 +1,8 @@
 //! What the watcher says, as typed records: built once here, used by every producer and every
 //! reader of them.
 //!
-//! The monitor's sink ([`crate::sinks::ns_girl`]) and a replay's dashboard feed
-//! ([`crate::dashboard::records`]) build the same types from the same watcher and confirmer,
+//! The monitor's sink (`sinks::ns_girl`, feature `transport`) and a replay's dashboard feed
+//! (`dashboard::records`, feature `dashboard`) build the same types from the same watcher and confirmer,
 //! the monitor's JSON lines and `NAME/events` carry them, and the dashboard's hub reads them
 //! back as these types (not by key strings). Their JSON is documented in docs/formats.md,
 //! "Records", under the version [`crate::base::RECORD_SCHEMA`], which every record carries as

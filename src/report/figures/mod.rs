@@ -14,9 +14,9 @@
 //!
 //! Every function returns the SVG text; [`write_all`] writes the three files of a replay.
 //!
-//! By family: [`segmentation`] (the three above and [`write_all`]), [`detection`] (the
-//! detection benchmark's figure), [`intervals`] (weight intervals and the simplex of `fit` and
-//! `cluster`), [`fleet`] (the fleet report's timeline and weights). The helpers every family
+//! By family (files of this module): `segmentation` (the three above and [`write_all`]), `detection` (the
+//! detection benchmark's figure), `intervals` (weight intervals and the simplex of `fit` and
+//! `cluster`), `fleet` (the fleet report's timeline and weights). The helpers every family
 //! draws with (colours, header, legend, rows) are here.
 
 use std::path::{Path, PathBuf};
