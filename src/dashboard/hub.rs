@@ -24,7 +24,7 @@ use serde::{Deserialize, Serialize};
 use serde_json::{json, Value};
 use tokio::sync::broadcast;
 
-use crate::watch::record::{RegimeWeights, StatusFacts};
+use crate::watch::record::{RegimeWeights, SinkSummary, StatusFacts};
 
 /// Records the channel from the engine to the hub holds before it drops.
 pub const INBOX: usize = 16_384;
@@ -290,9 +290,14 @@ fn current_regime(v: &StreamView) -> Value {
 /// The last regime of a final result, with its weights and their intervals: a replay's
 /// `confirmed.regimes` (or `penalized.regimes`), a monitor summary's `confirmed_regimes`.
 fn final_regime(summary: &Value) -> Option<Value> {
+    // a monitor's: the ns-girl sink's typed summary
+    if let Some(sink) = summary.get("sink").filter(|s| s["sink"] == "ns-girl") {
+        let sink = SinkSummary::deserialize(sink).ok()?;
+        return sink.confirmed_regimes?.last().map(|r| json!(r));
+    }
+    // a replay's: its result (`replay --json`)
     let regimes = summary["confirmed"]["regimes"]
         .as_array()
-        .or_else(|| summary["sink"]["confirmed_regimes"].as_array())
         .or_else(|| summary["penalized"]["regimes"].as_array())?;
     regimes.last().cloned()
 }
@@ -655,8 +660,11 @@ mod tests {
             (2, 30)
         );
         h.apply(&json!({"event": "summary", "stream": "a", "counters": {}, "sink": {
-            "confirmed_regimes": [{"start_label": "2000", "end_label": "2002", "weights": [0.2, 0.8],
-                                    "weights_ci": [[0.1, 0.3], [0.7, 0.9]]}]}}), 5000);
+            "sink": "ns-girl", "episodes": 3, "labels": ["2000", "2001", "2002"],
+            "regime_shifts": 0, "confirmed_alarms": [], "confirmed_change_points": [],
+            "segmentation": null,
+            "confirmed_regimes": [{"start": 0, "end": 2, "start_label": "2000", "end_label": "2002",
+                                   "weights": [0.2, 0.8], "weights_ci": [[0.1, 0.3], [0.7, 0.9]]}]}}), 5000);
         let v = h.stream("a").unwrap();
         assert_eq!(v.phase, Phase::Ended);
         // (the confirmed regime of a `regime_weights` record is tested below)

@@ -31,7 +31,7 @@ pub mod simulate;
 pub mod years;
 
 pub use pipeline::{Scales, FEATURE_NAMES, STATE_NAMES};
-pub use record::{parse_record, read_record, Record};
+pub use record::{parse_record, read_record, DailySeries};
 pub use years::WaterYear;
 
 /// The discount of a daily episode (as for Lake Como's daily years).
@@ -383,7 +383,7 @@ pub fn load_text(path: &Path, text: &str, settings: &ResopsSettings) -> Result<R
 
 fn finish(
     path: &Path,
-    record: &Record,
+    record: &DailySeries,
     settings: &ResopsSettings,
     mut warnings: Vec<Warning>,
 ) -> Result<Reservoir> {
@@ -414,7 +414,7 @@ fn finish(
 /// The dataset and summary of a parsed record (the warnings of every step appended).
 pub fn from_record(
     path: &Path,
-    record: &Record,
+    record: &DailySeries,
     settings: &ResopsSettings,
     warnings: &mut Vec<Warning>,
 ) -> Result<(Dataset, Summary)> {

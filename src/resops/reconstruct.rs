@@ -15,11 +15,11 @@
 //! and days whose storage (that day's or the day before's) is ≤ 0 stay missing: an empty or
 //! not-yet-filled reservoir, or a placeholder 0 (ResOpsUS 872 before it filled), gives no
 //! balance. Every reconstructed day is flagged in
-//! [`Record::inflow_reconstructed`], so that each water year's count reaches its warning and
+//! [`DailySeries::inflow_reconstructed`], so that each water year's count reaches its warning and
 //! the JSON summary ([`super::years`]).
 
 use super::quality::MCM_PER_CMS_DAY;
-use super::record::Record;
+use super::record::DailySeries;
 
 /// What [`inflow`] or [`outflow`] did to a record.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
@@ -33,7 +33,7 @@ pub struct Reconstruction {
 }
 
 /// Reconstructs every missing inflow that the mass balance gives (module docs), in place.
-pub fn inflow(record: &mut Record) -> Reconstruction {
+pub fn inflow(record: &mut DailySeries) -> Reconstruction {
     reconstruct(record, Series::Inflow)
 }
 
@@ -41,7 +41,7 @@ pub fn inflow(record: &mut Record) -> Reconstruction {
 /// own inflow (never from a reconstructed one):
 /// Ô_t = max(0, I_t − (S_t − S_{t−1}) / c − E_t). The release is the operator's decision, so
 /// a record whose release is reconstructed says so in every year's warning.
-pub fn outflow(record: &mut Record) -> Reconstruction {
+pub fn outflow(record: &mut DailySeries) -> Reconstruction {
     reconstruct(record, Series::Outflow)
 }
 
@@ -51,7 +51,7 @@ enum Series {
     Outflow,
 }
 
-fn reconstruct(record: &mut Record, series: Series) -> Reconstruction {
+fn reconstruct(record: &mut DailySeries, series: Series) -> Reconstruction {
     let mut done = Reconstruction::default();
     for t in 1..record.len() {
         let (missing, other) = match series {
@@ -111,8 +111,8 @@ mod tests {
         inflow: &[Option<f64>],
         outflow: &[Option<f64>],
         evaporation: Option<Vec<Option<f64>>>,
-    ) -> Record {
-        Record {
+    ) -> DailySeries {
+        DailySeries {
             first_day: 0,
             storage: storage.to_vec(),
             inflow: inflow.to_vec(),

@@ -1,4 +1,4 @@
-//! Reading a ResOpsUS daily file into a [`Record`]: one slot per calendar day from the first to
+//! Reading a ResOpsUS daily file into a [`DailySeries`]: one slot per calendar day from the first to
 //! the last date, `None` where the file has `NA` (or no row).
 //!
 //! Columns are found by header name (case-insensitive; other columns are ignored):
@@ -21,7 +21,7 @@ use crate::error::{Error, Result};
 
 /// The series of one ResOpsUS file, one slot per day from `first_day` on.
 #[derive(Clone, Debug, PartialEq)]
-pub struct Record {
+pub struct DailySeries {
     /// The day number ([`day_number`]) of slot 0.
     pub first_day: i64,
     /// Storage (MCM).
@@ -41,7 +41,7 @@ pub struct Record {
     pub outflow_reconstructed: Vec<bool>,
 }
 
-impl Record {
+impl DailySeries {
     /// Number of days covered.
     pub fn len(&self) -> usize {
         self.storage.len()
@@ -151,7 +151,7 @@ fn parse_date(text: &str) -> Option<i64> {
 }
 
 /// Reads a ResOpsUS file (layout in the module docs); warnings for repeated and absent dates.
-pub fn read_record(path: &Path) -> Result<(Record, Vec<Warning>)> {
+pub fn read_record(path: &Path) -> Result<(DailySeries, Vec<Warning>)> {
     let text = std::fs::read_to_string(path)
         .map_err(|e| Error::io(format!("reading the ResOpsUS file {}", path.display()), e))?;
     parse_record(path, &text)
@@ -189,7 +189,7 @@ pub(crate) fn csv_row(
 }
 
 /// Parses the text of a ResOpsUS file; `path` names it in errors and warnings.
-pub fn parse_record(path: &Path, text: &str) -> Result<(Record, Vec<Warning>)> {
+pub fn parse_record(path: &Path, text: &str) -> Result<(DailySeries, Vec<Warning>)> {
     let file = path.display().to_string();
     let (mut reader, header) = csv_reader(path, text)?;
     let find = |names: &[&str], required: bool| -> Result<Option<usize>> {
@@ -340,7 +340,7 @@ pub fn parse_record(path: &Path, text: &str) -> Result<(Record, Vec<Warning>)> {
     let [storage, inflow, outflow] = series;
     let days = storage.len();
     Ok((
-        Record {
+        DailySeries {
             first_day,
             storage,
             inflow,

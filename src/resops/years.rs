@@ -1,4 +1,4 @@
-//! Cutting a [`Record`] into water years, the episodes: WY y runs from 1 October of y − 1 to
+//! Cutting a [`DailySeries`] into water years, the episodes: WY y runs from 1 October of y − 1 to
 //! 30 September of y and is labelled `y` (the year it ends in).
 //!
 //! A day is *missing* when its storage, inflow or outflow is missing (days outside the record
@@ -20,7 +20,7 @@
 //! reconstructed inflows is a [`Warning`] naming the file, the year, the dates and what was
 //! done.
 
-use super::record::{date_text, day_number, Record, Variable};
+use super::record::{date_text, day_number, DailySeries, Variable};
 use super::{ResopsSettings, Warning, WarningKind};
 
 /// One kept water year: complete daily series (gaps filled).
@@ -69,7 +69,7 @@ impl WaterYear {
 /// The kept water years and the labels of those left out, with their warnings.
 pub fn water_years(
     file: &str,
-    record: &Record,
+    record: &DailySeries,
     settings: &ResopsSettings,
     warnings: &mut Vec<Warning>,
 ) -> (Vec<WaterYear>, Vec<i32>) {

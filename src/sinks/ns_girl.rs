@@ -57,7 +57,9 @@ use crate::search::{Alarm, ConfirmSettings, Confirmer};
 use crate::transport::sink::{
     EpisodeMeta, EpisodeSink, SinkEvent, SinkFactory, SinkStatus, StreamInfo,
 };
-use crate::watch::record::{ConfirmationFacts, ConfirmedRegime, RegimeWeights, StatusFacts};
+use crate::watch::record::{
+    ConfirmationFacts, ConfirmedRegime, RegimeWeights, SinkSummary, StatusFacts,
+};
 use crate::watch::watcher::{self, Watcher, WatcherSettings};
 
 /// The name of this sink in records, snapshots and on the command line.
@@ -485,17 +487,21 @@ impl EpisodeSink for NsSink {
     }
 
     fn summary(&self) -> Value {
-        json!({
-            "sink": SINK_NAME,
-            "episodes": self.watcher.episodes(),
-            "labels": self.watcher.labels(),
-            "regime_shifts": self.watcher.events().len(),
-            "confirmed_alarms": self.confirmer.as_ref().map(|c| &c.alarms),
-            "confirmed_change_points": self.confirmer.as_ref().map(|c| {
-                c.confirmed.iter().map(|x| x.position).collect::<Vec<_>>()
-            }),
-            "confirmed_regimes": self.confirmer.as_ref().map(|c| self.confirmed_regimes(&c.confirmed)),
-            "segmentation": self.watcher.result().map(crate::report::segment::to_json),
+        facts_json(&SinkSummary {
+            sink: SINK_NAME.into(),
+            episodes: self.watcher.episodes(),
+            labels: self.watcher.labels().to_vec(),
+            regime_shifts: self.watcher.events().len(),
+            confirmed_alarms: self.confirmer.as_ref().map(|c| c.alarms.clone()),
+            confirmed_change_points: self
+                .confirmer
+                .as_ref()
+                .map(|c| c.confirmed.iter().map(|x| x.position).collect()),
+            confirmed_regimes: self
+                .confirmer
+                .as_ref()
+                .map(|c| self.confirmed_regimes(&c.confirmed)),
+            segmentation: self.watcher.result().map(crate::report::segment::to_json),
         })
     }
 

@@ -14,6 +14,7 @@
 //! | `regime_shift`, confirmed | [`crate::search::Alarm`] (an appeared or withdrawn change with its evidence) | the confirmer |
 //! | `regime_shift`, provisional | [`crate::search::RegimeShift`] | the watcher |
 //! | `regime_weights` | [`RegimeWeights`]: the confirmed regimes standing, their weights and intervals | [`RegimeWeights::new`] |
+//! | `summary` (its `sink`) | [`SinkSummary`]: episodes, labels, alarms, the confirmed regimes, the segmentation | the monitor's sink |
 
 use serde::{Deserialize, Serialize};
 
@@ -224,6 +225,26 @@ impl RegimeWeights {
             regimes,
         }
     }
+}
+
+/// The ns-girl sink's final summary (the `sink` field of the monitor's `summary` record).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct SinkSummary {
+    /// The sink's name (`ns-girl`).
+    pub sink: String,
+    /// Episodes decided, and the label of each in order (an episode lost or processed twice
+    /// would show here).
+    pub episodes: usize,
+    pub labels: Vec<String>,
+    /// Provisional regime shifts of the watched segmentation.
+    pub regime_shifts: usize,
+    /// With confirmation: the confirmed alarms, the confirmed change points standing, and the
+    /// regimes between them with their weights and intervals.
+    pub confirmed_alarms: Option<Vec<crate::search::Alarm>>,
+    pub confirmed_change_points: Option<Vec<usize>>,
+    pub confirmed_regimes: Option<Vec<ConfirmedRegime>>,
+    /// The `segment --json` object of the watcher's result (docs/search.md).
+    pub segmentation: Option<serde_json::Value>,
 }
 
 #[cfg(test)]
