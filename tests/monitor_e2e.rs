@@ -17,6 +17,8 @@
 
 mod common;
 
+use common::{summary, text, Scratch};
+
 use std::io::{BufRead, BufReader};
 use std::ops::Range;
 use std::path::{Path, PathBuf};
@@ -39,23 +41,6 @@ const TIMEOUT: Duration = Duration::from_secs(30);
 /// Bound on waits that include NS-Σ-GIRL decisions (a 65-year history on a loaded 2-core
 /// machine takes seconds; the bound only keeps a hung test from hanging forever).
 const LONG: Duration = Duration::from_secs(300);
-
-/// A scratch directory removed on drop.
-struct Scratch(PathBuf);
-
-impl Scratch {
-    fn new(what: &str) -> Self {
-        let p = std::env::temp_dir().join(common::unique("rwtest", what).replace('/', "_"));
-        std::fs::create_dir_all(&p).unwrap();
-        Scratch(p)
-    }
-}
-
-impl Drop for Scratch {
-    fn drop(&mut self) {
-        let _ = std::fs::remove_dir_all(&self.0);
-    }
-}
 
 /// A deterministic dataset: `n` episodes of lengths 20, 21, 22, …, state dim `ds`, one
 /// continuous action, 2 features, values from a seeded LCG.
@@ -306,17 +291,6 @@ fn feed(data: &Path, service: &str, extra: &[&str]) -> Output {
     child.wait_with_output().unwrap()
 }
 
-fn text(b: &[u8]) -> String {
-    String::from_utf8_lossy(b).into_owned()
-}
-
-fn summary<'a>(records: &'a [Value], stream: &str) -> &'a Value {
-    records
-        .iter()
-        .find(|v| v["event"] == "summary" && v["stream"] == stream)
-        .unwrap_or_else(|| panic!("no summary of {stream} in {records:#?}"))
-}
-
 /// (index, first_seq, steps, digest) of every episode the counting sink saw.
 fn seen(summary: &Value) -> Vec<(u64, u64, u64, u64)> {
     summary["sink"]["seen"]
@@ -483,7 +457,7 @@ for_both_sinks!(
 /// by a restarted monitor (its snapshot); SIGTERM ends the monitor with its summary. Both sinks
 /// run on the same synthetic datasets: the dimensions are the transport's business.
 fn mismatched_dimensions_are_refused_with_a_clear_error_on_both_sides(sink: Sink) {
-    let dir = Scratch::new("dims");
+    let dir = Scratch::new("rwtest", "dims");
     let state = dir.0.join("state");
     let state_s = state.to_str().unwrap();
     let a = dataset(5, 3, 2);
@@ -546,7 +520,7 @@ fn mismatched_dimensions_are_refused_with_a_clear_error_on_both_sides(sink: Sink
 /// with its label. Both sinks run on the same synthetic dataset (the Como product run is
 /// `como_the_monitor_decides_a_65_year_history_exactly_as_the_batch_search`).
 fn every_episode_arrives_intact_per_step_and_per_episode(sink: Sink) {
-    let dir = Scratch::new("intact");
+    let dir = Scratch::new("rwtest", "intact");
     let d = dataset(1, 6, 3);
     let (data, d) = write_dataset(&dir.0, "d", &d);
     let data = Data { path: data, d };
@@ -590,7 +564,7 @@ fn every_episode_arrives_intact_per_step_and_per_episode(sink: Sink) {
 fn a_sigkilled_monitor_resumes_from_its_snapshot_without_losing_or_repeating_an_episode(
     sink: Sink,
 ) {
-    let dir = Scratch::new("restart");
+    let dir = Scratch::new("rwtest", "restart");
     let state = dir.0.join("state");
     let state_s = state.to_str().unwrap();
     let data = sink.data(&dir.0, sink.pick(2, 11), 10, 2);
@@ -661,7 +635,7 @@ fn a_sigkilled_monitor_resumes_from_its_snapshot_without_losing_or_repeating_an_
 /// step twice (the steps after the snapshot are resent; the killed monitor's copies died with
 /// it).
 fn an_unattended_feed_resumes_by_itself_where_the_restarted_monitor_stands(sink: Sink) {
-    let dir = Scratch::new("unattended");
+    let dir = Scratch::new("rwtest", "unattended");
     let state = dir.0.join("state");
     let state_s = state.to_str().unwrap();
     let data = sink.data(&dir.0, sink.pick(5, 14), 10, 2);
@@ -712,7 +686,7 @@ fn an_unattended_feed_resumes_by_itself_where_the_restarted_monitor_stands(sink:
 /// the consumer to resume with (not wait for yet another), and resume where it stands.
 #[test]
 fn a_slow_unattended_feed_resumes_with_a_monitor_restarted_between_two_samples() {
-    let dir = Scratch::new("slow-unattended");
+    let dir = Scratch::new("rwtest", "slow-unattended");
     let state = dir.0.join("state");
     let state_s = state.to_str().unwrap();
     let data = Sink::Count.data(&dir.0, 21, 5, 2);
@@ -763,7 +737,7 @@ fn a_slow_unattended_feed_resumes_with_a_monitor_restarted_between_two_samples()
 /// The producer crashes inside an episode: the cut episode is reported and dropped, and a feed
 /// restarted at its first step delivers it whole (the engine never sees the partial one).
 fn a_producer_dying_mid_episode_is_reported_and_the_episode_resent_whole(sink: Sink) {
-    let dir = Scratch::new("crash");
+    let dir = Scratch::new("rwtest", "crash");
     let data = sink.data(&dir.0, sink.pick(3, 12), 5, 2);
     let n = data.d.len();
     let s = common::unique("rwtest", "crash");
@@ -804,7 +778,7 @@ fn a_producer_dying_mid_episode_is_reported_and_the_episode_resent_whole(sink: S
 /// The feed starts inside an episode: the gap is reported, the cut episode skipped, and the
 /// sink sees whole episodes only, from the next one on.
 fn a_sequence_gap_is_reported_and_processing_resumes_at_the_next_whole_episode(sink: Sink) {
-    let dir = Scratch::new("gap");
+    let dir = Scratch::new("rwtest", "gap");
     let data = sink.data(&dir.0, sink.pick(4, 13), 5, 2);
     let n = data.d.len();
     let s = common::unique("rwtest", "gap");
@@ -851,7 +825,7 @@ fn a_sequence_gap_is_reported_and_processing_resumes_at_the_next_whole_episode(s
 
 /// One monitor, eight streams fed at once, each with its own result.
 fn one_monitor_watches_eight_streams_at_once(sink: Sink) {
-    let dir = Scratch::new("multi");
+    let dir = Scratch::new("rwtest", "multi");
     let sets: Vec<(String, Data)> = (0..8u64)
         .map(|i| {
             let seed = sink.pick(100 + i, 1 + i);
@@ -979,7 +953,7 @@ fn feed_ns(data: &Path, service: &str, extra: &[&str]) -> Output {
 
 #[test]
 fn como_the_monitor_decides_a_65_year_history_exactly_as_the_batch_search() {
-    let dir = Scratch::new("como65");
+    let dir = Scratch::new("rwtest", "como65");
     let table = como_history(&dir.0);
     let d = como_dataset(&table);
     assert_eq!(d.len(), 65);
@@ -1181,7 +1155,7 @@ fn a_resops_reservoir_fed_to_the_monitor_confirms_what_replay_confirms() {
 
 #[test]
 fn como_feed_names_the_file_and_the_option_that_does_not_apply() {
-    let dir = Scratch::new("como-args");
+    let dir = Scratch::new("rwtest", "como-args");
     let table = dir.0.join("daily.csv");
     std::fs::write(
         &table,

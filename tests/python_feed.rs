@@ -9,6 +9,8 @@
 
 mod common;
 
+use common::{summary, text, Scratch};
+
 use std::io::{BufRead, BufReader};
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Output, Stdio};
@@ -32,10 +34,6 @@ fn root() -> PathBuf {
 
 fn nimrod() -> PathBuf {
     root().join("fixtures/resopsus/ResOpsUS_1092.csv")
-}
-
-fn text(b: &[u8]) -> String {
-    String::from_utf8_lossy(b).into_owned()
 }
 
 /// `Err(reason)` when the Python side cannot run here.
@@ -70,23 +68,6 @@ macro_rules! require_python {
             return;
         }
     };
-}
-
-/// A scratch directory removed on drop.
-struct Scratch(PathBuf);
-
-impl Scratch {
-    fn new(what: &str) -> Self {
-        let p = std::env::temp_dir().join(unique(what).replace('/', "_"));
-        std::fs::create_dir_all(&p).unwrap();
-        Scratch(p)
-    }
-}
-
-impl Drop for Scratch {
-    fn drop(&mut self) {
-        let _ = std::fs::remove_dir_all(&self.0);
-    }
 }
 
 /// A running `monitor --json --until-end`, its JSON lines read on a thread.
@@ -225,13 +206,6 @@ fn export(args: &[&str], out: &Path) {
     assert!(o.status.success(), "export: {}", text(&o.stderr));
 }
 
-fn summary<'a>(records: &'a [Value], stream: &str) -> &'a Value {
-    records
-        .iter()
-        .find(|v| v["event"] == "summary" && v["stream"] == stream)
-        .unwrap_or_else(|| panic!("no summary of {stream} in {records:#?}"))
-}
-
 /// The counting sink's list of (index, first_seq, steps, digest, label) of every episode.
 fn seen(records: &[Value], stream: &str) -> Vec<Value> {
     summary(records, stream)["sink"]["seen"]
@@ -246,7 +220,7 @@ fn seen(records: &[Value], stream: &str) -> Vec<Value> {
 #[test]
 fn the_python_producer_writes_what_feed_writes() {
     require_python!("the_python_producer_writes_what_feed_writes");
-    let scratch = Scratch::new("wire");
+    let scratch = Scratch::new("rwtest", &format!("py-{}", "wire"));
     let reference = {
         let s = unique("rust");
         let m = Monitor::start(&s, &["--sink", "count"]);
@@ -339,7 +313,7 @@ fn a_reservoir_published_from_python_confirms_what_replay_confirms() {
 #[test]
 fn the_python_producer_refuses_other_dimensions_and_bad_folders() {
     require_python!("the_python_producer_refuses_other_dimensions_and_bad_folders");
-    let scratch = Scratch::new("bad");
+    let scratch = Scratch::new("rwtest", &format!("py-{}", "bad"));
     let folder = scratch.0.join("nimrod");
     export(&["--resops", nimrod().to_str().unwrap()], &folder);
     // the same data declared with ds = 4: what a stream of other dimensions looks like
@@ -390,7 +364,7 @@ fn the_python_producer_refuses_other_dimensions_and_bad_folders() {
 #[test]
 fn an_unattended_python_producer_resumes_where_the_restarted_monitor_stands() {
     require_python!("an_unattended_python_producer_resumes_where_the_restarted_monitor_stands");
-    let dir = Scratch::new("py-unattended");
+    let dir = Scratch::new("rwtest", &format!("py-{}", "py-unattended"));
     let state = dir.0.join("state");
     let state_s = state.to_str().unwrap();
     let s = unique("unattended");
@@ -469,7 +443,7 @@ fn an_unattended_python_producer_resumes_where_the_restarted_monitor_stands() {
 #[test]
 fn a_slow_python_producer_notices_a_monitor_restarted_between_two_samples() {
     require_python!("a_slow_python_producer_notices_a_monitor_restarted_between_two_samples");
-    let dir = Scratch::new("py-slow");
+    let dir = Scratch::new("rwtest", &format!("py-{}", "py-slow"));
     let state = dir.0.join("state");
     let state_s = state.to_str().unwrap();
     let s = unique("slow");

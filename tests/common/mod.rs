@@ -2,7 +2,10 @@
 //! Each test binary uses some of them, so the others are dead code there.
 #![allow(dead_code)]
 
+use std::path::PathBuf;
 use std::sync::atomic::{AtomicUsize, Ordering};
+
+use serde_json::Value;
 
 #[cfg(feature = "cli")]
 pub mod bin;
@@ -22,4 +25,35 @@ pub fn unique(prefix: &str, what: &str) -> String {
 /// The L1 distance Σ|a_k − b_k| (weights against their truth).
 pub fn l1(a: &[f64], b: &[f64]) -> f64 {
     a.iter().zip(b).map(|(x, y)| (x - y).abs()).sum()
+}
+
+/// A scratch directory under the system's temporary directory, named by [`unique`], removed
+/// on drop.
+pub struct Scratch(pub PathBuf);
+
+impl Scratch {
+    pub fn new(prefix: &str, what: &str) -> Self {
+        let p = std::env::temp_dir().join(unique(prefix, what).replace('/', "_"));
+        std::fs::create_dir_all(&p).unwrap();
+        Scratch(p)
+    }
+}
+
+impl Drop for Scratch {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_dir_all(&self.0);
+    }
+}
+
+/// A process's output as text.
+pub fn text(b: &[u8]) -> String {
+    String::from_utf8_lossy(b).into_owned()
+}
+
+/// The monitor's `summary` record of `stream` among its JSON lines.
+pub fn summary<'a>(records: &'a [Value], stream: &str) -> &'a Value {
+    records
+        .iter()
+        .find(|v| v["event"] == "summary" && v["stream"] == stream)
+        .unwrap_or_else(|| panic!("no summary of {stream} in {records:#?}"))
 }
