@@ -981,6 +981,7 @@ fn como_the_monitor_decides_a_65_year_history_exactly_as_the_batch_search() {
     let episodes: Vec<&Value> = records.iter().filter(|v| v["event"] == "episode").collect();
     assert_eq!(episodes.len(), 65);
     assert_eq!(episodes[0]["status"]["regimes"], Value::Null);
+    let mut shown = 0;
     for e in &episodes[1..] {
         let st = &e["status"];
         assert!(st["regimes"].as_u64().unwrap() >= 1, "{e}");
@@ -989,6 +990,7 @@ fn como_the_monitor_decides_a_65_year_history_exactly_as_the_batch_search() {
             assert_eq!(st["weights"], Value::Null, "{e}");
             continue;
         }
+        shown += 1;
         let w: Vec<f64> = serde_json::from_value(st["weights"].clone()).unwrap();
         assert_eq!(w.len(), 3);
         assert!(
@@ -996,6 +998,8 @@ fn como_the_monitor_decides_a_65_year_history_exactly_as_the_batch_search() {
             "ω on the simplex: {w:?}"
         );
     }
+    // as in the replay: 12 of the 64 readings show weights
+    assert_eq!(shown, 12, "readings with weights");
     // by default only confirmed alarms are regime_shift events; each carries its evidence
     let shifts: Vec<&Value> = records
         .iter()

@@ -566,33 +566,29 @@ fn every_selected_regime_has_weight_intervals_that_mostly_cover_the_planted_weig
         summary.contains("[intervals: 90% episode-bootstrap"),
         "{summary}"
     );
-    // The regime inside the planted 1989–2002 flood regime (ω = 0.00, 0.94, 0.06) weighed flood
-    // most, "deficit  7% [0–66] · flood  88% [0–98] · drought   4% [0–49]", with intervals that
-    // span most of the simplex; its mean policy gradient is not significant, so it now says so
-    // instead (docs/reservoirs.md, "The live view"). Either way it never names another feature.
+    // The regime inside the planted 1989–2002 flood regime (ω = 0.00, 0.94, 0.06): its Σ-GIRL
+    // fit weighs flood most (measured: deficit 7% · flood 88% · drought 4%, with intervals over
+    // most of the simplex), but its mean policy gradient is not significant, so the report says
+    // "ω not identified" instead of printing those weights (docs/reservoirs.md, "The live view").
     let line = summary
         .lines()
         .find(|l| l.trim_start().starts_with("1995–"))
         .unwrap_or_else(|| panic!("no regime from 1995: {summary}"));
-    if line.contains("ω not identified (") {
-        assert!(
-            line.contains("no significant mean policy gradient"),
-            "{line}"
-        );
-        return;
-    }
-    let percent = |name: &str| -> u32 {
-        let rest = &line[line.find(name).unwrap() + name.len()..];
-        rest.trim_start()
-            .split('%')
-            .next()
-            .unwrap()
-            .trim()
-            .parse()
-            .unwrap()
-    };
-    let (deficit, flood, drought) = (percent("deficit"), percent("flood"), percent("drought"));
-    assert!(flood > deficit && flood > drought, "{line}");
+    assert!(
+        line.contains("ω not identified (no significant mean policy gradient"),
+        "{line}"
+    );
+    let g = seg
+        .regimes
+        .iter()
+        .find(|g| r.years[g.start] == 1995)
+        .expect("the regime from 1995");
+    let w = g.solution.weights().expect("the fit's weights");
+    assert!(
+        w[1] > w[0] && w[1] > w[2],
+        "the fit weighs flood most: {w:?}"
+    );
+    assert_eq!(g.solution.shown_weights(), None);
 }
 
 /// The default replay confirms alarms: few, each with its evidence, the planted 1964 change

@@ -50,6 +50,13 @@ pub trait RegimeSolution: Clone + std::fmt::Debug + Serialize + DeserializeOwned
         &[]
     }
 
+    /// The weights front ends show: [`RegimeSolution::weights`] when the interval's data
+    /// identify them, `None` when they do not (the reasons are
+    /// [`RegimeSolution::not_identified`]). Searches and bootstraps use `weights`.
+    fn shown_weights(&self) -> Option<&[f64]> {
+        self.weights().filter(|_| self.not_identified().is_empty())
+    }
+
     /// Heap bytes owned by this solution (for the engine's memory report); 0 by default.
     fn heap_bytes(&self) -> usize {
         0

@@ -179,9 +179,15 @@ impl EpisodeCostSettings {
 
     /// Checks that the kind reads episodes and its settings.
     pub fn validate(&self) -> Result<()> {
+        self.empty().map(|_| ())
+    }
+
+    /// An empty cost model of these settings (checked: the Σ-GIRL cost checks its own; a kind
+    /// that does not read episodes is an [`Error::Setting`] `cost`).
+    pub fn empty(&self) -> Result<EpisodeCost> {
         match self.kind {
-            CostKind::Paper => self.sigma_girl().validate(),
-            CostKind::Behaviour => Ok(()),
+            CostKind::Paper => Ok(EpisodeCost::Paper(SigmaGirlCost::new(self.sigma_girl())?)),
+            CostKind::Behaviour => Ok(EpisodeCost::Behaviour(BehaviourCost::new())),
             CostKind::L2 | CostKind::Matrix => Err(Error::setting(
                 "cost",
                 self.kind,
@@ -196,31 +202,14 @@ impl EpisodeCostSettings {
         }
     }
 
-    /// An empty cost model of these settings (checked).
-    pub fn empty(&self) -> Result<EpisodeCost> {
-        self.validate()?;
-        Ok(match self.kind {
-            CostKind::Paper => EpisodeCost::Paper(SigmaGirlCost::new(self.sigma_girl())?),
-            CostKind::Behaviour => EpisodeCost::Behaviour(BehaviourCost::new()),
-            CostKind::L2 | CostKind::Matrix => unreachable!("refused by validate"),
-        })
-    }
-
-    /// The cost model of these settings over `episodes`.
+    /// The cost model of these settings over `episodes`: [`EpisodeCostSettings::empty`] with
+    /// the episodes pushed in order (what each cost's `with_episodes` does).
     pub fn build(&self, episodes: Vec<Episode>) -> Result<EpisodeCost> {
-        Ok(match self.kind {
-            CostKind::Paper => {
-                EpisodeCost::Paper(SigmaGirlCost::with_episodes(self.sigma_girl(), episodes)?)
-            }
-            CostKind::Behaviour => {
-                self.validate()?;
-                EpisodeCost::Behaviour(BehaviourCost::with_episodes(episodes)?)
-            }
-            CostKind::L2 | CostKind::Matrix => {
-                self.validate()?;
-                unreachable!("refused by validate")
-            }
-        })
+        let mut cost = self.empty()?;
+        for e in episodes {
+            cost.push_episode(e)?;
+        }
+        Ok(cost)
     }
 }
 

@@ -61,8 +61,7 @@ fn regimes_lines(
     use crate::cost::RegimeSolution;
     let regimes = s.regimes.iter().map(|g| {
         let why = g.solution.not_identified();
-        let w = g.solution.weights().filter(|_| why.is_empty());
-        ((g.start, g.end), w, g.cost, why)
+        ((g.start, g.end), g.solution.shown_weights(), g.cost, why)
     });
     regime_rows(out, regimes, r, intervals);
 }
@@ -325,8 +324,11 @@ pub fn to_json(r: &ReplayResult) -> Value {
         None => {
             if let Some(regimes) = v["penalized"]["regimes"].as_array_mut() {
                 for (g, u) in regimes.iter_mut().zip(&r.regime_intervals) {
-                    g["weights_ci"] = json!(u.intervals);
-                    g["uncertainty"] = json!(u);
+                    // no interval for weights the regime's years do not identify
+                    if g.get("not_identified").is_none() {
+                        g["weights_ci"] = json!(u.intervals);
+                        g["uncertainty"] = json!(u);
+                    }
                 }
             }
         }

@@ -90,7 +90,7 @@ fn segmentation_json<S: RegimeSolution>(s: &Segmentation<S>) -> Value {
             let mut g = json!({
                 "start": r.start,
                 "end": r.end,
-                "weights": r.solution.weights().filter(|_| why.is_empty()),
+                "weights": r.solution.shown_weights(),
                 "cost": r.cost,
             });
             if !why.is_empty() {

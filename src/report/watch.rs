@@ -28,7 +28,7 @@ pub fn weights_text(names: &[String], w: Option<&[f64]>) -> String {
 
 /// The label of position `i` (the position itself when no label is known).
 pub fn label(labels: &[String], i: usize) -> String {
-    labels.get(i).cloned().unwrap_or_else(|| i.to_string())
+    crate::watch::watcher::label(labels, i)
 }
 
 /// `1946–1951 (6 yr)`: the labels of a regime's first and last episodes and its length.
@@ -214,7 +214,16 @@ pub fn summary_line<S: RegimeSolution>(
             let regimes: Vec<String> = seg
                 .regimes
                 .iter()
-                .map(|r| regime_text(labels, names, r.start, r.end, r.solution.weights(), unit))
+                .map(|r| {
+                    regime_text(
+                        labels,
+                        names,
+                        r.start,
+                        r.end,
+                        r.solution.shown_weights(),
+                        unit,
+                    )
+                })
                 .collect();
             format!(
                 "NS-Σ-GIRL over {episodes} episodes: {} regimes: {}; {shifts} regime shift(s)",

@@ -218,7 +218,7 @@ pub(crate) fn detect<S: RegimeSolution>(
                 start_label: label(r.start),
                 end_label: label(r.end),
                 cost: r.cost,
-                weights: r.solution.weights().map(<[f64]>::to_vec),
+                weights: r.solution.shown_weights().map(<[f64]>::to_vec),
             })
             .collect(),
         objective,

@@ -378,18 +378,6 @@ pub fn segment_data(data: &Dataset, settings: &SegmentDataSettings) -> Result<Da
     })
 }
 
-/// Segments `data` under the behaviour cost, whatever `settings.cost` says (kept for one
-/// release: [`segment_data`] chooses the cost by name).
-pub fn segment_behaviour(data: &Dataset, settings: &SegmentDataSettings) -> Result<DataSegment> {
-    segment_data(
-        data,
-        &SegmentDataSettings {
-            cost: CostKind::Behaviour,
-            ..settings.clone()
-        },
-    )
-}
-
 /// Both questions on one history (`segment --cost both`): did the behaviour change (the
 /// behaviour cost), did the priorities (the Σ-GIRL cost)? Each under its own calibrated
 /// penalty (`settings.calibration` is required), with its change-point intervals and without

@@ -28,11 +28,6 @@ fn label_of(labels: &[String], i: usize) -> Option<String> {
     labels.get(i).cloned()
 }
 
-/// The label of position `i`, or the position itself.
-fn label_or_position(labels: &[String], i: usize) -> String {
-    label_of(labels, i).unwrap_or_else(|| i.to_string())
-}
-
 /// The regime the watched segmentation puts the newest episode in.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct RegimeFacts {
@@ -128,7 +123,7 @@ impl StatusFacts {
                 change_labels: r
                     .change_points
                     .iter()
-                    .map(|&c| label_or_position(labels, c))
+                    .map(|&c| crate::watch::watcher::label(labels, c))
                     .collect(),
                 penalty: status.penalty,
             }),

@@ -332,12 +332,7 @@ fn confirmed_regimes(cost: &EpisodeCost, change_points: Vec<usize>) -> Result<Co
         regimes,
         weights: fits
             .iter()
-            .map(|f| {
-                f.solution
-                    .weights()
-                    .filter(|_| f.solution.not_identified().is_empty())
-                    .map(<[f64]>::to_vec)
-            })
+            .map(|f| f.solution.shown_weights().map(<[f64]>::to_vec))
             .collect(),
         costs: fits.iter().map(|f| f.cost).collect(),
         not_identified: fits

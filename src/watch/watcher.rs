@@ -185,6 +185,12 @@ pub struct Watcher<C: IncrementalCost> {
     status: Option<Status>,
 }
 
+/// The label of position `i` (the position itself when no label is known): how every status,
+/// record and report names an episode.
+pub fn label(labels: &[String], i: usize) -> String {
+    labels.get(i).cloned().unwrap_or_else(|| i.to_string())
+}
+
 /// The loss curve of a result: the optimal total cost for k = 1..=K regimes (`None` where no
 /// segmentation into k regimes exists).
 pub fn loss_curve<S>(result: &SegmentResult<S>) -> Vec<Option<f64>> {
@@ -245,18 +251,14 @@ where
     fn status_of(&self, result: &SegmentResult<C::Solution>, event: bool) -> Status {
         let t = self.engine.episodes();
         let labels = self.engine.labels();
-        let label = |i: usize| labels.get(i).cloned().unwrap_or_else(|| i.to_string());
+        let label = |i: usize| label(labels, i);
         let regime = watched(result, self.engine.settings().watch).and_then(|(s, _)| {
             let r = s.regimes.last()?;
             Some(CurrentRegime {
                 regimes: s.regimes.len(),
                 since_episode: r.start,
                 since_label: label(r.start),
-                weights: r
-                    .solution
-                    .weights()
-                    .filter(|_| r.solution.not_identified().is_empty())
-                    .map(<[f64]>::to_vec),
+                weights: r.solution.shown_weights().map(<[f64]>::to_vec),
                 not_identified: r.solution.not_identified().to_vec(),
                 cost: r.cost,
                 change_points: s.change_points.clone(),

@@ -78,7 +78,7 @@ pub fn regimes_svg<S: RegimeSolution>(
                 continue;
             };
             for (i, r) in seg.regimes.iter().enumerate() {
-                let fill = dominant(r.solution.weights()).map_or(GREY, colour);
+                let fill = dominant(r.solution.shown_weights()).map_or(GREY, colour);
                 let a = years[r.start] as f64 + if i > 0 { 0.12 } else { 0.0 };
                 let b = years[r.end] as f64 + 1.0;
                 // Bars inset vertically by drawing on a sub-band of the row.
@@ -182,7 +182,7 @@ pub fn weights_svg<S: RegimeSolution>(
             .map_err(e)?;
         for r in &seg.regimes {
             let (a, b) = (years[r.start] as f64, years[r.end] as f64 + 1.0);
-            match r.solution.weights() {
+            match r.solution.shown_weights() {
                 Some(w) => {
                     let mut bottom = 0.0;
                     for (j, &x) in w.iter().enumerate() {
@@ -407,7 +407,7 @@ pub fn write_all(r: &ReplayResult, dir: &Path) -> Result<Vec<PathBuf>> {
             .enumerate()
             .map(|(j, g)| RegimeWeights {
                 span: span(g.start, g.end),
-                weights: g.solution.weights(),
+                weights: g.solution.shown_weights(),
                 intervals: r.regime_intervals.get(j),
             })
             .collect(),
