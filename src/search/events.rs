@@ -60,7 +60,11 @@ pub struct RegimeSummary {
     pub start_label: String,
     pub end_label: String,
     pub cost: f64,
+    /// The regime's weights (`None`: the cost fits none, or its episodes do not identify them).
     pub weights: Option<Vec<f64>>,
+    /// Why its episodes do not identify the weights (absent from the JSON when they do).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub not_identified: Vec<String>,
 }
 
 /// A `regime_shift` event.
@@ -219,6 +223,7 @@ pub(crate) fn detect<S: RegimeSolution>(
                 end_label: label(r.end),
                 cost: r.cost,
                 weights: r.solution.shown_weights().map(<[f64]>::to_vec),
+                not_identified: r.solution.not_identified().to_vec(),
             })
             .collect(),
         objective,
